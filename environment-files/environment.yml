@@ -1,0 +1,20 @@
+# conda env create -f environment-files/environment.yml ; same versions as requirements.txt
+name: hlcreep
+channels: [conda-forge]
+dependencies:
+  - python=3.11
+  - numpy=2.4.6
+  - numba=0.68.1
+  - scipy=1.17.1
+  - xarray=2026.9.0
+  - pandas=3.1.2
+  - netcdf4=1.7.5
+  - dask=2026.11.0
+  - matplotlib=3.11.2
+  - pyyaml=6.0.4
+  - snakemake=9.27.1
+  - jsonschema=4.26.0
+  - pytest=9.2.0
+  - pip
+  - pip:
+      - -e ..

@@ -1,0 +1,55 @@
+"""hlcreep: error-controlled Hébraud–Lequeux (HL) creep and start-up simulations.
+
+Implements Liu, Martens & Barrat, "Mean-field scenario for the athermal creep
+dynamics of yield stress fluids", PRL 120, 028004 (2018).
+
+The public names are loaded lazily (PEP 562) so that ``import hlcreep`` is cheap
+and a pipeline job imports only what it uses.
+"""
+
+from importlib import import_module
+
+from ._version import __version__
+
+_LAZY = {
+    # model and grids
+    "HLModel": "hlcreep.model",
+    "Grid": "hlcreep.grid",
+    # exact stationary solution
+    "yield_stress": "hlcreep.stationary",
+    "flow_curve": "hlcreep.stationary",
+    "stationary_state": "hlcreep.stationary",
+    "stationary_density": "hlcreep.stationary",
+    "gdot_of_sigma": "hlcreep.stationary",
+    # protocols (time-dependent solutions)
+    "creep": "hlcreep.protocols",
+    "startup": "hlcreep.protocols",
+    "first_activation": "hlcreep.protocols",
+    # analysis
+    "features": "hlcreep.analysis",
+    "fit_beta": "hlcreep.analysis",
+    "fit_static_yield": "hlcreep.analysis",
+    "overshoot": "hlcreep.analysis",
+    "fit_overshoot": "hlcreep.analysis",
+    "first_activation_features": "hlcreep.analysis",
+    "lambda_mapping": "hlcreep.analysis",
+    # results I/O
+    "write_netcdf": "hlcreep.results",
+    "open_results": "hlcreep.results",
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name):
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'hlcreep' has no attribute {name!r}") from None
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)
