@@ -1,0 +1,32 @@
+# hlcreep: the Hébraud–Lequeux creep study of Liu, Martens & Barrat (PRL 2018).
+#
+#   snakemake -j2                               every figure of the paper + figX
+#   snakemake -j2 results/figures/fig2a.pdf     only what fig2a needs
+#   snakemake --configfile config/test.yaml -j2 the tiny CI configuration
+#   snakemake --report report.html              captioned report of the figures
+#
+# The default profile (workflow/profiles/default) is picked up automatically.
+
+from snakemake.utils import min_version
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/runs.smk"
+include: "workflow/rules/cubes.smk"
+include: "workflow/rules/analysis.smk"
+include: "workflow/rules/figures.smk"
+include: "workflow/rules/report.smk"
+
+
+report: "workflow/report/workflow.rst"
+
+
+rule all:
+    default_target: True
+    input:
+        all_products(),

@@ -1,0 +1,143 @@
+# hlcreep pipeline configuration: the paper (Liu, Martens, Barrat, PRL 120, 028004, 2018)
+# plus one scene beyond it (figX_static_yield).
+#
+# Config as data: every scene (figure panel) names the sweeps it needs. A sweep is
+# a protocol plus parameter lists; a list is either explicit numbers or a range
+#   {start, stop, step}              linear, both ends included
+#   {log10_start, log10_stop, log10_step}   log-spaced, both ends included
+# Parameter points shared by several scenes are run once (the union of all sweeps).
+# YAML note: write 1.0e-5 and 1.0e+4, never 1e-5 / 1.0e4 (PyYAML reads those as strings;
+# the schema rejects them).
+
+# Solver defaults: the one place they live. A sweep may override t_end / rtol /
+# strain_end; a point used by several sweeps runs with the largest t_end and the
+# smallest rtol any of them asks for.
+defaults:
+  creep:
+    t_end: 1.0e+4
+    rtol: 1.0e-6
+    ppd: 50
+    scheme: fv
+  startup:
+    strain_end: 5.0
+    rtol: 1.0e-6
+    ppd: 50
+    scheme: fv
+  first_activation:
+    t_end: 1.0e+4
+    rtol: 1.0e-6
+    ppd: 50
+    scheme: fv
+
+# Exact stationary flow curves sigma(gdot) (hlcreep.stationary), one job per alpha.
+flow_curve:
+  alpha: [0.1, 0.2, 0.3, 0.4]
+  gdot: {log10_start: -6.0, log10_stop: 1.0, log10_step: 0.1}
+
+analysis:
+  # fits of tau_f need at least this many fluidised points per (alpha, s_d)
+  min_points: 4
+
+scenes:
+  fig1a:
+    # The paper does not give alpha for Fig. 1; we use alpha = 0.3 (as Fig. 2a).
+    sweeps:
+      - protocol: creep
+        alpha: [0.3]
+        s_d: [0.28]
+        dsigma: {start: 0.18, stop: 0.28, step: 0.02}
+  fig1b:
+    sweeps:
+      - protocol: creep
+        alpha: [0.3]
+        s_d: {start: 0.28, stop: 0.36, step: 0.02}
+        dsigma: [0.18]
+  fig2a:
+    # main panel alpha = 0.3; the beta inset needs alpha = 0.2, 0.3, 0.4
+    plot: {panel_alpha: 0.3}
+    sweeps:
+      - protocol: creep
+        alpha: [0.2, 0.3, 0.4]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        dsigma: {start: 0.12, stop: 0.40, step: 0.02}
+  fig2b:
+    # one point with a well developed creep regime
+    sweeps:
+      - protocol: first_activation
+        alpha: [0.3]
+        s_d: [0.28]
+        dsigma: [0.18]
+      - protocol: creep
+        alpha: [0.3]
+        s_d: [0.28]
+        dsigma: [0.18]
+  fig2c:
+    plot: {panel_alpha: 0.3}
+    sweeps:
+      - protocol: creep
+        alpha: [0.3]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        dsigma: {start: 0.12, stop: 0.40, step: 0.02}
+  fig2d:
+    sweeps:
+      - protocol: creep
+        alpha: [0.2, 0.3, 0.4]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        dsigma: {start: 0.12, stop: 0.40, step: 0.02}
+  figS1a:
+    # exact flow curves (dashed) and the steady states reached by creep runs (squares);
+    # the squares are every fluidised creep run of the sweep below.
+    sweeps:
+      - protocol: flow_curve
+        alpha: [0.2, 0.3, 0.4]
+      - protocol: creep
+        alpha: [0.2, 0.3, 0.4]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        dsigma: {start: 0.12, stop: 0.40, step: 0.02}
+  figS1b:
+    sweeps:
+      - protocol: creep
+        alpha: [0.4]
+        s_d: [0.26]
+        dsigma: {start: 0.10, stop: 0.28, step: 0.02}
+  figS2a:
+    sweeps:
+      - protocol: startup
+        alpha: [0.2]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        gdot: [1.0e-2]
+  figS2b:
+    sweeps:
+      - protocol: startup
+        alpha: [0.2]
+        s_d: [0.26]
+        gdot: {log10_start: -3.0, log10_stop: -0.5, log10_step: 0.5}
+  figS2c:
+    plot: {panel_alpha: 0.2}
+    sweeps:
+      - protocol: startup
+        alpha: [0.2]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        gdot: {log10_start: -3.0, log10_stop: -0.5, log10_step: 0.5}
+  figS2d:
+    sweeps:
+      - protocol: startup
+        alpha: [0.2, 0.3, 0.4]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        gdot: {log10_start: -3.0, log10_stop: -0.5, log10_step: 0.5}
+      - protocol: creep
+        alpha: [0.2, 0.3, 0.4]
+        s_d: {start: 0.22, stop: 0.34, step: 0.02}
+        dsigma: {start: 0.12, stop: 0.40, step: 0.02}
+  figX_static_yield:
+    # Beyond the paper: s_d down to 0.10 and dsigma down to 0.02 (the paper stopped
+    # at s_d >= 0.22, dsigma >= 0.12). Coarser dsigma steps where sigma_y^S is far above.
+    sweeps:
+      - protocol: creep
+        alpha: [0.2, 0.3, 0.4]
+        s_d: {start: 0.10, stop: 0.34, step: 0.02}
+        dsigma: {start: 0.02, stop: 0.40, step: 0.02}
+      - protocol: creep
+        alpha: [0.2, 0.3, 0.4]
+        s_d: {start: 0.10, stop: 0.20, step: 0.02}
+        dsigma: {start: 0.44, stop: 0.60, step: 0.04}

@@ -1,0 +1,40 @@
+"""Figures of the paper, one module per figure family.
+
+Every ``plot_<scene>(...)`` takes xarray Datasets (cubes and analysis products of the
+pipeline) plus the scene's expanded sweep description and returns a matplotlib
+Figure; :func:`save_figure` writes the pdf (reproducible: no CreationDate) and png.
+
+* :mod:`.creep_curves`  fig1a, fig1b, fig2b, figS1b  (gdot(t) time series)
+* :mod:`.fluidisation`  fig2a, fig2c, fig2d, figX_static_yield  (tau_f and sigma_y^S)
+* :mod:`.flow`          figS1a  (flow curves)
+* :mod:`.startup`       figS2a, figS2b, figS2c, figS2d  (start-up and overshoot)
+"""
+
+from ._common import save_figure
+
+SCENE_FUNCTIONS = {
+    "fig1a": "creep_curves",
+    "fig1b": "creep_curves",
+    "fig2b": "creep_curves",
+    "figS1b": "creep_curves",
+    "fig2a": "fluidisation",
+    "fig2c": "fluidisation",
+    "fig2d": "fluidisation",
+    "figX_static_yield": "fluidisation",
+    "figS1a": "flow",
+    "figS2a": "startup",
+    "figS2b": "startup",
+    "figS2c": "startup",
+    "figS2d": "startup",
+}
+
+
+def plot_scene(scene, **datasets):
+    """Dispatch to ``hlcreep.plotting.<module>.plot_<scene>``."""
+    from importlib import import_module
+
+    mod = import_module(f"{__name__}.{SCENE_FUNCTIONS[scene]}")
+    return getattr(mod, f"plot_{scene}")(**datasets)
+
+
+__all__ = ["SCENE_FUNCTIONS", "plot_scene", "save_figure"]

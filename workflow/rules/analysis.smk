@@ -1,0 +1,63 @@
+# Observables per run and fits per (alpha, s_d).
+
+
+rule creep_features:
+    input:
+        "results/cubes/creep.nc",
+    output:
+        "results/analysis/creep_features.nc",
+    log:
+        "results/logs/analysis/creep_features.log",
+    params:
+        provenance=provenance(),
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    script:
+        "../scripts/analyse.py"
+
+
+rule startup_features:
+    input:
+        "results/cubes/startup.nc",
+    output:
+        "results/analysis/startup_features.nc",
+    log:
+        "results/logs/analysis/startup_features.log",
+    params:
+        provenance=provenance(),
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    script:
+        "../scripts/analyse.py"
+
+
+def fits_inputs(wildcards):
+    out = {}
+    if POINTS["creep"]:
+        out["creep_features"] = "results/analysis/creep_features.nc"
+        out["creep"] = "results/cubes/creep.nc"
+    if POINTS["startup"]:
+        out["startup_features"] = "results/analysis/startup_features.nc"
+    return out
+
+
+rule fits:
+    input:
+        unpack(fits_inputs),
+    output:
+        "results/analysis/fits.nc",
+    log:
+        "results/logs/analysis/fits.log",
+    params:
+        provenance=provenance(),
+        min_points=config.get("analysis", {}).get("min_points", 4),
+    threads: 1
+    resources:
+        mem_mb=4000,
+        runtime=30,
+    script:
+        "../scripts/analyse.py"

@@ -1,0 +1,81 @@
+# One job per parameter point; each writes one netCDF file atomically.
+
+
+rule run_creep:
+    output:
+        RUN_PATTERNS["creep"],
+    log:
+        "results/logs/runs/creep/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.log",
+    benchmark:
+        "results/benchmarks/runs/creep/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.tsv"
+    params:
+        opts=run_opts("creep"),
+        solver_version=SOLVER_VERSION,
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=10,
+    group:
+        "runs"
+    script:
+        "../scripts/run_point.py"
+
+
+rule run_first_activation:
+    output:
+        RUN_PATTERNS["first_activation"],
+    log:
+        "results/logs/runs/first_activation/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.log",
+    benchmark:
+        "results/benchmarks/runs/first_activation/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.tsv"
+    params:
+        opts=run_opts("first_activation"),
+        solver_version=SOLVER_VERSION,
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=10,
+    group:
+        "runs"
+    script:
+        "../scripts/run_point.py"
+
+
+rule run_startup:
+    output:
+        RUN_PATTERNS["startup"],
+    log:
+        "results/logs/runs/startup/alpha{alpha}/s_d{s_d}_gdot{gdot}.log",
+    benchmark:
+        "results/benchmarks/runs/startup/alpha{alpha}/s_d{s_d}_gdot{gdot}.tsv"
+    params:
+        opts=run_opts("startup"),
+        solver_version=SOLVER_VERSION,
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=10,
+    group:
+        "runs"
+    script:
+        "../scripts/run_point.py"
+
+
+rule run_flow_curve:
+    output:
+        RUN_PATTERNS["flow_curve"],
+    log:
+        "results/logs/runs/flow_curve/alpha{alpha}.log",
+    benchmark:
+        "results/benchmarks/runs/flow_curve/alpha{alpha}.tsv"
+    params:
+        gdot=FLOW_GDOT,
+        solver_version=SOLVER_VERSION,
+    threads: 1
+    resources:
+        mem_mb=500,
+        runtime=10,
+    group:
+        "runs"
+    script:
+        "../scripts/run_point.py"
