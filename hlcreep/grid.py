@@ -1,0 +1,128 @@
+"""Finite-volume meshes in stress, graded toward the yield thresholds |s| = sigma_c.
+
+All lengths are in units of sigma_c.  Faces always include -L, -1, 0, +1, +L so
+that theta(|s| - 1) is exact per cell and the delta at s = 0 is re-injected
+into the two cells that touch it.  The mesh is mirror-symmetric, so those two
+cells have equal widths and the re-injection is stress-neutral.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def _graded_segment(length, h_end, ratio, h_cap, h_start=None, near=None, h_far=None):
+    """Widths of cells filling ``[0, length]`` from its *end*, grown geometrically.
+
+    The first width (at the segment's end) is ``h_end``; widths grow by
+    ``ratio`` per cell up to ``h_cap``.  Farther than ``near`` from the end they
+    may grow again, up to ``h_far`` (the far field, where P is negligible).  If
+    ``h_start`` is given, the widths also shrink geometrically toward the
+    segment's start down to ``h_start``.  The widths are rescaled slightly so
+    that they fill the segment exactly.  Returned ordered from start to end.
+    """
+    if near is None or h_far is None or h_far <= h_cap:
+        near, h_far = length, h_cap
+    widths = []
+    total = 0.0
+    w = h_end
+    while total < length:
+        widths.append(w)
+        total += w
+        w = min(w * ratio, h_cap if total < near else h_far)
+    widths = np.array(widths[::-1])  # start -> end
+    if h_start is not None and h_start < widths[0]:
+        # refine toward the start too: replace the leading cells by a geometric ramp
+        ramp = []
+        w = h_start
+        while w < widths[0]:
+            ramp.append(w)
+            w *= ratio
+        ramp = np.array(ramp)
+        acc = 0.0
+        k = 0
+        while k < len(widths) and acc < ramp.sum():
+            acc += widths[k]
+            k += 1
+        widths = np.concatenate([ramp, widths[k:]])
+    return widths * (length / widths.sum())
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A mirror-symmetric graded finite-volume mesh on [-L, L].
+
+    Attributes: ``faces`` (N+1), ``x`` (cell centres), ``h`` (widths), ``theta``
+    (1.0 for cells with |s| > 1, else 0.0), plus the parameters that built it.
+    """
+
+    faces: np.ndarray
+    L: float
+    h_min: float
+    ratio: float
+    h_in: float
+    h_out: float
+    h_zero: float
+    near: float
+    h_far: float
+
+    @property
+    def x(self):
+        return 0.5 * (self.faces[1:] + self.faces[:-1])
+
+    @property
+    def h(self):
+        return np.diff(self.faces)
+
+    @property
+    def theta(self):
+        return (np.abs(self.x) > 1.0).astype(np.float64)
+
+    @property
+    def n_cells(self):
+        return self.faces.size - 1
+
+    @classmethod
+    def graded(cls, L=15.0, h_min=2.0e-4, ratio=1.2, h_in=0.02, h_out=0.05, h_zero=None,
+               near=None, h_far=0.5):
+        """Mesh graded geometrically toward |s| = 1 from both sides.
+
+        h_min: width of the cells touching |s| = 1 (they must resolve the
+        absorbing layer of width sqrt(alpha Gamma)); ratio: growth factor
+        between neighbours (<= 1.3); h_in / h_out: caps inside |s| < 1 and in the
+        near field outside |s| = 1 (up to a distance ``near``, default all of it);
+        beyond ``near`` the widths grow again up to ``h_far``; h_zero: optional
+        refinement toward the kink at s = 0.
+        """
+        for name, v in dict(L=L, h_min=h_min, ratio=ratio, h_in=h_in, h_out=h_out).items():
+            if not np.isfinite(v) or v <= 0:
+                raise ValueError(f"grid parameter {name} must be positive and finite, got {v!r}")
+        if L <= 1.0:
+            raise ValueError(f"L must exceed sigma_c = 1 (the domain must contain the sink), got {L!r}")
+        if not 1.0 < ratio <= 1.5:
+            raise ValueError(f"grid ratio must be in (1, 1.5], got {ratio!r}")
+        if h_min > min(h_in, h_out):
+            raise ValueError("h_min must not exceed h_in and h_out")
+        # inside (0, 1): graded toward 1 (end), optionally toward 0 (start)
+        inner = _graded_segment(1.0, h_min, ratio, h_in, h_start=h_zero)
+        # outside (1, L): graded toward 1, i.e. reversed segment
+        outer = _graded_segment(L - 1.0, h_min, ratio, h_out, near=near, h_far=h_far)[::-1]
+        pos = np.concatenate([[0.0], np.cumsum(inner)])
+        pos[-1] = 1.0
+        pos = np.concatenate([pos, 1.0 + np.cumsum(outer)])
+        pos[-1] = L
+        faces = np.concatenate([-pos[:0:-1], pos])
+        return cls(faces=faces, L=float(L), h_min=float(h_min), ratio=float(ratio),
+                   h_in=float(h_in), h_out=float(h_out),
+                   h_zero=float(h_zero) if h_zero is not None else float("nan"),
+                   near=float(near) if near is not None else float(L - 1.0),
+                   h_far=float(h_far) if near is not None else float(h_out))
+
+    def cell_average(self, density):
+        """Cell averages of a density given as a callable P(s) (Gauss-Legendre, 4 points per cell)."""
+        nodes, weights = np.polynomial.legendre.leggauss(4)
+        a, b = self.faces[:-1], self.faces[1:]
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        s = mid[:, None] + half[:, None] * nodes[None, :]
+        vals = np.asarray(density(s), dtype=np.float64)
+        return (vals * weights[None, :]).sum(axis=1) * 0.5

@@ -1,0 +1,46 @@
+"""Initial internal-stress distributions P0(s).
+
+Creep starts from ``P0(s) = P0_int(s - sigma_ext)`` (the quenched distribution
+shifted by the applied stress); start-up from ``P0_int`` itself.  The default
+``P0_int`` is a zero-mean Gaussian of standard deviation ``s_d`` (the age proxy).
+Users may supply any density: a callable of s or an array of cell averages.
+"""
+
+import numpy as np
+
+
+def gaussian(s_d, center=0.0):
+    """The density exp(-(s - center)^2 / (2 s_d^2)) / (s_d sqrt(2 pi))."""
+    norm = 1.0 / (s_d * np.sqrt(2.0 * np.pi))
+
+    def density(s):
+        z = (np.asarray(s, dtype=np.float64) - center) / s_d
+        return norm * np.exp(-0.5 * z * z)
+
+    return density
+
+
+def cell_averages(grid, density, shift=0.0, sigma_c=1.0):
+    """Normalised cell averages of an initial density on ``grid``.
+
+    ``density`` is None (not allowed here), a callable ``P(s)`` in user stress
+    units — evaluated at ``s - shift`` — or an array of cell averages on the
+    grid.  Negative values, NaN/inf and zero mass are refused with a ValueError;
+    the result is normalised to unit mass.
+    """
+    if callable(density):
+        P = grid.cell_average(lambda s: density(s * sigma_c - shift) * sigma_c)
+    else:
+        P = np.array(density, dtype=np.float64)
+        if P.shape != (grid.n_cells,):
+            raise ValueError(
+                f"initial density array has shape {P.shape}, expected ({grid.n_cells},) "
+                "cell averages on the solver grid (pass a callable to let hlcreep average it)")
+    if not np.all(np.isfinite(P)):
+        raise ValueError("initial density contains NaN or inf")
+    if np.any(P < 0):
+        raise ValueError(f"initial density is negative somewhere (min {P.min():.3g})")
+    mass = float(np.sum(P * grid.h))
+    if not mass > 0:
+        raise ValueError("initial density has zero mass on the domain")
+    return P / mass

@@ -1,0 +1,480 @@
+"""Numba kernels of the default scheme: finite volumes in s, Rosenbrock23 in t.
+
+Everything here is dimensionless (sigma_c = G0 = tau = 1); the Python layer
+(:mod:`hlcreep.solver`) scales inputs and outputs.
+
+Space (DESIGN §2).  Cells ``i = 0..N-1`` with widths ``h``, centres ``x`` and faces
+on -L, -1, 0, +1, +L.  The semi-discrete HL equation (paper Eq. 1) for the cell
+averages is
+
+    dP_i/dt = -(F_{i+1/2} - F_{i-1/2}) / h_i - theta_i P_i + Gamma e0_i,
+    F_{j+1/2} = g (wm_j P_j + wp_j P_{j+1}) - D (P_{j+1} - P_j) / (x_{j+1} - x_j),
+
+with zero flux through the walls, exact theta (``theta_i = 1`` for cells outside
+|s| = 1), the delta re-injection as Gamma/2 into each of the two cells next to
+s = 0 (``e0``), and volume-weighted face values ``wm_j = h_j/(h_j+h_{j+1})``,
+``wp_j = h_{j+1}/(h_j+h_{j+1})`` which make both mass and the mean stress exact
+discrete invariants.  The nonlocal scalars are linear functionals of P:
+
+    Gamma = b . P   (paper Eq. 2),    g = c . P   (creep, paper Eq. 3),
+
+so the Jacobian is ``J = T0 + u1 b^T + u2 c^T``: tridiagonal plus rank 2, with
+``u1 = alpha Diff P + e0`` and ``u2 = Adv P``.
+
+Time.  Rosenbrock23 of Shampine & Reichelt (MATLAB ode23s): L-stable, second
+order, one factorisation of ``W = I - d h J`` per step, an embedded third-order
+error estimate and a second-order continuous extension (dense output).  Each
+solve with W is a Thomas sweep plus a Woodbury correction of rank 2.  The step
+size follows a PI controller.  The strain gamma is integrated as one more
+component of the same Rosenbrock system so that it is as accurate as P.
+"""
+
+import numpy as np
+from numba import njit
+
+# ode23s constants
+_D = 1.0 / (2.0 + np.sqrt(2.0))
+_E32 = 6.0 + np.sqrt(2.0)
+
+# return status of integrate()
+STATUS_OK = 0  # reached t_end
+STATUS_STEADY = 1
+STATUS_ARRESTED = 2
+STATUS_WALL = 3  # mass reached the wall cells: domain too small
+STATUS_MAX_STEPS = 4
+STATUS_STEP_UNDERFLOW = 5
+STATUS_NONFINITE = 6
+
+# indices into the per-output diagnostics row
+DIAG_GDOT = 0
+DIAG_GAMMA_STRAIN = 1
+DIAG_GAMMA = 2
+DIAG_MASS = 3
+DIAG_MEAN = 4
+DIAG_S2 = 5
+DIAG_K = 6
+DIAG_PMIN = 7
+DIAG_DLNG = 8
+N_DIAG = 9
+
+
+@njit(cache=True)
+def apply_adv(P, wm, wp, h, out):
+    """out = Adv P: the advective part per unit rate g (volume-weighted faces)."""
+    n = P.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    for j in range(n - 1):
+        F = wm[j] * P[j] + wp[j] * P[j + 1]
+        out[j] -= F / h[j]
+        out[j + 1] += F / h[j + 1]
+
+
+@njit(cache=True)
+def apply_diff(P, dxc, h, out):
+    """out = Diff P: the diffusive part per unit D (zero-flux walls)."""
+    n = P.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    for j in range(n - 1):
+        F = -(P[j + 1] - P[j]) / dxc[j]
+        out[j] -= F / h[j]
+        out[j + 1] += F / h[j + 1]
+
+
+@njit(cache=True)
+def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, out):
+    """out = f(P) for given g and Gamma (paper Eq. 1, finite-volume form)."""
+    n = P.shape[0]
+    D = alpha * Gam
+    for i in range(n):
+        out[i] = -theta[i] * P[i]
+    for j in range(n - 1):
+        F = g * (wm[j] * P[j] + wp[j] * P[j + 1]) - D * (P[j + 1] - P[j]) / dxc[j]
+        out[j] -= F / h[j]
+        out[j + 1] += F / h[j + 1]
+    if reinject:
+        out[i0m] += 0.5 * Gam / h[i0m]
+        out[i0p] += 0.5 * Gam / h[i0p]
+
+
+@njit(cache=True)
+def dot(a, b):
+    s = 0.0
+    for i in range(a.shape[0]):
+        s += a[i] * b[i]
+    return s
+
+
+@njit(cache=True)
+def factor_tridiag(lo, di, up, cp, inv):
+    """Thomas factorisation of the tridiagonal matrix (lo, di, up).
+
+    Stores the modified super-diagonal ``cp`` and the reciprocal pivots ``inv``.
+    """
+    n = di.shape[0]
+    inv[0] = 1.0 / di[0]
+    cp[0] = up[0] * inv[0]
+    for i in range(1, n):
+        piv = di[i] - lo[i] * cp[i - 1]
+        inv[i] = 1.0 / piv
+        if i < n - 1:
+            cp[i] = up[i] * inv[i]
+
+
+@njit(cache=True)
+def solve_tridiag(lo, cp, inv, r, x):
+    """Solve with the stored Thomas factors; r and x may be the same array."""
+    n = r.shape[0]
+    x[0] = r[0] * inv[0]
+    for i in range(1, n):
+        x[i] = (r[i] - lo[i] * x[i - 1]) * inv[i]
+    for i in range(n - 2, -1, -1):
+        x[i] -= cp[i] * x[i + 1]
+
+
+@njit(cache=True)
+def build_M(g, D, hd, wm, wp, dxc, h, theta, lo, di, up):
+    """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D)."""
+    n = h.shape[0]
+    for i in range(n):
+        lo[i] = 0.0
+        up[i] = 0.0
+        di[i] = 1.0 + hd * theta[i]
+    for j in range(n - 1):
+        # face j+1/2 couples cells j and j+1; F = a P_j + c P_{j+1}
+        a = g * wm[j] + D / dxc[j]
+        c = g * wp[j] - D / dxc[j]
+        # row j: -F/h_j ; row j+1: +F/h_{j+1}; M = I - hd T0
+        di[j] += hd * a / h[j]
+        up[j] += hd * c / h[j]
+        lo[j + 1] -= hd * a / h[j + 1]
+        di[j + 1] -= hd * c / h[j + 1]
+
+
+@njit(cache=True)
+def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
+                wm, wp, dxc, i0m, i0p, work, t, row):
+    """Observables of a state: the scalar functionals written to the output."""
+    n = P.shape[0]
+    Gam = dot(b, P)
+    g = dot(c, P) if creep else g_imposed
+    mass = 0.0
+    mean = 0.0
+    s2 = 0.0
+    K = 0.0
+    pmin = P[0]
+    for i in range(n):
+        w = h[i] * P[i]
+        mass += w
+        mean += w * x[i]
+        s2 += w * x[i] * x[i]
+        if theta[i] > 0.0:
+            K += w * (x[i] * x[i] - 2.0 * alpha)
+        if P[i] < pmin:
+            pmin = P[i]
+    dlng = 0.0
+    if creep and g != 0.0:
+        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, work)
+        dlng = t * dot(c, work) / g
+    row[DIAG_GDOT] = g
+    row[DIAG_GAMMA_STRAIN] = gam_strain
+    row[DIAG_GAMMA] = Gam
+    row[DIAG_MASS] = mass
+    row[DIAG_MEAN] = mean
+    row[DIAG_S2] = s2
+    row[DIAG_K] = K
+    row[DIAG_PMIN] = pmin
+    row[DIAG_DLNG] = dlng
+
+
+@njit(cache=True)
+def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
+              t_end, t_out, snap_idx, snaps,
+              rtol, atol, h0, max_steps,
+              steady_g, steady_tol, steady_slope, steady_hold,
+              gamma_floor, wall_tol, diag_out, stats):
+    """Integrate the HL equation from t = 0 to t_end (or a stopping rule).
+
+    Parameters
+    ----------
+    P : (N,) initial cell averages, overwritten with the final state.
+    x, h, theta : cell centres, widths and the exact yield indicator (0/1).
+    creep : 1 for imposed stress (g = c.P, paper Eq. 3), 0 for imposed rate g_imposed.
+    reinject : 1 for the full model; 0 for the never-activated population P_q
+        (paper Eq. 4: no delta source, g and D from P_q alone).
+    t_out : sorted output times; diagnostics rows go into diag_out[k, :].
+    snap_idx : for each output time the snapshot slot (-1: none); snaps[slot, :] = P.
+    steady_g : exact stationary rate for the stopping rule (<= 0 disables it): steady
+        when |g/steady_g - 1| < steady_tol (the flowing branch; the mesh's own
+        error in the steady rate is ~1e-3) and |d ln g / d ln t| < steady_slope,
+        held until t >= steady_hold * (first time both held).
+    gamma_floor : arrest when Gamma < gamma_floor and decreasing (<= 0 disables).
+    stats : float64[8] filled with n_steps, n_rejected, t_reached, err_sum,
+        err_max, h_last, n_out_written, t_steady.
+
+    Returns the status code (STATUS_*).
+    """
+    n = P.shape[0]
+    n_out = t_out.shape[0]
+    # geometry
+    dxc = np.empty(n - 1)
+    wm = np.empty(n - 1)
+    wp = np.empty(n - 1)
+    for j in range(n - 1):
+        dxc[j] = x[j + 1] - x[j]
+        wm[j] = h[j] / (h[j] + h[j + 1])
+        wp[j] = h[j + 1] / (h[j] + h[j + 1])
+    b = np.empty(n)
+    c = np.empty(n)
+    i0p = 0
+    for i in range(n):
+        b[i] = h[i] * theta[i]
+        c[i] = h[i] * theta[i] * x[i] if creep else 0.0
+        if x[i] > 0.0 and (i == 0 or x[i - 1] < 0.0):
+            i0p = i
+    i0m = i0p - 1
+    e0 = np.zeros(n)
+    if reinject:
+        e0[i0m] = 0.5 / h[i0m]
+        e0[i0p] = 0.5 / h[i0p]
+    hsum = 0.0
+    for i in range(n):
+        hsum += h[i]
+
+    # work arrays (allocated once)
+    lo = np.empty(n)
+    di = np.empty(n)
+    up = np.empty(n)
+    cp = np.empty(n)
+    inv = np.empty(n)
+    F0 = np.empty(n)
+    F1 = np.empty(n)
+    F2 = np.empty(n)
+    k1 = np.empty(n)
+    k2 = np.empty(n)
+    k3 = np.empty(n)
+    Y = np.empty(n)
+    Pn = np.empty(n)
+    u1 = np.empty(n)
+    u2 = np.empty(n)
+    z1 = np.empty(n)
+    z2 = np.empty(n)
+    tmp = np.empty(n)
+    work = np.empty(n)
+    r = np.empty(n)
+
+    t = 0.0
+    gam_strain = 0.0
+    Gam = dot(b, P)
+    g = dot(c, P) if creep else g_imposed
+    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, F0)
+    F0g = g  # d gamma / dt
+
+    dt = h0
+    if dt <= 0.0:
+        # initial step from the size of the right-hand side (Hairer-Wanner style)
+        nrm = 0.0
+        for i in range(n):
+            sc = atol + rtol * abs(P[i])
+            nrm += h[i] * (F0[i] / sc) ** 2
+        nrm = np.sqrt(nrm / hsum)
+        dt = 0.01 / nrm if nrm > 0.0 else 1e-6
+        dt = min(dt, 1e-3, t_end)
+    dt_min = 1e-14 * max(t_end, 1.0)
+
+    k_out = 0
+    n_steps = 0
+    n_rej = 0
+    err_sum = 0.0
+    err_max = 0.0
+    err_prev = 1.0
+    t_steady = -1.0
+    status = STATUS_OK
+    # output times at t = 0 (if any)
+    while k_out < n_out and t_out[k_out] <= 0.0:
+        diagnostics(P, 0.0, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
+                    wm, wp, dxc, i0m, i0p, work, 0.0, diag_out[k_out])
+        if snap_idx[k_out] >= 0:
+            snaps[snap_idx[k_out], :] = P
+        k_out += 1
+
+    while t < t_end:
+        if n_steps + n_rej >= max_steps:
+            status = STATUS_MAX_STEPS
+            break
+        if dt < dt_min:
+            status = STATUS_STEP_UNDERFLOW
+            break
+        last = False
+        if t + dt >= t_end:
+            dt = t_end - t
+            last = True
+        hd = _D * dt
+        D = alpha * Gam
+        # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
+        build_M(g, D, hd, wm, wp, dxc, h, theta, lo, di, up)
+        factor_tridiag(lo, di, up, cp, inv)
+        apply_diff(P, dxc, h, u1)
+        for i in range(n):
+            u1[i] = hd * (alpha * u1[i] + e0[i])
+        solve_tridiag(lo, cp, inv, u1, z1)
+        if creep:
+            apply_adv(P, wm, wp, h, u2)
+            for i in range(n):
+                u2[i] *= hd
+            solve_tridiag(lo, cp, inv, u2, z2)
+        else:
+            for i in range(n):
+                z2[i] = 0.0
+        # capacitance C = I - V^T Z, V = [b, c]
+        C11 = 1.0 - dot(b, z1)
+        C12 = -dot(b, z2)
+        C21 = -dot(c, z1)
+        C22 = 1.0 - dot(c, z2)
+        det = C11 * C22 - C12 * C21
+
+        # stage 1: W k1 = F0
+        solve_tridiag(lo, cp, inv, F0, k1)
+        vb = dot(b, k1)
+        vc = dot(c, k1)
+        a1 = (C22 * vb - C12 * vc) / det
+        a2 = (-C21 * vb + C11 * vc) / det
+        for i in range(n):
+            k1[i] += z1[i] * a1 + z2[i] * a2
+        # the strain row of the augmented system: W_gg = 1, W_gP = -hd c^T
+        k1g = F0g + hd * dot(c, k1)
+
+        # stage 2
+        for i in range(n):
+            Y[i] = P[i] + 0.5 * dt * k1[i]
+        GamY = dot(b, Y)
+        gY = dot(c, Y) if creep else g_imposed
+        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, F1)
+        F1g = gY
+        for i in range(n):
+            r[i] = F1[i] - k1[i]
+        solve_tridiag(lo, cp, inv, r, k2)
+        vb = dot(b, k2)
+        vc = dot(c, k2)
+        a1 = (C22 * vb - C12 * vc) / det
+        a2 = (-C21 * vb + C11 * vc) / det
+        for i in range(n):
+            k2[i] += z1[i] * a1 + z2[i] * a2
+        k2g = (F1g - k1g) + hd * dot(c, k2) + k1g
+        for i in range(n):
+            k2[i] += k1[i]
+
+        # new solution
+        for i in range(n):
+            Pn[i] = P[i] + dt * k2[i]
+        gamn = gam_strain + dt * k2g
+        Gamn = dot(b, Pn)
+        gn = dot(c, Pn) if creep else g_imposed
+        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, F2)
+        F2g = gn
+
+        # stage 3 (error estimate only)
+        for i in range(n):
+            r[i] = F2[i] - _E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i])
+        solve_tridiag(lo, cp, inv, r, k3)
+        vb = dot(b, k3)
+        vc = dot(c, k3)
+        a1 = (C22 * vb - C12 * vc) / det
+        a2 = (-C21 * vb + C11 * vc) / det
+        for i in range(n):
+            k3[i] += z1[i] * a1 + z2[i] * a2
+
+        # error: cell-width weighted RMS of P, and the relative errors of Gamma and g
+        eP = 0.0
+        for i in range(n):
+            e = dt / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i])
+            tmp[i] = e
+            sc = atol + rtol * max(abs(P[i]), abs(Pn[i]))
+            eP += h[i] * (e / sc) ** 2
+        err = np.sqrt(eP / hsum)
+        eG = abs(dot(b, tmp)) / (rtol * max(abs(Gam), abs(Gamn)) + 1e-300)
+        if eG > err:
+            err = eG
+        if creep:
+            eg = abs(dot(c, tmp)) / (rtol * max(abs(g), abs(gn)) + 1e-300)
+            if eg > err:
+                err = eg
+        if not np.isfinite(err):
+            err = 1e10  # treat as a rejected step: shrink and retry
+
+        if err <= 1.0:
+            # ---- accepted: dense output for output times in (t, t+dt]
+            t_new = t_end if last else t + dt
+            while k_out < n_out and t_out[k_out] <= t_new:
+                th = (t_out[k_out] - t) / dt
+                if th > 1.0:
+                    th = 1.0
+                w1 = th * (1.0 - th) / (1.0 - 2.0 * _D)
+                w2 = th * (th - 2.0 * _D) / (1.0 - 2.0 * _D)
+                for i in range(n):
+                    Y[i] = P[i] + dt * (w1 * k1[i] + w2 * k2[i])
+                gY = gam_strain + dt * (w1 * k1g + w2 * k2g)
+                diagnostics(Y, gY, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
+                            wm, wp, dxc, i0m, i0p, work, t_out[k_out], diag_out[k_out])
+                if snap_idx[k_out] >= 0:
+                    snaps[snap_idx[k_out], :] = Y
+                k_out += 1
+            dGam = Gamn - Gam
+            t = t_new
+            for i in range(n):
+                P[i] = Pn[i]
+                F0[i] = F2[i]
+            gam_strain = gamn
+            Gam = Gamn
+            g = gn
+            F0g = F2g
+            n_steps += 1
+            err_sum += err
+            if err > err_max:
+                err_max = err
+            # ---- monitors and stopping rules
+            nonfinite = False
+            for i in range(n):
+                if not np.isfinite(P[i]):
+                    nonfinite = True
+                    break
+            if nonfinite or not np.isfinite(gam_strain):
+                status = STATUS_NONFINITE
+                break
+            if h[0] * abs(P[0]) + h[n - 1] * abs(P[n - 1]) > wall_tol:
+                status = STATUS_WALL
+                break
+            if steady_g > 0.0 and t > 1.0:
+                dlng = t * dot(c, F0) / g if (creep and g != 0.0) else 0.0
+                if abs(g / steady_g - 1.0) < steady_tol and abs(dlng) < steady_slope:
+                    if t_steady < 0.0:
+                        t_steady = t
+                    elif t >= steady_hold * t_steady:
+                        status = STATUS_STEADY
+                        break
+                else:
+                    t_steady = -1.0
+            if gamma_floor > 0.0 and Gam < gamma_floor and dGam < 0.0 and t > 1.0:
+                status = STATUS_ARRESTED
+                break
+            # PI step-size controller (Gustafsson), local error O(dt^3)
+            e_use = max(err, 1e-10)
+            fac = 0.9 * e_use ** (-0.7 / 3.0) * err_prev ** (0.4 / 3.0)
+            fac = min(5.0, max(0.2, fac))
+            err_prev = e_use
+            dt = dt * fac
+        else:
+            n_rej += 1
+            fac = max(0.1, 0.9 * err ** (-1.0 / 3.0))
+            dt = dt * fac
+
+    stats[0] = n_steps
+    stats[1] = n_rej
+    stats[2] = t
+    stats[3] = err_sum
+    stats[4] = err_max
+    stats[5] = dt
+    stats[6] = k_out
+    stats[7] = t_steady
+    return status

@@ -1,0 +1,388 @@
+"""Rheological protocols: creep (imposed stress), start-up (imposed rate) and the
+first-activation split, each returning an annotated xarray Dataset.
+
+The public functions validate their input, choose the mesh, run the compiled
+solver (:mod:`hlcreep.solver`, or the paper's explicit scheme with
+``scheme="paper"``) and convert the dimensionless kernel output to user units.
+"""
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from . import solver as _solver
+from .initial import cell_averages, gaussian
+from .kernels import fv
+from .model import HLModel, check_finite
+from .results import annotate
+
+_SCHEMES = ("fv", "paper")
+_MESH_KEYS = ("L", "h_min", "ratio", "h_in", "h_out", "h_zero", "near", "h_far")
+_FV_KEYS = ("atol", "h0", "max_steps", "steady_tol", "steady_slope", "steady_hold", "gamma_floor",
+            "wall_tol")
+_PAPER_KEYS = ("N", "dt", "L", "xi1", "xi2")
+
+
+# ----------------------------------------------------------------------------- validation
+def _check_times(times, t_end):
+    if times is None:
+        return None
+    t = np.asarray(times, dtype=np.float64).ravel()
+    if t.size == 0:
+        raise ValueError("times must not be empty")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("times must be finite (NaN or inf given)")
+    if np.any(t < 0) or np.any(t > t_end * (1 + 1e-12)):
+        raise ValueError(f"times must lie in [0, t_end = {t_end:g}]")
+    return np.unique(np.minimum(t, t_end))
+
+
+def _split_options(options, scheme):
+    allowed = set(_MESH_KEYS + _FV_KEYS) if scheme == "fv" else set(_PAPER_KEYS)
+    unknown = set(options) - allowed
+    if unknown:
+        raise ValueError(f"unknown option(s) for scheme={scheme!r}: {sorted(unknown)}; "
+                         f"allowed: {sorted(allowed)}")
+    mesh = {k: options[k] for k in _MESH_KEYS if k in options}
+    rest = {k: options[k] for k in options if k not in _MESH_KEYS}
+    return mesh, rest
+
+
+def _resolve_stress(model, dsigma, sigma_ext):
+    """Exactly one of dsigma (= sigma_ext - sigma_y(alpha)) or sigma_ext."""
+    if (dsigma is None) == (sigma_ext is None):
+        raise ValueError("give exactly one of sigma_ext and dsigma (dsigma = sigma_ext - sigma_y)")
+    from .stationary import yield_stress
+
+    if dsigma is not None:
+        dsigma = check_finite("dsigma", dsigma)
+        model.require_yield_stress()
+        sigma_y = yield_stress(model.alpha, sigma_c=model.sigma_c)
+        return sigma_y + dsigma, dsigma, sigma_y
+    sigma_ext = check_finite("sigma_ext", sigma_ext)
+    sigma_y = yield_stress(model.alpha, sigma_c=model.sigma_c) if model.alpha_reduced < 0.5 else math.nan
+    return sigma_ext, sigma_ext - sigma_y, sigma_y
+
+
+def _initial_density(s_d, P0):
+    if P0 is None:
+        if s_d is None:
+            raise ValueError("s_d is required unless an initial density P0 is given")
+        return gaussian(check_finite("s_d", s_d, positive=True)), float(s_d)
+    if s_d is not None:
+        check_finite("s_d", s_d, positive=True)
+    return P0, (float(s_d) if s_d is not None else math.nan)
+
+
+def _initial_rates(density, shift, s_scale):
+    """(g0, Gamma0) of the initial state, dimensionless, by quadrature of the density.
+
+    Used only to size the domain (the largest rate and diffusion to expect)."""
+    if not callable(density):
+        return 0.0, 1.0
+    lo, hi = min(-1.0, shift) - 14 * s_scale - 1.0, max(1.0, shift) + 14 * s_scale + 1.0
+    s = np.linspace(lo, hi, 40001)
+    p = np.asarray(density(s - shift), dtype=np.float64)
+    p = np.where(np.isfinite(p), p, 0.0)
+    out = np.abs(s) > 1.0
+    mass = np.trapezoid(p, s)
+    if not mass > 0:
+        return 0.0, 1.0
+    return (float(np.trapezoid(np.where(out, s * p, 0.0), s) / mass),
+            float(np.trapezoid(np.where(out, p, 0.0), s) / mass))
+
+
+def _domain_hints(model, density, shift, s_scale, g_steady, Gamma_steady):
+    """g_max and D_max (dimensionless) for :func:`hlcreep.solver.default_grid`."""
+    g0, G0_ = _initial_rates(density, shift, s_scale)
+    return dict(g_max=max(abs(g0), g_steady), D_max=model.alpha_reduced * max(G0_, Gamma_steady))
+
+
+def _creep_initial(grid, density, sigma_ext):
+    """Cell averages of P0_int(s - sigma_ext) whose discrete mean is exactly sigma_ext.
+
+    Midpoint moments of cell averages differ from the exact mean by O(h^2); the
+    imposed stress must be exact, so the shift is corrected by a secant iteration.
+    Arrays of cell averages are used as given (their mean defines sigma_ext).
+    """
+    if not callable(density):
+        P = cell_averages(grid, density)
+        return P, float(np.sum(grid.h * grid.x * P))
+    x, h = grid.x, grid.h
+
+    def mean_for(shift):
+        P = cell_averages(grid, density, shift=shift)
+        return P, float(np.sum(h * x * P))
+
+    s0 = sigma_ext
+    P, m0 = mean_for(s0)
+    if abs(m0 - sigma_ext) < 1e-15:
+        return P, sigma_ext
+    s1 = s0 + (sigma_ext - m0)
+    for _ in range(6):
+        P, m1 = mean_for(s1)
+        if abs(m1 - sigma_ext) < 1e-15 or m1 == m0:
+            break
+        s0, s1, m0 = s1, s1 + (sigma_ext - m1) * (s1 - s0) / (m1 - m0), m1
+    return P, float(np.sum(h * x * P))
+
+
+# ----------------------------------------------------------------------------- datasets
+_DIAG_VARS = {
+    "gdot": fv.DIAG_GDOT,
+    "gamma": fv.DIAG_GAMMA_STRAIN,
+    "Gamma": fv.DIAG_GAMMA,
+    "mass": fv.DIAG_MASS,
+    "sigma": fv.DIAG_MEAN,
+    "s2": fv.DIAG_S2,
+    "K": fv.DIAG_K,
+    "p_min": fv.DIAG_PMIN,
+    "dlngdot_dlnt": fv.DIAG_DLNG,
+}
+
+
+def _dataset(raw, model, protocol, attrs, wall_time):
+    """Dimensionless kernel output -> Dataset in user units."""
+    m = model
+    scale = {
+        "gdot": m.rate_unit, "gamma": m.strain_unit, "Gamma": 1.0 / m.tau, "mass": 1.0,
+        "sigma": m.sigma_c, "s2": m.sigma_c**2, "K": m.sigma_c**2, "p_min": 1.0 / m.sigma_c,
+        "dlngdot_dlnt": 1.0,
+    }
+    t = raw.t * m.tau
+    data = {name: ("t", raw.diag[:, col] * scale[name]) for name, col in _DIAG_VARS.items()}
+    data["D"] = ("t", raw.diag[:, fv.DIAG_GAMMA] * m.alpha_reduced * m.sigma_c**2 / m.tau)
+    if protocol != "creep":
+        del data["dlngdot_dlnt"]
+    ds = xr.Dataset(data, coords={"t": t})
+    if raw.snaps.shape[0]:
+        ds = ds.assign_coords(t_snap=raw.snap_times * m.tau, s=raw.grid.x * m.sigma_c)
+        ds["P"] = (("t_snap", "s"), raw.snaps / m.sigma_c)
+    g = raw.grid
+    ds.attrs.update(model.attrs())
+    ds.attrs.update(attrs)
+    ds.attrs.update(
+        protocol=protocol, scheme="fv", solver_version=_solver.SOLVER_VERSION,
+        method="finite volumes (graded mesh, volume-weighted faces, exact theta and delta) + "
+               "Rosenbrock23 (ode23s) with exact tridiagonal+rank-2 Jacobian, PI step control",
+        rtol=raw.rtol, atol=raw.atol, n_cells=g.n_cells, L=g.L * m.sigma_c,
+        h_min=float(g.h.min()) * m.sigma_c, grid_ratio=g.ratio, h_in=g.h_in * m.sigma_c,
+        h_out=g.h_out * m.sigma_c, stop_reason=raw.stop_reason, t_stop=raw.t_stop * m.tau,
+        n_steps=raw.n_steps, n_rejected=raw.n_rejected,
+        err_est=raw.err_est, err_est_description=(
+            "max over accepted steps of the local error estimate in units of the tolerance "
+            "(<= 1 by construction)"),
+        wall_time=wall_time, kernel_time=raw.wall_time,
+    )
+    return annotate(ds)
+
+
+# ----------------------------------------------------------------------------- protocols
+def _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme):
+    model = HLModel(alpha, sigma_c=sigma_c, G0=G0, tau=tau)
+    t_end = check_finite("t_end", t_end, positive=True)
+    rtol = _solver.check_rtol(rtol)
+    if scheme not in _SCHEMES:
+        raise ValueError(f"scheme must be one of {_SCHEMES}, got {scheme!r}")
+    return model, t_end, rtol
+
+
+def _run_fv(model, P_init, grid, *, creep, g_imposed, reinject, t_end, times, snapshots, rtol,
+            run_opts, steady_g=0.0, gamma_floor=None):
+    opts = dict(run_opts)
+    if gamma_floor is not None:
+        opts.setdefault("gamma_floor", gamma_floor)
+    return _solver.integrate(
+        P_init, grid, model.alpha_reduced, creep=creep, g_imposed=g_imposed, reinject=reinject,
+        t_end=t_end / model.tau, times=times / model.tau,
+        snapshot_times=np.asarray(snapshots, dtype=np.float64) / model.tau, rtol=rtol,
+        steady_g=steady_g, **opts)
+
+
+def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None, times=None,
+          scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0,
+          stop_on_steady=True, stop_on_arrest=True, per_decade=50, **options):
+    """Creep: a step stress sigma_ext applied at t = 0 to P0_int shifted by sigma_ext.
+
+    Solves paper Eq. (1) with the stress-control closure Eq. (3), which keeps
+    <s> = sigma_ext.  The initial state is P0(s) = P0_int(s - sigma_ext) with
+    P0_int a zero-mean Gaussian of width ``s_d`` unless ``P0`` (a callable of s,
+    or cell averages on the solver mesh) is given.  Give exactly one of
+    ``sigma_ext`` and ``dsigma = sigma_ext - sigma_y(alpha)``.
+
+    Stopping rules: ``t_end``; steady flow (gdot within ``steady_tol`` of the
+    exact stationary rate for sigma_ext and d ln gdot / d ln t as small, held
+    for a factor ``steady_hold`` in time); arrest (Gamma below ``gamma_floor``
+    and decreasing).  The reason is in ``attrs["stop_reason"]``.
+
+    Returns a Dataset over ``t`` (default: ``per_decade`` log-spaced points per
+    decade from 1e-2 tau to t_end) with gdot, gamma, Gamma, D, dlngdot_dlnt,
+    sigma, mass, s2, K, p_min, and ``P`` over (t_snap, s) at ``snapshots``.
+    """
+    import time as _time
+
+    wall0 = _time.perf_counter()
+    model, t_end, rtol = _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme)
+    sigma_ext, dsigma, sigma_y = _resolve_stress(model, dsigma, sigma_ext)
+    density, s_d = _initial_density(s_d, P0)
+    times = _check_times(times, t_end)
+    if times is None:
+        times = _solver.output_times(t_end / model.tau, per_decade) * model.tau
+    mesh_opts, run_opts = _split_options(options, scheme)
+    sig = sigma_ext / model.sigma_c
+    a = model.alpha_reduced
+    from .stationary import gdot_of_sigma, stationary_state
+
+    g_steady = gdot_of_sigma(a, sig) if sig > 0 else 0.0  # dimensionless
+    attrs = dict(s_d=s_d, sigma_ext=sigma_ext, dsigma=dsigma, sigma_y=sigma_y,
+                 gdot_steady=g_steady * model.rate_unit,
+                 initial_condition="gaussian" if P0 is None else "user")
+    if scheme == "paper":
+        return _paper(model, density, "creep", 0.0, t_end, times, sig, attrs, run_opts | mesh_opts,
+                      wall0)
+    s_scale = (s_d if P0 is None else 0.3) / model.sigma_c
+    Gamma_steady = stationary_state(a, g_steady)["Gamma"] if g_steady > 0 else 0.0
+    hints = _domain_hints(model, density, sig, s_scale, g_steady, Gamma_steady)
+    grid = _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh_opts)
+    P_init, sigma_discrete = _creep_initial(grid, density, sigma_ext)
+    if P0 is not None and not callable(P0):
+        attrs["sigma_ext"] = sigma_discrete * model.sigma_c
+    raw = _run_fv(model, P_init, grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end,
+                  times=times, snapshots=snapshots, rtol=rtol, run_opts=run_opts,
+                  steady_g=g_steady if stop_on_steady else 0.0,
+                  gamma_floor=None if stop_on_arrest else 0.0)
+    return _dataset(raw, model, "creep", attrs, _time.perf_counter() - wall0)
+
+
+def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=None, times=None,
+            scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0, n_out=1000,
+            **options):
+    """Start-up: constant strain rate ``gdot`` from P0_int (centred at 0); output sigma(t).
+
+    Solves paper Eq. (1) at imposed gdot.  Runs to ``strain_end`` (default 5)
+    or ``t_end``; default output: ``n_out`` times uniform in strain.  The
+    Dataset holds sigma, gamma (= gdot t), Gamma, D, mass, s2, K, p_min over t.
+    """
+    import time as _time
+
+    wall0 = _time.perf_counter()
+    gdot = check_finite("gdot", gdot, positive=True)
+    if strain_end is not None and t_end is not None:
+        raise ValueError("give at most one of strain_end and t_end")
+    if t_end is None:
+        strain_end = check_finite("strain_end", 5.0 if strain_end is None else strain_end,
+                                  positive=True)
+        t_end = strain_end / gdot
+    model, t_end, rtol = _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme)
+    density, s_d = _initial_density(s_d, P0)
+    times = _check_times(times, t_end)
+    if times is None:
+        times = np.linspace(0.0, t_end, n_out + 1)[1:]
+    mesh_opts, run_opts = _split_options(options, scheme)
+    a = model.alpha_reduced
+    g = gdot / model.rate_unit
+    attrs = dict(s_d=s_d, gdot=gdot, initial_condition="gaussian" if P0 is None else "user")
+    if model.alpha_reduced < 0.5:
+        from .stationary import stationary_state, yield_stress
+
+        attrs["sigma_y"] = yield_stress(model.alpha, sigma_c=model.sigma_c)
+        attrs["sigma_steady"] = stationary_state(a, g)["sigma"] * model.sigma_c
+    if scheme == "paper":
+        return _paper(model, density, "startup", g, t_end, times, 0.0, attrs,
+                      run_opts | mesh_opts, wall0)
+    s_scale = (s_d if P0 is None else 0.3) / model.sigma_c
+    from .stationary import stationary_state
+
+    hints = _domain_hints(model, density, 0.0, s_scale, g, stationary_state(a, g)["Gamma"])
+    grid = _solver.default_grid(a, rtol, s_d=s_scale, center=0.0, **hints, **mesh_opts)
+    P_init = cell_averages(grid, density, sigma_c=model.sigma_c)
+    raw = _run_fv(model, P_init, grid, creep=False, g_imposed=g, reinject=True, t_end=t_end,
+                  times=times, snapshots=snapshots, rtol=rtol, run_opts=run_opts, gamma_floor=0.0)
+    ds = _dataset(raw, model, "startup", attrs, _time.perf_counter() - wall0)
+    ds["gdot"] = ("t", np.full(ds.sizes["t"], gdot))
+    return annotate(ds)
+
+
+def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None,
+                     times=None, P0=None, sigma_c=1.0, G0=1.0, tau=1.0, per_decade=50,
+                     **options):
+    """First-activation split (paper Eqs. 4-5) beside the full creep solution.
+
+    P_q (sites never activated) obeys Eq. (4): advection with gdot_q and
+    diffusion with D_q, both from P_q alone, and the sink, but no re-injection;
+    P_a (activated once) receives Gamma_q delta and never yields again, so it does
+    not feed back: gdot_q needs P_q only, and mass_q = int P_q is the fraction of
+    sites never activated (1 - mass_q is the mass of P_a).
+    Returns gdot (full model), gdot_q, Gamma, Gamma_q, mass_q over t.
+    """
+    import time as _time
+
+    wall0 = _time.perf_counter()
+    full = creep(alpha, s_d, dsigma=dsigma, sigma_ext=sigma_ext, t_end=t_end, rtol=rtol,
+                 times=times, P0=P0, sigma_c=sigma_c, G0=G0, tau=tau, per_decade=per_decade,
+                 stop_on_steady=False, **options)
+    model, t_end, rtol = _common(alpha, sigma_c, G0, tau, t_end, rtol, "fv")
+    sig = full.attrs["sigma_ext"] / model.sigma_c
+    mesh_opts, run_opts = _split_options(options, "fv")
+    density, s_d_ = _initial_density(s_d, P0)
+    s_scale = (s_d_ if P0 is None else 0.3) / model.sigma_c
+    a = model.alpha_reduced
+    g_steady = full.attrs["gdot_steady"] / model.rate_unit
+    from .stationary import stationary_state
+
+    Gamma_steady = stationary_state(a, g_steady)["Gamma"] if g_steady > 0 else 0.0
+    hints = _domain_hints(model, density, sig, s_scale, g_steady, Gamma_steady)
+    grid = _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh_opts)
+    P_init, _ = _creep_initial(grid, density, full.attrs["sigma_ext"])
+    # P_q always dies out (gdot_q -> 0); stop once its activity is negligible
+    raw_q = _run_fv(model, P_init, grid, creep=True, g_imposed=0.0, reinject=False, t_end=t_end,
+                    times=full.t.values, snapshots=(), rtol=rtol, run_opts=run_opts,
+                    gamma_floor=None)
+    q = _dataset(raw_q, model, "creep", {}, 0.0)
+    out = xr.Dataset({
+        "gdot": full.gdot, "Gamma": full.Gamma,
+        "gdot_q": q.gdot.reindex(t=full.t), "Gamma_q": q.Gamma.reindex(t=full.t),
+        "mass_q": q.mass.reindex(t=full.t),
+    })
+    out.attrs.update(full.attrs)
+    out.attrs.update(protocol="first_activation", stop_reason_q=raw_q.stop_reason,
+                     n_steps_q=raw_q.n_steps, wall_time=_time.perf_counter() - wall0)
+    for name in ("gdot_q", "Gamma_q", "mass_q"):
+        out[name].attrs = {}
+    return annotate(out)
+
+
+def _paper(model, density, protocol, g, t_end, times, sig, attrs, opts, wall0):
+    """Run the paper's explicit scheme and wrap it like the default solver's output."""
+    import time as _time
+
+    from .paper_scheme import run_paper_scheme
+
+    def P0(s):  # dimensionless stress -> density in the same units
+        return density(s * model.sigma_c - (sig * model.sigma_c if protocol == "creep" else 0.0)) \
+            * model.sigma_c
+
+    r = run_paper_scheme(model.alpha_reduced, P0, protocol=protocol,
+                         gdot=g if protocol == "startup" else None, t_end=t_end / model.tau,
+                         times=times / model.tau, **opts)
+    m = model
+    ds = xr.Dataset(
+        {"gdot": ("t", np.asarray(r["gdot"]) * m.rate_unit),
+         "gamma": ("t", np.asarray(r["gamma"]) * m.strain_unit),
+         "Gamma": ("t", np.asarray(r["Gamma"]) / m.tau),
+         "D": ("t", np.asarray(r["D"]) * m.sigma_c**2 / m.tau),
+         "sigma": ("t", np.asarray(r["sigma"]) * m.sigma_c),
+         "mass": ("t", np.asarray(r["mass"]))},
+        coords={"t": np.asarray(r["t"]) * m.tau})
+    ds.attrs.update(model.attrs())
+    ds.attrs.update(attrs)
+    ds.attrs.update(
+        protocol=protocol, scheme="paper",
+        method="explicit Euler, uniform periodic grid, central differences, tanh theta, "
+               "normalised Gaussian delta (paper supplement)",
+        N=int(r["N"]), dt=float(r["dt"]) * m.tau, L=float(r["L"]) * m.sigma_c,
+        xi1=float(r["xi1"]) * m.sigma_c, xi2=float(r["xi2"]) / m.sigma_c,
+        n_steps=int(r["n_steps"]), stop_reason="t_end", t_stop=t_end,
+        kernel_time=float(r["wall_time"]), wall_time=_time.perf_counter() - wall0)
+    return annotate(ds)
