@@ -1,0 +1,266 @@
+"""The paper's explicit scheme, as a baseline (``scheme="paper"``).
+
+Liu, Martens & Barrat, PRL 120, 028004 (2018), supplement, section "Numerical
+Implementation": the Hébraud–Lequeux model of the main text, Eqs. (1)-(3),
+
+    dP/dt = -G0 gdot dP/ds - (1/tau) theta(|s|-sigma_c) P + Gamma delta(s) + D d2P/ds2
+    Gamma = (1/tau) int_{|s|>sigma_c} P ds,  D = alpha Gamma,
+    gdot  = 1/(G0 tau) int_{|s|>sigma_c} s P ds   (stress control / creep),
+
+is solved by forward Euler on a uniform periodic grid ``s_i = -L + i ds``,
+``ds = 2L/N`` (the paper: ``L = 5``, ``N = 8192``, ``dt = 1e-5``), with the
+centred finite differences of the supplement (the formulas labelled ``1std``,
+``2std``, ``evol``; Eqs. (S6)-(S8) counting the supplement's equations from
+(S1)); see :mod:`hlcreep.kernels.paper` for the stencil.
+
+Choices the paper leaves open (all recorded in the returned dict):
+
+* ``theta_i = [tanh(-xi2 (s_i + sigma_c)) + tanh(xi2 (s_i - sigma_c)) + 2] / 2``
+  as printed; ``xi2`` defaults to ``1/(2 ds)`` (a step about two cells wide,
+  shrinking with the grid).
+* ``delta_i ∝ exp(-s_i**2 / xi1**2)`` as printed, but **normalised discretely**
+  (``ds * sum(delta_i) = 1``): the printed prefactor ``1/(xi1 sqrt(2 pi))``
+  gives total weight ``1/sqrt(2)`` and would destroy mass. ``xi1`` defaults to
+  ``2 ds``. With this normalisation the discrete operator conserves mass to
+  round-off; the grid is built exactly antisymmetric (``s_{N-i} = -s_i``) so
+  the source is stress-neutral and ``<s>`` is conserved up to the (tiny)
+  periodic wrap-around flux.
+* ``reinject=False`` gives the first-activation variant, main text Eq. (4):
+  the source is dropped, ``P`` is ``P_q`` and ``Gamma``, ``D``, ``gdot`` are
+  computed from ``P_q`` alone (``gdot_q``, ``D_q``); the mass decays.
+  (``P_a`` of Eq. (5) is not evolved: its mass is ``1 - mass``.)
+
+Stability: the scheme is refused before the start when
+``dt > ds**2 / (2 D0)`` with ``D0 = alpha Gamma(P0)``, and stopped (with a
+:class:`PaperSchemeError`, a ``RuntimeError``) at the first step where
+``D(t) > ds**2 / (2 dt)``, or on blow-up (NaN/Inf, mass outside [0.5, 2] with
+re-injection, or ``min P < -1e-3 max P``; the sign check runs every 16 steps).
+The centred advection term is only weakly stable (``g**2 dt <= 2 D``); that
+is not guarded separately, the sign/blow-up checks catch its consequences.
+
+This scheme is the baseline for comparison, not the product: the smoothing
+widths are a model error, and ``dt`` is bound by ``ds**2``.
+"""
+
+import math
+import time
+
+import numpy as np
+
+from .kernels import paper as _k
+
+__all__ = ["run_paper_scheme", "paper_stability_limit", "paper_grid", "PaperSchemeError"]
+
+
+class PaperSchemeError(RuntimeError):
+    """Run stopped by the stability guard or the blow-up check.
+
+    ``.result`` holds the dict of what was computed up to ``.t_reached``
+    (outputs after that are NaN); ``.status`` is the kernel status code.
+    """
+
+    def __init__(self, msg, status, t_reached, result):
+        super().__init__(msg)
+        self.status = status
+        self.t_reached = t_reached
+        self.result = result
+
+
+def paper_stability_limit(ds, D):
+    """Largest stable ``dt`` of the explicit diffusion step: ``ds**2 / (2 D)``.
+
+    Returns ``inf`` for ``D <= 0``.
+    """
+    ds = float(ds)
+    D = float(D)
+    if D <= 0.0:
+        return math.inf
+    return ds * ds / (2.0 * D)
+
+
+def paper_grid(N, L, xi1, xi2, sigma_c):
+    """Grid and smoothed coefficients ``(s, ds, theta, delta)`` of the scheme.
+
+    ``s_i = (i - N/2) ds = -L + i ds`` (exactly antisymmetric); ``theta_i`` the
+    printed tanh step; ``delta_i ∝ exp(-s_i**2/xi1**2)`` with ``ds sum delta = 1``.
+    """
+    ds = 2.0 * L / N
+    s = (np.arange(N, dtype=np.float64) - 0.5 * N) * ds
+    theta = 0.5 * (np.tanh(-xi2 * (s + sigma_c)) + np.tanh(xi2 * (s - sigma_c)) + 2.0)
+    delta = np.exp(-(s / xi1) ** 2)
+    delta /= ds * delta.sum()
+    return s, ds, theta, delta
+
+
+def _pos_finite(name, x):
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a real number, got {x!r}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"{name} must be finite and > 0, got {x!r}")
+    return x
+
+
+def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
+                     N=8192, dt=1e-5, L=5.0, xi1=None, xi2=None, sigma_c=1.0,
+                     G0=1.0, tau=1.0, reinject=True):
+    """Run the paper's explicit Euler scheme (see the module docstring).
+
+    Parameters
+    ----------
+    alpha : float
+        Mechanical coupling, ``D = alpha Gamma`` (``>= 0``).
+    P0 : callable
+        ``P0(s) -> density`` (vectorised); evaluated on the grid and normalised
+        to unit discrete mass ``ds * sum(P)``. Negative, NaN/Inf values or zero
+        mass are refused.
+    protocol : {"creep", "startup"}
+        Stress control (``gdot`` from Eq. (3), ``<s>`` fixed by ``P0``) or rate
+        control (``gdot`` imposed, then required).
+    t_end : float
+        Final time; the run takes ``ceil(t_end/dt)`` steps (``round`` when
+        ``t_end/dt`` is an integer to round-off).
+    times : array_like
+        Non-decreasing output times in ``(0, t_end]``; quantities are linearly
+        interpolated between the two steps that bracket each time.
+    N, dt, L : grid size (int >= 16), time step, half-width of ``[-L, L)``.
+    xi1, xi2 : float, optional
+        Source width and step steepness; defaults ``2 ds`` and ``1/(2 ds)``.
+    sigma_c, G0, tau : threshold, modulus, yield time.
+    reinject : bool
+        False: first-activation variant (Eq. 4), no source.
+
+    Returns
+    -------
+    dict with arrays ``t, gdot, gamma, Gamma, D, sigma, mass`` (at ``times``),
+    the final ``P`` and ``s``, and ``n_steps``, ``wall_time`` (kernel call only,
+    compilation excluded), ``N``, ``dt``, ``L``, ``ds``, ``xi1``, ``xi2``,
+    ``status`` and the other run parameters.
+
+    Raises
+    ------
+    ValueError
+        Invalid input, or ``dt > ds**2/(2 alpha Gamma(P0))`` (stability).
+    PaperSchemeError (a RuntimeError)
+        Stability violated during the run, or blow-up.
+    """
+    # ---- validation ------------------------------------------------------
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)):
+        raise ValueError(f"N must be an int >= 16, got {N!r}")
+    N = int(N)
+    if N < 16:
+        raise ValueError(f"N must be an int >= 16, got {N}")
+    dt = _pos_finite("dt", dt)
+    L = _pos_finite("L", L)
+    sigma_c = _pos_finite("sigma_c", sigma_c)
+    if not L > sigma_c:
+        raise ValueError(f"L must exceed sigma_c (L={L!r}, sigma_c={sigma_c!r})")
+    G0 = _pos_finite("G0", G0)
+    tau = _pos_finite("tau", tau)
+    try:
+        alpha = float(alpha)
+    except (TypeError, ValueError):
+        raise ValueError(f"alpha must be a real number, got {alpha!r}") from None
+    if not (math.isfinite(alpha) and alpha >= 0.0):
+        raise ValueError(f"alpha must be finite and >= 0, got {alpha!r}")
+    t_end = _pos_finite("t_end", t_end)
+    ds = 2.0 * L / N
+    xi1 = 2.0 * ds if xi1 is None else _pos_finite("xi1", xi1)
+    xi2 = 1.0 / (2.0 * ds) if xi2 is None else _pos_finite("xi2", xi2)
+    if protocol == "creep":
+        if gdot is not None:
+            raise ValueError("gdot must be None for protocol='creep' (it is computed)")
+        is_creep, gdot_imp = 1, 0.0
+    elif protocol == "startup":
+        if gdot is None:
+            raise ValueError("gdot is required for protocol='startup'")
+        try:
+            gdot_imp = float(gdot)
+        except (TypeError, ValueError):
+            raise ValueError(f"gdot must be a real number, got {gdot!r}") from None
+        if not math.isfinite(gdot_imp):
+            raise ValueError(f"gdot must be finite, got {gdot!r}")
+        is_creep = 0
+    else:
+        raise ValueError(f"protocol must be 'creep' or 'startup', got {protocol!r}")
+    t_out = np.array(times, dtype=np.float64).ravel()
+    if t_out.size == 0:
+        raise ValueError("times must not be empty")
+    if not np.all(np.isfinite(t_out)):
+        raise ValueError("times must be finite")
+    if np.any(t_out <= 0.0) or np.any(t_out > t_end):
+        raise ValueError(f"times must lie in (0, t_end] = (0, {t_end!r}]")
+    if np.any(np.diff(t_out) < 0.0):
+        raise ValueError("times must be sorted (non-decreasing)")
+    if not callable(P0):
+        raise ValueError("P0 must be a callable P0(s) -> density")
+
+    # ---- grid, coefficients, initial state -------------------------------
+    s, ds, theta, delta = paper_grid(N, L, xi1, xi2, sigma_c)
+    stheta = s * theta
+    P = np.array(P0(s), dtype=np.float64)
+    if P.shape != s.shape:
+        raise ValueError(f"P0(s) must return an array of shape {s.shape}, got {P.shape}")
+    if not np.all(np.isfinite(P)):
+        raise ValueError("P0 has NaN or Inf values on the grid")
+    if np.any(P < 0.0):
+        raise ValueError("P0 has negative values on the grid")
+    mass0 = ds * P.sum()
+    if not mass0 > 0.0:
+        raise ValueError("P0 has zero mass on the grid")
+    P /= mass0
+    P = np.ascontiguousarray(P)
+
+    st0, _, _, _ = _k.functionals(P, theta, stheta, s)
+    Gamma0 = ds * st0 / tau
+    D0 = alpha * Gamma0
+    dt_lim = paper_stability_limit(ds, D0)
+    if dt > dt_lim:
+        raise ValueError(
+            f"explicit-scheme stability violated before the start: dt={dt:.6g} > "
+            f"ds^2/(2 D0) = {dt_lim:.6g} with ds={ds:.6g}, D0 = alpha*Gamma(P0) = {D0:.6g}"
+        )
+
+    n_steps = int(round(t_end / dt))
+    if n_steps * dt < t_end * (1.0 - 1e-12):
+        n_steps = int(math.ceil(t_end / dt))
+    n_steps = max(n_steps, 1)
+
+    K = t_out.size
+    outs = [np.full(K, np.nan) for _ in range(6)]
+
+    if not _k.run_explicit.signatures:        # compile / load from cache, untimed
+        _k.run_explicit(P.copy(), s, theta, stheta, delta, ds, dt, 0, t_out[:0],
+                        alpha, tau, G0, is_creep, gdot_imp, int(bool(reinject)),
+                        *[o[:0] for o in outs])
+    w0 = time.perf_counter()
+    status, n_done, t_reached = _k.run_explicit(
+        P, s, theta, stheta, delta, ds, dt, n_steps, t_out, alpha, tau, G0,
+        is_creep, gdot_imp, int(bool(reinject)), *outs)
+    wall = time.perf_counter() - w0
+
+    res = dict(
+        t=t_out, gdot=outs[0], gamma=outs[1], Gamma=outs[2], D=outs[3],
+        sigma=outs[4], mass=outs[5], P=P, s=s,
+        n_steps=int(n_done), wall_time=wall, N=N, dt=dt, L=L, ds=ds,
+        xi1=xi1, xi2=xi2, status=int(status), t_reached=float(t_reached),
+        scheme="paper", protocol=protocol, alpha=alpha,
+        gdot_imposed=(gdot_imp if not is_creep else None), sigma_c=sigma_c,
+        G0=G0, tau=tau, reinject=bool(reinject), t_end=t_end,
+        dt_stability_limit0=dt_lim,
+    )
+    if status == _k.STATUS_UNSTABLE:
+        D_now = alpha * ds * _k.functionals(P, theta, stheta, s)[0] / tau
+        raise PaperSchemeError(
+            f"explicit-scheme stability violated at t={t_reached:.6g} (step {n_done}): "
+            f"D={D_now:.6g} > ds^2/(2 dt) = {ds * ds / (2 * dt):.6g} "
+            f"(dt={dt:.6g}, ds={ds:.6g}); reduce dt or coarsen the grid",
+            status, t_reached, res)
+    if status == _k.STATUS_BLOWUP:
+        raise PaperSchemeError(
+            f"explicit scheme blew up at t={t_reached:.6g} (step {n_done}): NaN/Inf, "
+            f"mass outside [{_k.MASS_MIN}, {_k.MASS_MAX}] or min P < -{_k.NEG_TOL} max P "
+            f"(dt={dt:.6g}, ds={ds:.6g})",
+            status, t_reached, res)
+    return res
