@@ -213,7 +213,7 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
     P = np.ascontiguousarray(P)
 
     st0, _, _, _ = _k.functionals(P, theta, stheta, s)
-    Gamma0 = ds * st0 / tau
+    Gamma0 = ds * st0 * (1.0 / tau)   # the kernel's exact arithmetic
     D0 = alpha * Gamma0
     dt_lim = paper_stability_limit(ds, D0)
     if dt > dt_lim:
@@ -259,7 +259,7 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
             status, t_reached, res)
     if status == _k.STATUS_BLOWUP:
         raise PaperSchemeError(
-            f"explicit scheme blew up at t={t_reached:.6g} (step {n_done}): NaN/Inf, "
+            f"explicit scheme blew up in the step after t={t_reached:.6g} (step {n_done}): NaN/Inf, "
             f"mass outside [{_k.MASS_MIN}, {_k.MASS_MAX}] or min P < -{_k.NEG_TOL} max P "
             f"(dt={dt:.6g}, ds={ds:.6g})",
             status, t_reached, res)

@@ -30,10 +30,15 @@ g/(2 ds))``, ``b = 1 - 2 dt D / ds**2``, ``q = dt / tau``, ``src = dt Gamma``
 (``0`` when ``reinject == 0``); algebraically identical to (S8).
 
 The functionals of the *new* state (``sum theta P``, ``sum theta s P``,
-``sum P``, ``sum s P``) are accumulated in the same step, right after the
-stencil sweep while the data are hot, with four independent partial sums
-(no ``fastmath``: NaN/Inf propagate and are detected). The whole time loop is
-compiled; the only allocation is one work buffer per call.
+``sum P``, ``sum s P``) are accumulated in the same step, in one sweep right
+after the stencil sweep while the data are still in cache, with four
+interleaved partial sums (no ``fastmath``: NaN/Inf propagate and are
+detected). Measured at N = 8192 on one core: one fully fused loop (stencil and
+the four reductions together) 16 us/step, because the serial reductions stop
+the stencil from vectorising; stencil sweep + 4-way-unrolled reduction sweep
+10.6 us/step (stencil alone 4.5 us); the complete kernel, guards and outputs
+included, 12-13 us/step. The whole time loop is compiled; the only allocation
+is one work buffer per call.
 
 Status codes returned by :func:`run_explicit`:
 ``STATUS_OK`` (0), ``STATUS_UNSTABLE`` (1: ``dt > ds**2 / (2 D)`` at the start
