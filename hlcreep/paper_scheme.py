@@ -251,7 +251,7 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
         dt_stability_limit0=dt_lim,
     )
     if status == _k.STATUS_UNSTABLE:
-        D_now = alpha * ds * _k.functionals(P, theta, stheta, s)[0] / tau
+        D_now = alpha * (ds * _k.functionals(P, theta, stheta, s)[0] * (1.0 / tau))
         raise PaperSchemeError(
             f"explicit-scheme stability violated at t={t_reached:.6g} (step {n_done}): "
             f"D={D_now:.6g} > ds^2/(2 dt) = {ds * ds / (2 * dt):.6g} "
@@ -259,8 +259,8 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
             status, t_reached, res)
     if status == _k.STATUS_BLOWUP:
         raise PaperSchemeError(
-            f"explicit scheme blew up in the step after t={t_reached:.6g} (step {n_done}): NaN/Inf, "
-            f"mass outside [{_k.MASS_MIN}, {_k.MASS_MAX}] or min P < -{_k.NEG_TOL} max P "
+            f"explicit scheme blew up in the step after t={t_reached:.6g} (step {n_done}): "
+            f"NaN/Inf, mass outside [{_k.MASS_MIN}, {_k.MASS_MAX}] or min P < -{_k.NEG_TOL} max P "
             f"(dt={dt:.6g}, ds={ds:.6g})",
             status, t_reached, res)
     return res

@@ -152,19 +152,22 @@ def test_smoothing_overrides_recorded():
 
 
 # ------------------------------------------------------------------------ guards
-def test_precheck_exactly_at_stability_limit():
+@pytest.mark.parametrize("tau", [1.0, 0.7])
+def test_precheck_exactly_at_stability_limit(tau):
     P0 = gauss(0.0, 1.0)  # broad: Gamma(P0) large and initially decreasing
     N, alpha = 256, 0.45
-    ds, D0 = discrete_D0(alpha, P0, N)
+    ds, D0 = discrete_D0(alpha, P0, N, tau=tau)
     lim = paper_stability_limit(ds, D0)
-    assert lim == ds**2 / (2 * D0)
+    assert lim == pytest.approx(ds**2 / (2 * D0), rel=1e-14)
     dt_ok = lim * (1 - 1e-9)
-    r = run_paper_scheme(alpha, P0, t_end=3 * dt_ok, times=[3 * dt_ok], N=N, dt=dt_ok)
+    r = run_paper_scheme(alpha, P0, t_end=3 * dt_ok, times=[3 * dt_ok], N=N, dt=dt_ok,
+                         tau=tau)
     assert r["status"] == 0 and r["n_steps"] == 3
-    assert r["dt_stability_limit0"] == lim
+    assert r["dt_stability_limit0"] == pytest.approx(lim, rel=1e-14)
     dt_bad = lim * (1 + 1e-9)
     with pytest.raises(ValueError, match="stability") as ei:
-        run_paper_scheme(alpha, P0, t_end=3 * dt_bad, times=[3 * dt_bad], N=N, dt=dt_bad)
+        run_paper_scheme(alpha, P0, t_end=3 * dt_bad, times=[3 * dt_bad], N=N, dt=dt_bad,
+                         tau=tau)
     msg = str(ei.value)
     assert "dt=" in msg and "ds=" in msg and "D0" in msg
 
@@ -182,8 +185,13 @@ def test_midrun_instability_raises():
     res = e.result
     reached = res["t"] <= e.t_reached
     assert np.all(np.isfinite(res["gdot"][reached])) and np.all(np.isnan(res["gdot"][~reached]))
-    # the last accepted state is the first at which D exceeds the limit
-    assert res["D"][reached][-1] <= ds**2 / (2 * dt) * (1 + 1e-9)
+    # outputs before the stop are within the limit; the returned state is the
+    # first one whose D exceeds it (that step was not taken)
+    lim_D = ds**2 / (2 * dt)
+    assert np.all(res["D"][res["t"] <= e.t_reached - dt] <= lim_D)
+    s, _, theta, _ = paper_grid(N, 5.0, 2 * ds, 1 / (2 * ds), 1.0)
+    D_end = ALPHA * ds * kp.functionals(res["P"], theta, s * theta, s)[0]
+    assert D_end > lim_D and res["n_steps"] == round(e.t_reached / dt)
 
 
 def test_blowup_raises():
