@@ -7,12 +7,18 @@
 #
 # The default profile (workflow/profiles/default) is picked up automatically.
 
+import os
+
 from snakemake.utils import min_version
 
 min_version("9.0")
 
 
-configfile: "config/config.yaml"
+# The paper's config, unless --configfile is given: then that file *replaces* it
+# (Snakemake would otherwise deep-merge the two and run the paper's scenes too).
+if not workflow.overwrite_configfiles:
+
+    configfile: os.path.join(workflow.basedir, "config", "config.yaml")
 
 
 include: "workflow/rules/common.smk"

@@ -22,7 +22,7 @@ flow_curve:
   gdot: {log10_start: -5.0, log10_stop: 0.0, log10_step: 0.5}
 
 analysis:
-  min_points: 3
+  min_points: 4
 
 scenes:
   fig1a:
@@ -63,4 +63,4 @@ scenes:
       - protocol: startup
         alpha: [0.2]
         s_d: [0.26]
-        gdot: {log10_start: -2.0, log10_stop: -1.0, log10_step: 0.5}
+        gdot: {log10_start: -2.0, log10_stop: -0.5, log10_step: 0.5}

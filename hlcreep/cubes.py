@@ -46,6 +46,7 @@ COORD_ATTRS = {
     },
     "gdot": {"long_name": "imposed strain rate", "units": "1/tau"},
     "t": {"long_name": "time", "units": "tau"},
+    "gamma": {"long_name": "accumulated strain gdot*t (start-up)", "units": "1"},
 }
 
 #: run attributes that describe one run, not the cube: always stored as variables
@@ -139,6 +140,12 @@ def combine_runs(
     for p in paths:
         with xr.open_dataset(p, engine="netcdf4") as ds:
             ds = ds.load()
+        if sample_dim not in ds.dims:
+            # e.g. start-up runs on the shared strain grid: make gamma the dimension
+            if sample_dim not in ds.variables or ds[sample_dim].ndim != 1:
+                raise KeyError(f"{p}: run file has no sample dimension {sample_dim!r}")
+            old = ds[sample_dim].dims[0]
+            ds = ds.set_coords(sample_dim).swap_dims({old: sample_dim}).reset_coords(old)
         key = []
         for dim in param_dims:
             if dim not in ds.attrs:
@@ -163,6 +170,8 @@ def combine_runs(
     var_attrs, skipped = {}, set()
     for _, ds, _ in runs:
         for name, var in ds.data_vars.items():
+            if name in param_dims:  # e.g. the constant gdot series of a start-up run
+                continue
             if var.dims == (sample_dim,) and var.dtype.kind in "fiub":
                 var_attrs.setdefault(name, dict(var.attrs))
             elif var.dims == ():

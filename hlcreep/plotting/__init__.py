@@ -29,12 +29,12 @@ SCENE_FUNCTIONS = {
 }
 
 
-def plot_scene(scene, **datasets):
-    """Dispatch to ``hlcreep.plotting.<module>.plot_<scene>``."""
+def plot_scene(name, /, **kwargs):
+    """Dispatch to ``hlcreep.plotting.<module>.plot_<name>(**kwargs)``."""
     from importlib import import_module
 
-    mod = import_module(f"{__name__}.{SCENE_FUNCTIONS[scene]}")
-    return getattr(mod, f"plot_{scene}")(**datasets)
+    mod = import_module(f"{__name__}.{SCENE_FUNCTIONS[name]}")
+    return getattr(mod, f"plot_{name}")(**kwargs)
 
 
 __all__ = ["SCENE_FUNCTIONS", "plot_scene", "save_figure"]

@@ -25,7 +25,7 @@ LABEL = {
     "sigma": r"$\sigma\ [\sigma_c]$",
     "s_d": r"$s_d\ [\sigma_c]$",
     "s_d_norm": r"$s_d/(\sigma_c-\sigma_y)$",
-    "sigma_yS": r"$\sigma^S_y-\sigma_y\ [\sigma_c]$",
+    "sigma_y_s": r"$\sigma^S_y-\sigma_y\ [\sigma_c]$",
 }
 
 

@@ -137,9 +137,9 @@ def plot_figS1b(creep, scene, fits=None, **_):
     fig, ax = figure((4.8, 3.8))
     n = _curves(ax, creep, pts, r"$\sigma^{{\rm ext}}-\sigma_y={:.2f}$")
     title = rf"$\alpha={a:g}$, $s_d={s:g}$"
-    if fits is not None and has_point(fits, alpha=a, s_d=s) and "sigma_yS" in fits:
+    if fits is not None and has_point(fits, alpha=a, s_d=s) and "sigma_y_s" in fits:
         f = sel(fits, alpha=a, s_d=s)
-        v = float(f["sigma_yS"]) - float(f["sigma_y"])
+        v = float(f["sigma_y_s"]) - float(f["sigma_y"])
         if np.isfinite(v):
             title += rf"; fit: $\sigma^S_y\approx{v:.3f}+\sigma_y$"
     ax.set_title(title, fontsize=9)

@@ -1,8 +1,8 @@
 """Fluidisation time and static yield stress: fig2a, fig2c, fig2d, figX_static_yield.
 
 Inputs: ``creep_features`` (tau_f, outcome over alpha, s_d, dsigma) and ``fits``
-(over alpha, s_d: beta, beta_s, sigma_yS with errors and the bracket
-sigma_yS_lo..sigma_yS_hi, sigma_y). Arrested runs have tau_f = +inf and are not drawn.
+(over alpha, s_d: beta, beta_s, sigma_y_s with errors and the bracket
+sigma_y_s_lo..sigma_y_s_hi, sigma_y). Arrested runs have tau_f = +inf and are not drawn.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def plot_fig2c(creep_features, fits, scene, **_):
     for i, s in enumerate(values(scene, "s_d", "creep")):
         d, tf = _tau_f_points(creep_features, a, s, values(scene, "dsigma", "creep"))
         sy = _fit_value(fits, "sigma_y", a, s)
-        syS = _fit_value(fits, "sigma_yS", a, s)
+        syS = _fit_value(fits, "sigma_y_s", a, s)
         if not d.size or not np.isfinite(syS):
             continue
         x, y = positive(sy + d - syS, tf)
@@ -129,7 +129,7 @@ def plot_fig2c(creep_features, fits, scene, **_):
     return fig
 
 
-def _static_yield(ax, fits, scene, *, bracket=False, filled=False, name="sigma_yS"):
+def _static_yield(ax, fits, scene, *, bracket=False, filled=False, name="sigma_y_s"):
     n = 0
     for k, a in enumerate(values(scene, "alpha", "creep")):
         xs, ys, es, lo, hi = [], [], [], [], []
@@ -168,7 +168,7 @@ def plot_fig2d(fits, scene, **_):
     fig, ax = figure((4.8, 3.8))
     n = _static_yield(ax, fits, scene)
     ax.set_xlabel(LABEL["s_d_norm"])
-    ax.set_ylabel(LABEL["sigma_yS"])
+    ax.set_ylabel(LABEL["sigma_y_s"])
     ax.axhline(0, color="0.7", lw=0.5)
     if n:
         ax.legend(fontsize=7, loc="lower left", frameon=False)
@@ -185,7 +185,7 @@ def plot_figX_static_yield(fits, scene, creep_features=None, **_):
     fig, ax = figure((5.2, 4.0))
     n = _static_yield(ax, fits, scene, bracket=True)
     ax.set_xlabel(LABEL["s_d_norm"])
-    ax.set_ylabel(LABEL["sigma_yS"])
+    ax.set_ylabel(LABEL["sigma_y_s"])
     ax.axhline(0, color="0.7", lw=0.5)
     # s_d -> 0: sigma_y^S -> sigma_c, i.e. sigma_y^S - sigma_y -> 1 - sigma_y (per alpha)
     for k, a in enumerate(values(scene, "alpha", "creep")):

@@ -88,8 +88,8 @@ def plot_figS2c(startup_features, fits, scene, **_):
         color = f"C{i % 10}"
         ins.semilogx(xs, so, mk, ms=2.5, mfc="none", color=color)
         soS = np.nan
-        if fits is not None and "sigma_oS" in fits and has_point(fits, alpha=a, s_d=s):
-            soS = float(sel(fits, alpha=a, s_d=s)["sigma_oS"])
+        if fits is not None and "sigma_o_s" in fits and has_point(fits, alpha=a, s_d=s):
+            soS = float(sel(fits, alpha=a, s_d=s)["sigma_o_s"])
         if np.isfinite(soS):
             ok = so - soS > 0
             ax.loglog(xs[ok], (so - soS)[ok], mk, ms=4, mfc="none", color=color,
@@ -117,9 +117,9 @@ def plot_figS2d(fits, scene, **_):
                       if sw["protocol"] == "startup"]}
     n = 0
     if crp["sweeps"]:
-        n += _static_yield(ax, fits, crp, name="sigma_yS")
-    if sup["sweeps"] and "sigma_oS" in fits:
-        n += _static_yield(ax, fits, sup, name="sigma_oS", filled=True)
+        n += _static_yield(ax, fits, crp, name="sigma_y_s")
+    if sup["sweeps"] and "sigma_o_s" in fits:
+        n += _static_yield(ax, fits, sup, name="sigma_o_s", filled=True)
     ax.set_xlabel(LABEL["s_d_norm"])
     ax.set_ylabel(r"$\sigma^S_y-\sigma_y$ (open), $\sigma^S_o-\sigma_y$ (filled) $[\sigma_c]$")
     ax.axhline(0, color="0.7", lw=0.5)

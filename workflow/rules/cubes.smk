@@ -3,7 +3,7 @@
 CUBE_DIMS = {
     "creep": (["alpha", "s_d", "dsigma"], "t"),
     "first_activation": (["alpha", "s_d", "dsigma"], "t"),
-    "startup": (["alpha", "s_d", "gdot"], "t"),
+    "startup": (["alpha", "s_d", "gdot"], "gamma"),  # runs share the strain grid
     "flow_curve": (["alpha"], "gdot"),
 }
 

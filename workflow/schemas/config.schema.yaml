@@ -130,7 +130,7 @@ properties:
     type: object
     additionalProperties: false
     properties:
-      min_points: {type: integer, minimum: 2}
+      min_points: {type: integer, minimum: 4, description: "3-parameter fits need >= 4 points"}
   scenes:
     type: object
     minProperties: 1

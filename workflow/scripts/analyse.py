@@ -51,29 +51,63 @@ def main(log):
         finish(out, cube.attrs)
     elif smk.rule == "startup_features":
         cube = load(smk.input[0])
-        out = analysis.overshoot(cube)
-        if isinstance(out, xr.DataArray):
-            out = out.to_dataset(name="sigma_o")
-        out["was_run"] = cube["was_run"]
-        finish(out, cube.attrs)
+        finish(startup_features(cube, analysis), cube.attrs)
     elif smk.rule == "fits":
         parts = []
         src_attrs = {}
+        mp = int(smk.params.min_points)
         if "creep_features" in smk.input.keys():
             feat = load(smk.input.creep_features)
             src_attrs = feat.attrs
-            parts.append(analysis.fit_beta(feat, min_points=smk.params.min_points))
-            parts.append(analysis.fit_static_yield(feat, min_points=smk.params.min_points))
+            # sigma_y(alpha) from the runs (exact stationary solution, one value per alpha)
             sy = feat["sigma_y"].max(dim=[d for d in feat["sigma_y"].dims if d != "alpha"])
-            parts.append(xr.Dataset({"sigma_y": sy.assign_attrs(
-                units="sigma_c", long_name="dynamic yield stress sigma_y(alpha)")}))
+            sy = sy.assign_attrs(units="sigma_c", long_name="dynamic yield stress sigma_y(alpha)")
+            tau_f = feat["tau_f"].where(feat["was_run"])  # padding never enters a fit
+            beta = analysis.fit_beta(tau_f).rename(
+                n_fit="n_fit_beta")
+            static = analysis.fit_static_yield(tau_f, sy, min_points=mp).rename(
+                n_fit="n_fit_static", fit_reason="fit_reason_static", fit_rms="fit_rms_static")
+            parts += [beta, static, xr.Dataset({"sigma_y": sy})]
         if "startup_features" in smk.input.keys():
             sf = load(smk.input.startup_features)
-            parts.append(analysis.fit_overshoot(sf, min_points=smk.params.min_points))
-        out = xr.merge(parts, join="outer", compat="override", combine_attrs="drop")
+            ov = analysis.fit_overshoot(sf["sigma_o"].where(sf["was_run"]), min_points=mp)
+            parts.append(ov.rename(n_fit="n_fit_overshoot", fit_reason="fit_reason_overshoot",
+                                   fit_rms="fit_rms_overshoot", n="n_overshoot",
+                                   n_err="n_overshoot_err"))
+        out = xr.merge(parts, join="outer", compat="no_conflicts", combine_attrs="drop")
         finish(out, src_attrs)
     else:
         raise ValueError(smk.rule)
+
+
+def startup_features(cube, analysis):
+    """overshoot() per run: the start-up cube lives on the shared strain grid (gamma),
+    each run has its own time axis t = gamma / gdot."""
+    import numpy as np
+    import xarray as xr
+
+    dims = ("alpha", "s_d", "gdot")
+    shape = tuple(cube.sizes[d] for d in dims)
+    out = {}
+    attrs = {}
+    for idx in np.ndindex(*shape):
+        pt = {d: cube[d].values[i] for d, i in zip(dims, idx)}
+        if not bool(cube["was_run"].sel(pt)):
+            continue
+        run = cube.sel(pt).dropna("gamma", subset=["sigma"])
+        run = run.set_coords("t").swap_dims(gamma="t").reset_coords("gamma")
+        run.attrs["gdot"] = float(pt["gdot"])
+        res = analysis.overshoot(run)
+        for name, da in res.data_vars.items():
+            if name not in out:
+                fill = np.nan if da.dtype.kind == "f" else -1
+                out[name] = np.full(shape, fill, dtype=da.dtype)
+                attrs[name] = dict(da.attrs)
+            out[name][idx] = da.values
+    ds = xr.Dataset({k: (dims, v, attrs[k]) for k, v in out.items()},
+                    coords={d: cube[d] for d in dims})
+    ds["was_run"] = cube["was_run"]
+    return ds
 
 
 with open(smk.log[0], "w") as log:

@@ -14,7 +14,13 @@ with open(smk.log[0], "w") as log:
     for name, path in smk.input.items():
         with xr.open_dataset(path, engine="netcdf4") as ds:
             data[name] = ds.load()
-    fig = plot_scene(smk.params.scene, scene=smk.params.spec, **data)
+    try:
+        fig = plot_scene(smk.params.scene, scene=smk.params.spec, **data)
+    except Exception:
+        import traceback
+
+        log.write(traceback.format_exc())
+        raise
     save_figure(fig, smk.output.pdf, smk.output.png)
     log.write(f"{smk.params.scene}: {sorted(data)} -> {smk.output.pdf} "
               f"in {time.perf_counter() - T0:.2f} s\n")

@@ -40,13 +40,6 @@ def write_atomic(ds, path):
         tmp.unlink(missing_ok=True)
 
 
-def time_grid(t_end, ppd):
-    import numpy as np
-
-    k = np.arange(-2 * ppd, int(np.floor(np.log10(t_end) * ppd + 1e-9)) + 1)
-    return 10.0 ** (k / ppd)
-
-
 def main():
     rule = smk.rule
     wc = smk.wildcards
@@ -61,15 +54,15 @@ def main():
     if rule == "run_creep":
         from hlcreep.protocols import creep
 
-        times = None if ppd == 50 else time_grid(opts["t_end"], ppd)
         log("imported hlcreep.protocols; solving")
-        ds = creep(alpha, s_d, dsigma=float(wc.dsigma), times=times, **opts)
+        ds = creep(alpha, s_d, dsigma=float(wc.dsigma), per_decade=ppd, **opts)
     elif rule == "run_first_activation":
         from hlcreep.protocols import first_activation
 
-        times = None if ppd == 50 else time_grid(opts["t_end"], ppd)
+        if opts.pop("scheme", "fv") != "fv":
+            raise ValueError("first_activation is implemented for scheme='fv' only")
         log("imported hlcreep.protocols; solving")
-        ds = first_activation(alpha, s_d, dsigma=float(wc.dsigma), times=times, **opts)
+        ds = first_activation(alpha, s_d, dsigma=float(wc.dsigma), per_decade=ppd, **opts)
     elif rule == "run_startup":
         from hlcreep.protocols import startup
 
