@@ -8,12 +8,12 @@ rule creep_features:
         "results/analysis/creep_features.nc",
     log:
         "results/logs/analysis/creep_features.log",
-    params:
-        provenance=provenance(),
     threads: 1
     resources:
         mem_mb=4000,
         runtime=30,
+    params:
+        provenance=provenance(),
     script:
         "../scripts/analyse.py"
 
@@ -25,24 +25,14 @@ rule startup_features:
         "results/analysis/startup_features.nc",
     log:
         "results/logs/analysis/startup_features.log",
-    params:
-        provenance=provenance(),
     threads: 1
     resources:
         mem_mb=4000,
         runtime=30,
+    params:
+        provenance=provenance(),
     script:
         "../scripts/analyse.py"
-
-
-def fits_inputs(wildcards):
-    out = {}
-    if POINTS["creep"]:
-        out["creep_features"] = "results/analysis/creep_features.nc"
-        out["creep"] = "results/cubes/creep.nc"
-    if POINTS["startup"]:
-        out["startup_features"] = "results/analysis/startup_features.nc"
-    return out
 
 
 rule fits:
@@ -52,12 +42,12 @@ rule fits:
         "results/analysis/fits.nc",
     log:
         "results/logs/analysis/fits.log",
-    params:
-        provenance=provenance(),
-        min_points=config.get("analysis", {}).get("min_points", 4),
     threads: 1
     resources:
         mem_mb=4000,
         runtime=30,
+    params:
+        provenance=provenance(),
+        min_points=config.get("analysis", {}).get("min_points", 4),
     script:
         "../scripts/analyse.py"

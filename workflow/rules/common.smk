@@ -22,13 +22,19 @@ os.environ["NUMBA_NUM_THREADS"] = "1"
 os.environ["MPLBACKEND"] = "Agg"
 
 
+envvars:
+    "PYTHONPATH",
+    "NUMBA_NUM_THREADS",
+    "MPLBACKEND",
+
+
 def _config_error_path(cfg):
     """Path of the first schema violation, e.g. scenes.fig1a.sweeps[0].s_d[1]."""
     import jsonschema
     import yaml
 
     schema = yaml.safe_load(SCHEMA.read_text())
-    validator = jsonschema.Draft7Validator(schema)
+    validator = jsonschema.Draft202012Validator(schema)
     err = jsonschema.exceptions.best_match(validator.iter_errors(cfg))
     if err is None:
         return None, None
@@ -229,6 +235,91 @@ def provenance():
         "git_commit": GIT_COMMIT,
         "solver_version": SOLVER_VERSION,
     }
+
+
+# ---------------------------------------------------------------- targets
+
+CUBE_DIMS = {
+    "creep": (["alpha", "s_d", "dsigma"], "t"),
+    "first_activation": (["alpha", "s_d", "dsigma"], "t"),
+    "startup": (["alpha", "s_d", "gdot"], "gamma"),  # runs share the strain grid
+    "flow_curve": (["alpha"], "gdot"),
+}
+
+
+def fits_inputs(wildcards):
+    out = {}
+    if POINTS["creep"]:
+        out["creep_features"] = "results/analysis/creep_features.nc"
+        out["creep"] = "results/cubes/creep.nc"
+    if POINTS["startup"]:
+        out["startup_features"] = "results/analysis/startup_features.nc"
+    return out
+
+
+# what each scene reads (keyword names of hlcreep.plotting.plot_<scene>)
+SCENE_INPUTS = {
+    "fig1a": {"creep": "results/cubes/creep.nc"},
+    "fig1b": {"creep": "results/cubes/creep.nc"},
+    "fig2a": {
+        "creep_features": "results/analysis/creep_features.nc",
+        "fits": "results/analysis/fits.nc",
+    },
+    "fig2b": {
+        "first_activation": "results/cubes/first_activation.nc",
+        "creep_features": "results/analysis/creep_features.nc",
+    },
+    "fig2c": {
+        "creep_features": "results/analysis/creep_features.nc",
+        "fits": "results/analysis/fits.nc",
+    },
+    "fig2d": {"fits": "results/analysis/fits.nc"},
+    "figS1a": {
+        "flow_curve": "results/cubes/flow_curve.nc",
+        "creep_features": "results/analysis/creep_features.nc",
+    },
+    "figS1b": {
+        "creep": "results/cubes/creep.nc",
+        "fits": "results/analysis/fits.nc",
+    },
+    "figS2a": {"startup": "results/cubes/startup.nc"},
+    "figS2b": {"startup": "results/cubes/startup.nc"},
+    "figS2c": {
+        "startup_features": "results/analysis/startup_features.nc",
+        "fits": "results/analysis/fits.nc",
+    },
+    "figS2d": {"fits": "results/analysis/fits.nc"},
+    "figX_static_yield": {
+        "fits": "results/analysis/fits.nc",
+        "creep_features": "results/analysis/creep_features.nc",
+    },
+}
+
+
+def scene_inputs(scene):
+    """The scene's inputs, minus the optional ones its config makes empty."""
+    inputs = dict(SCENE_INPUTS[scene])
+    if scene == "fig2b" and not POINTS["creep"]:
+        inputs.pop("creep_features")
+    return inputs
+
+
+FIGURES = [
+    f"results/figures/{scene}.{ext}" for scene in SCENES for ext in ("pdf", "png")
+]
+
+
+def all_products():
+    products = list(FIGURES)
+    for protocol in ("creep", "startup", "first_activation", "flow_curve"):
+        if POINTS[protocol]:
+            products.append(f"results/cubes/{protocol}.nc")
+    if POINTS["creep"]:
+        products.append("results/analysis/creep_features.nc")
+        products.append("results/analysis/fits.nc")
+    if POINTS["startup"]:
+        products.append("results/analysis/startup_features.nc")
+    return products
 
 
 wildcard_constraints:

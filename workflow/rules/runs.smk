@@ -8,15 +8,15 @@ rule run_creep:
         "results/logs/runs/creep/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.log",
     benchmark:
         "results/benchmarks/runs/creep/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.tsv"
-    params:
-        opts=run_opts("creep"),
-        solver_version=SOLVER_VERSION,
+    group:
+        "runs"
     threads: 1
     resources:
         mem_mb=500,
         runtime=10,
-    group:
-        "runs"
+    params:
+        opts=run_opts("creep"),
+        solver_version=SOLVER_VERSION,
     script:
         "../scripts/run_point.py"
 
@@ -28,15 +28,15 @@ rule run_first_activation:
         "results/logs/runs/first_activation/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.log",
     benchmark:
         "results/benchmarks/runs/first_activation/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.tsv"
-    params:
-        opts=run_opts("first_activation"),
-        solver_version=SOLVER_VERSION,
+    group:
+        "runs"
     threads: 1
     resources:
         mem_mb=500,
         runtime=10,
-    group:
-        "runs"
+    params:
+        opts=run_opts("first_activation"),
+        solver_version=SOLVER_VERSION,
     script:
         "../scripts/run_point.py"
 
@@ -48,15 +48,15 @@ rule run_startup:
         "results/logs/runs/startup/alpha{alpha}/s_d{s_d}_gdot{gdot}.log",
     benchmark:
         "results/benchmarks/runs/startup/alpha{alpha}/s_d{s_d}_gdot{gdot}.tsv"
-    params:
-        opts=run_opts("startup"),
-        solver_version=SOLVER_VERSION,
+    group:
+        "runs"
     threads: 1
     resources:
         mem_mb=500,
         runtime=10,
-    group:
-        "runs"
+    params:
+        opts=run_opts("startup"),
+        solver_version=SOLVER_VERSION,
     script:
         "../scripts/run_point.py"
 
@@ -68,14 +68,14 @@ rule run_flow_curve:
         "results/logs/runs/flow_curve/alpha{alpha}.log",
     benchmark:
         "results/benchmarks/runs/flow_curve/alpha{alpha}.tsv"
-    params:
-        gdot=FLOW_GDOT,
-        solver_version=SOLVER_VERSION,
+    group:
+        "runs"
     threads: 1
     resources:
         mem_mb=500,
         runtime=10,
-    group:
-        "runs"
+    params:
+        gdot=FLOW_GDOT,
+        solver_version=SOLVER_VERSION,
     script:
         "../scripts/run_point.py"

@@ -1,4 +1,4 @@
-$schema: "http://json-schema.org/draft-07/schema#"
+$schema: "https://json-schema.org/draft/2020-12/schema"
 title: hlcreep pipeline configuration
 description: >
   Scenes (figure panels) with the sweeps they need, the solver defaults, the
