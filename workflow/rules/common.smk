@@ -180,7 +180,8 @@ def _solver_version():
     return h.hexdigest()[:16]
 
 
-SOLVER_VERSION = _solver_version()
+# HLCREEP_SOLVER_VERSION overrides the hash (to force or to test a rerun of all runs)
+SOLVER_VERSION = os.environ.get("HLCREEP_SOLVER_VERSION") or _solver_version()
 
 
 def _git_commit():
