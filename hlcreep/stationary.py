@@ -1,0 +1,547 @@
+r"""Exact stationary solution of the Hébraud–Lequeux (HL) model at constant shear rate.
+
+Model (dimensionless units sigma_c = G0 = tau = 1; ``g = G0 gdot tau / sigma_c``)::
+
+    0 = -g P' - theta(|s|-1) P + Gamma delta(s) + D P'',
+    Gamma = int_{|s|>1} P ds,   D = alpha Gamma,   int P ds = 1,
+    sigma = int s P ds.
+
+Piecewise solution
+------------------
+The flux ``J = g P - D P'`` obeys ``J' = -theta(|s|-1) P + Gamma delta(s)``.
+Inside (|s| < 1) ``J`` is constant and ``P = a + b exp(lam s)`` with
+``lam = g/D``; outside, ``D k^2 - g k - 1 = 0`` and the decaying roots are
+
+    mu = (g - R)/(2D) = -2/S   (s > 1),     nu = (g + R)/(2D) = S/(2D)   (s < -1),
+    R = sqrt(g^2 + 4D),  S = g + R.
+
+With ``omega = 2g/S`` (= 1 + (lam - nu)/nu), ``E = exp(-lam)``, ``t = 1 - s``,
+``psi(z) = (1 - e^{-z})/z`` and every exponential scaled to the end of its
+region where it is largest (so all exponents are <= 0)::
+
+    s > 1       P = A exp(mu (s - 1))
+    0 < s < 1   P = A [1 + (2/S) t psi(lam t)]
+    -1 < s < 0  P = b [exp(lam s) (1 - exp(-lam (s + 1))) + omega E]
+    s < -1      P = B exp(nu (s + 1)),        B = b omega E
+
+Continuity of P and P' at +-1 is built in (it fixes the inner coefficients in
+terms of A and b); continuity of P at 0 and the flux jump ``D [P']_0 = -Gamma``
+(equivalently ``g [a]_0 = Gamma``) then give
+
+    N = Gamma / (g + h (1 - E^2 + omega E^2)),     h = 2D/S,
+    A = N (1 - E + omega E),     b = N (1 + (2/S) psi(lam)).
+
+Integrating ``J' = -P`` outside shows that ``int_{|s|>1} P = g [a]_0 = Gamma``
+holds identically, and the first moment of the equation gives
+``g = int_{|s|>1} s P`` identically: both are consistency checks, not
+equations.  The only equation left is the normalisation: since P is linear in
+Gamma, ``Gamma * m(g, alpha Gamma) = 1`` with m the mass at unit Gamma.  It is
+solved for ``log Gamma`` with ``brentq``.  All region integrals are written with
+positive, cancellation-free special functions (series for small arguments).
+
+Dynamic yield stress (g -> 0, 0 < alpha < 1/2)
+-----------------------------------------------
+Ansatz ``Gamma ~ g / (alpha Lam)``, i.e. ``D = alpha Gamma -> 0`` with
+``lam = g/D -> Lam`` finite.  Then ``mu ~ -1/sqrt(D)``, ``nu ~ 1/sqrt(D)``:
+the outer layers have width ``sqrt(D) -> 0``, carry mass O(sqrt D) and
+``A, B = O(sqrt D)`` (absorbing boundaries at +-1).  The limits of the
+coefficients are ``N (2/S) -> Gamma/(g (1 + e^{-Lam}))`` and ``b -> same``, so
+
+    P0(s) = K (1 - exp(Lam (s - 1)))          0 < s < 1
+    P0(s) = K (exp(Lam s) - exp(-Lam))        -1 < s < 0
+    K = 1/(alpha Lam (1 + exp(-Lam))).
+
+Normalisation: ``int P0 = K (1 - e^{-Lam}) = 1``, i.e. with ``x = Lam/2``
+
+    tanh(x) = 2 alpha x,
+
+which has a root x > 0 iff alpha < 1/2 (the slope of tanh at 0 is 1).  The
+first moment ``int s P0 = K[(1 + e^{-Lam})/2 - (1 - e^{-Lam})/Lam]`` gives
+
+    sigma_y(alpha) / sigma_c = (coth x - 1/x) / 2 = (1 - 2 alpha) / (4 alpha x),
+
+half the Langevin function of x.  Limits: alpha -> 0 gives x -> 1/(2 alpha)
+and sigma_y -> 1/2 (P uniform on (0, 1): plain advection to the threshold);
+alpha -> 1/2 gives x^2 ~ 3 (1 - 2 alpha) and
+``sigma_y ~ sqrt((1 - 2 alpha)/12)``.  [The expectation "sigma_y -> 1 as alpha
+-> 0, ~ (1 - 2 alpha) near 1/2" found in some notes is not what this model
+gives; the tests check the formula against the finite-g exact solution and
+against an independent finite-volume solve.]  In the limit ``Gamma/g ->
+coth(x)``.  The first correction comes from the outer layers of width
+sqrt(D) ~ sqrt(g): ``sigma(g) = sigma_y + A g^(1/2) + O(g)``.
+``x`` is found with brentq on ``1 - tanh(x)/x = 1 - 2 alpha`` (a monotone,
+cancellation-free form) to xtol 1e-15.
+
+For alpha >= 1/2 there is no yield stress (Gamma stays finite as g -> 0, the
+small-g flow is Newtonian); the finite-g solution is still exact, but the
+relative accuracy of sigma then degrades like eps * Gamma/g at tiny g
+(cancellation between the two halves of an almost symmetric P).
+
+Units: inputs are nondimensionalised (s/sigma_c, alpha/sigma_c^2,
+G0 gdot tau/sigma_c), solved, and converted back (sigma in the units of
+sigma_c, Gamma in 1/tau, D in sigma_c^2/tau, P in 1/sigma_c).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+__all__ = [
+    "yield_stress",
+    "stationary_state",
+    "stationary_density",
+    "stationary_cell_averages",
+    "flow_curve",
+    "gdot_of_sigma",
+]
+
+# --------------------------------------------------------------------------
+# cancellation-free special functions of z >= 0 (scalar floats)
+# --------------------------------------------------------------------------
+_NSER = 30
+_FACT = [math.factorial(k) for k in range(_NSER + 3)]
+
+
+def _psi(z):
+    """(1 - exp(-z)) / z, psi(0) = 1."""
+    if z == 0.0:
+        return 1.0
+    return -math.expm1(-z) / z
+
+
+def _chi(z):
+    """(z - 1 + exp(-z)) / z^2 = int_0^1 t psi(z t) dt,  chi(0) = 1/2."""
+    if z < 1.0:
+        return sum((-z) ** k / _FACT[k + 2] for k in range(_NSER))
+    return (z - 1.0 + math.exp(-z)) / (z * z)
+
+
+def _I1(z):
+    """int_0^1 t exp(-z t) dt,  I1(0) = 1/2."""
+    if z < 1.0:
+        return sum((-z) ** k / (_FACT[k] * (k + 2)) for k in range(_NSER))
+    return (1.0 - math.exp(-z) * (1.0 + z)) / (z * z)
+
+
+def _K1(z):
+    """int_0^1 t (exp(-z t) - exp(-z)) dt = I1(z) - exp(-z)/2 (~ z/6)."""
+    if z < 1.0:
+        return sum(
+            (-1.0) ** (k + 1) * z**k * k / (2.0 * _FACT[k] * (k + 2))
+            for k in range(1, _NSER)
+        )
+    return _I1(z) - 0.5 * math.exp(-z)
+
+
+def _M(z):
+    """int_0^1 (1 - t) t psi(z t) dt = (1/2 - chi(z))/z,  M(0) = 1/6."""
+    if z < 1.0:
+        return sum(
+            (-1.0) ** (k + 1) * z ** (k - 1) / (_FACT[k] * (k + 1) * (k + 2))
+            for k in range(1, _NSER)
+        )
+    return (0.5 - _chi(z)) / z
+
+
+def _psi_arr(z):
+    z = np.asarray(z, dtype=float)
+    out = np.ones_like(z)
+    nz = z != 0.0
+    out[nz] = -np.expm1(-z[nz]) / z[nz]
+    return out
+
+
+def _chi_arr(z):
+    z = np.asarray(z, dtype=float)
+    out = np.empty_like(z)
+    small = z < 1.0
+    zs = z[small]
+    acc = np.zeros_like(zs)
+    for k in range(_NSER - 1, -1, -1):  # Horner-free simple sum, fine for z<1
+        acc = acc + (-zs) ** k / _FACT[k + 2]
+    out[small] = acc
+    zl = z[~small]
+    out[~small] = (zl - 1.0 + np.exp(-zl)) / (zl * zl)
+    return out
+
+
+# --------------------------------------------------------------------------
+# argument checking and units
+# --------------------------------------------------------------------------
+def _check_units(sigma_c, G0, tau):
+    for name, val in (("sigma_c", sigma_c), ("G0", G0), ("tau", tau)):
+        v = float(val)
+        if not (math.isfinite(v) and v > 0.0):
+            raise ValueError(f"{name} must be positive and finite, got {val!r}")
+
+
+def _alpha_nd(alpha, sigma_c):
+    try:
+        a = float(alpha) / float(sigma_c) ** 2
+    except (TypeError, ValueError):
+        raise ValueError(f"alpha must be a real number, got {alpha!r}") from None
+    if not (math.isfinite(a) and a > 0.0):
+        raise ValueError(f"alpha must be positive and finite, got alpha={alpha!r}")
+    return a
+
+
+def _g_nd(gdot, sigma_c, G0, tau):
+    try:
+        gd = float(gdot)
+    except (TypeError, ValueError):
+        raise ValueError(f"gdot must be a real number, got {gdot!r}") from None
+    if not (math.isfinite(gd) and gd > 0.0):
+        raise ValueError(f"gdot must be > 0 and finite, got gdot={gdot!r}")
+    g = G0 * gd * tau / sigma_c
+    if not (math.isfinite(g) and g > 0.0):
+        raise ValueError(f"gdot out of range: G0*gdot*tau/sigma_c = {g!r}")
+    return g
+
+
+# --------------------------------------------------------------------------
+# dynamic yield stress
+# --------------------------------------------------------------------------
+def _one_minus_tanhc(x):
+    """q(x) = 1 - tanh(x)/x, monotone from 0 (x=0) to 1 (x=inf)."""
+    if x < 0.1:
+        x2 = x * x
+        # tanh(x)/x = 1 - x^2/3 + 2x^4/15 - 17x^6/315 + 62x^8/2835 - ...
+        return x2 * (1.0 / 3 - x2 * (2.0 / 15 - x2 * (17.0 / 315 - x2 * (62.0 / 2835 - x2 * 1382.0 / 155925))))
+    return 1.0 - math.tanh(x) / x
+
+
+def _yield_x(a):
+    """Root x > 0 of tanh(x) = 2 a x (0 < a < 1/2).
+
+    For a near 1/2 (small x) solve ``1 - tanh(x)/x = 1 - 2a`` (series for
+    small x, exact target); otherwise solve the well-conditioned
+    ``log(tanh x) - log x = log(2a)``.
+    """
+    eps = np.finfo(float).eps
+    if a > 0.38:
+        target = 1.0 - 2.0 * a  # exact in binary for a near 1/2
+        f = lambda x: _one_minus_tanhc(x) - target  # noqa: E731
+        lo, hi = 0.0, 1.5
+    else:
+        la = math.log(2.0 * a)
+        f = lambda x: math.log1p(-2.0 * math.exp(-2.0 * x) / (1.0 + math.exp(-2.0 * x))) - math.log(x) - la  # noqa: E731
+        lo, hi = 0.5, 1.0 / (2.0 * a) + 1.0
+    return brentq(f, lo, hi, xtol=1e-15, rtol=4 * eps, maxiter=500)
+
+
+def yield_stress(alpha, sigma_c=1.0):
+    r"""Dynamic yield stress ``sigma_y(alpha) = lim_{gdot->0} sigma(gdot)``.
+
+    ``sigma_y = sigma_c (1 - 2a) / (4 a x)`` with ``a = alpha/sigma_c^2`` and
+    ``x > 0`` the root of ``tanh(x) = 2 a x``; equivalently
+    ``sigma_y = sigma_c (coth x - 1/x)/2``.  Defined for ``0 < a < 1/2``;
+    raises ``ValueError`` otherwise.
+    """
+    _check_units(sigma_c, 1.0, 1.0)
+    a = _alpha_nd(alpha, sigma_c)
+    if not a < 0.5:
+        raise ValueError(
+            f"alpha/sigma_c**2 must be < 1/2 for a yield stress, got alpha={alpha!r}"
+        )
+    x = _yield_x(a)
+    return float(sigma_c) * (1.0 - 2.0 * a) / (4.0 * a * x)
+
+
+# --------------------------------------------------------------------------
+# finite-g solution (dimensionless)
+# --------------------------------------------------------------------------
+def _coeffs(g, D, Gamma=1.0):
+    """Piecewise coefficients (dimensionless) for given g, D and Gamma."""
+    R = math.sqrt(g * g + 4.0 * D)
+    S = g + R
+    mu = -2.0 / S
+    nu = S / (2.0 * D)
+    h = 2.0 * D / S
+    om = 2.0 * g / S
+    lam = g / D
+    E = math.exp(-lam)
+    psl = _psi(lam)
+    den = g + h * (-math.expm1(-2.0 * lam) + om * E * E)
+    N = Gamma / den
+    A = N * (-math.expm1(-lam) + om * E)
+    b = N * (1.0 + (2.0 / S) * psl)
+    B = b * om * E
+    return dict(g=g, D=D, Gamma=Gamma, S=S, mu=mu, nu=nu, h=h, omega=om, lam=lam, E=E, A=A, b=b, B=B)
+
+
+def _moments(c):
+    """Masses and first moments of the four regions (L, Li, Ri, R)."""
+    A, b, B, S, h, lam, E, om = (c[k] for k in ("A", "b", "B", "S", "h", "lam", "E", "omega"))
+    m_R = A * S / 2.0
+    m_Ri = A * (1.0 + (2.0 / S) * _chi(lam))
+    m_Li = b * (lam * _I1(lam) + om * E)
+    m_L = B * h
+    s_R = A * (S / 2.0 + S * S / 4.0)
+    s_Ri = A * (0.5 + (2.0 / S) * _M(lam))
+    s_Li = -b * (_K1(lam) + 0.5 * om * E)
+    s_L = -B * (h + h * h)
+    return dict(m_L=m_L, m_Li=m_Li, m_Ri=m_Ri, m_R=m_R, s_L=s_L, s_Li=s_Li, s_Ri=s_Ri, s_R=s_R)
+
+
+def _mass(c):
+    m = _moments(c)
+    return m["m_L"] + m["m_Li"] + m["m_Ri"] + m["m_R"]
+
+
+def _solve_gamma(a, g):
+    """Gamma(g) from the normalisation Gamma * m(g, a Gamma) = 1."""
+
+    def f(y):
+        G = math.exp(y)
+        return math.log(G * _mass(_coeffs(g, a * G, 1.0)))
+
+    hi = 0.0  # Gamma = 1: mass >= Gamma_out = 1, f >= 0
+    lo = math.log(1e-3 * min(g, 1.0))
+    flo = f(lo)
+    while flo >= 0.0:
+        lo -= 7.0
+        flo = f(lo)
+        if lo < -700:
+            raise RuntimeError("could not bracket Gamma")
+    fhi = f(hi)
+    if fhi <= 0.0:  # cannot happen analytically; guard
+        return 1.0
+    y = brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=500)
+    return math.exp(y)
+
+
+def _solve_nd(a, g):
+    G = _solve_gamma(a, g)
+    c = _coeffs(g, a * G, G)
+    m = _moments(c)
+    mass = m["m_L"] + m["m_Li"] + m["m_Ri"] + m["m_R"]
+    # renormalise exactly (removes the residual of the root find)
+    for k in ("A", "b", "B"):
+        c[k] /= mass
+    for k in m:
+        m[k] /= mass
+    sigma = m["s_L"] + m["s_Li"] + m["s_Ri"] + m["s_R"]
+    return c, m, sigma
+
+
+def stationary_state(alpha, gdot, *, sigma_c=1.0, G0=1.0, tau=1.0):
+    """Exact stationary HL state at constant shear rate ``gdot > 0``.
+
+    Returns a dict of floats: ``sigma`` (stress), ``Gamma`` (plastic rate,
+    1/tau), ``D`` (= alpha Gamma), ``gdot``, ``alpha`` and the units, plus the
+    dimensionless piecewise data (keys ``nd_*``, in units sigma_c = G0 = tau = 1)
+    used by :func:`stationary_density`: ``nd_g, nd_D, nd_A, nd_b, nd_B, nd_mu,
+    nd_nu, nd_lam, nd_S, nd_omega, nd_E`` and the region masses/moments
+    ``nd_m_*``/``nd_s_*`` (L = s<-1, Li = (-1,0), Ri = (0,1), R = s>1).
+    """
+    _check_units(sigma_c, G0, tau)
+    a = _alpha_nd(alpha, sigma_c)
+    g = _g_nd(gdot, sigma_c, G0, tau)
+    c, m, sig = _solve_nd(a, g)
+    out = dict(
+        sigma=float(sigma_c) * sig,
+        Gamma=c["Gamma"] / tau,
+        D=c["D"] * sigma_c**2 / tau,
+        gdot=float(gdot),
+        alpha=float(alpha),
+        sigma_c=float(sigma_c),
+        G0=float(G0),
+        tau=float(tau),
+    )
+    for k in ("g", "D", "Gamma", "A", "b", "B", "mu", "nu", "lam", "S", "omega", "E", "h"):
+        out["nd_" + k] = float(c[k])
+    for k, v in m.items():
+        out["nd_" + k] = float(v)
+    return out
+
+
+def _density_nd(st, x):
+    """Dimensionless density at dimensionless points x (array)."""
+    x = np.asarray(x, dtype=float)
+    A, b, B = st["nd_A"], st["nd_b"], st["nd_B"]
+    mu, nu, lam, S, om, E = (st["nd_" + k] for k in ("mu", "nu", "lam", "S", "omega", "E"))
+    P = np.zeros_like(x)
+    r = x > 1.0
+    P[r] = A * np.exp(mu * (x[r] - 1.0))
+    ri = (x >= 0.0) & (x <= 1.0)
+    t = 1.0 - x[ri]
+    P[ri] = A * (1.0 + (2.0 / S) * t * _psi_arr(lam * t))
+    li = (x < 0.0) & (x >= -1.0)
+    xl = x[li]
+    P[li] = b * (-np.exp(lam * xl) * np.expm1(-lam * (xl + 1.0)) + om * E)
+    lft = x < -1.0
+    P[lft] = B * np.exp(nu * (x[lft] + 1.0))
+    P[np.isnan(x)] = np.nan
+    return P
+
+
+def stationary_density(alpha, gdot, s, **units):
+    """Exact stationary density P(s) on any array ``s`` (units 1/sigma_c)."""
+    st = stationary_state(alpha, gdot, **units)
+    sc = st["sigma_c"]
+    s = np.asarray(s, dtype=float)
+    return _density_nd(st, s / sc) / sc
+
+
+def _int_exp(k, a, b, ref):
+    """int_a^b exp(k (s - ref)) ds for a <= b in a region where k (s - ref) <= 0.
+
+    Factors out the endpoint where the exponential is largest (stable, no
+    overflow, relative accuracy ~ eps).
+    """
+    w = b - a
+    if k == 0.0:
+        return w
+    if k > 0.0:  # increasing: largest at b
+        return math.exp(k * (b - ref)) * (-math.expm1(-k * w)) / k
+    return math.exp(k * (a - ref)) * (-math.expm1(k * w)) / (-k)
+
+
+def _cell_integral_nd(st, a, b):
+    """int_a^b P ds (dimensionless), a <= b, split at -1, 0, 1."""
+    total = 0.0
+    edges = [-math.inf, -1.0, 0.0, 1.0, math.inf]
+    A, bb, B = st["nd_A"], st["nd_b"], st["nd_B"]
+    mu, nu, lam, S, om, E = (st["nd_" + k] for k in ("mu", "nu", "lam", "S", "omega", "E"))
+    for reg in range(4):
+        lo = max(a, edges[reg])
+        hi = min(b, edges[reg + 1])
+        if not hi > lo:
+            continue
+        if reg == 0:  # s < -1: B exp(nu (s+1))
+            if lo == -math.inf:
+                total += B * math.exp(nu * (hi + 1.0)) / nu
+            else:
+                total += B * _int_exp(nu, lo, hi, -1.0)
+        elif reg == 1:  # (-1,0): b [exp(lam s) - E + om E]
+            w = hi - lo
+            # int (e^{lam s} - E) = e^{lam hi} w [psi(lam w) - exp(-lam (hi+1))]
+            #   = e^{lam hi} w [-expm1(-lam (hi+1)) - lam w chi(lam w)]   (both >= 0)
+            core = -math.expm1(-lam * (hi + 1.0)) - lam * w * _chi(lam * w)
+            total += bb * (math.exp(lam * hi) * w * max(core, 0.0) + om * E * w)
+        elif reg == 2:  # (0,1): A [1 + (2/S) (1 - e^{-lam t})/lam],  t = 1 - s
+            t0 = 1.0 - hi
+            w = hi - lo
+            # int_{t0}^{t1} (1-e^{-lam t})/lam dt = w [t0 psi(lam t0) + e^{-lam t0} w chi(lam w)]
+            inner = w * (t0 * _psi(lam * t0) + math.exp(-lam * t0) * w * _chi(lam * w))
+            total += A * (w + (2.0 / S) * inner)
+        else:  # s > 1: A exp(mu (s-1))
+            if hi == math.inf:
+                total += A * math.exp(mu * (lo - 1.0)) / (-mu)
+            else:
+                total += A * _int_exp(mu, lo, hi, 1.0)
+    return total
+
+
+def stationary_cell_averages(alpha, gdot, faces, **units):
+    """Exact cell averages of P over cells ``[faces[i], faces[i+1]]``.
+
+    ``faces`` must be increasing (in stress units); the result has
+    ``len(faces) - 1`` entries, in 1/sigma_c.  Integrals are analytic.
+    """
+    st = stationary_state(alpha, gdot, **units)
+    sc = st["sigma_c"]
+    f = np.asarray(faces, dtype=float).ravel() / sc
+    if f.size < 2 or not np.all(np.diff(f) > 0):
+        raise ValueError("faces must be a strictly increasing array of length >= 2")
+    out = np.empty(f.size - 1)
+    for i in range(f.size - 1):
+        lo, hi = float(f[i]), float(f[i + 1])
+        out[i] = _cell_integral_nd(st, lo, hi) / (hi - lo)
+    return out / sc
+
+
+# --------------------------------------------------------------------------
+# flow curve and its inverse
+# --------------------------------------------------------------------------
+def flow_curve(alpha, gdot, **units):
+    """Exact flow curve as an ``xarray.Dataset`` over ``gdot``.
+
+    Data variables ``sigma``, ``Gamma``, ``D`` with CF ``units``/``long_name``.
+    Values are in the caller's units; the unit strings name the model scales
+    (their values are recorded in the attrs ``sigma_c``, ``G0``, ``tau``).
+    """
+    import xarray as xr
+
+    from ._version import __version__
+
+    sigma_c = float(units.get("sigma_c", 1.0))
+    G0 = float(units.get("G0", 1.0))
+    tau = float(units.get("tau", 1.0))
+    _check_units(sigma_c, G0, tau)
+    a = _alpha_nd(alpha, sigma_c)
+    gd = np.atleast_1d(np.asarray(gdot, dtype=float)).ravel()
+    sig = np.empty(gd.size)
+    Gam = np.empty(gd.size)
+    Dd = np.empty(gd.size)
+    for i, v in enumerate(gd):
+        st = stationary_state(alpha, v, sigma_c=sigma_c, G0=G0, tau=tau)
+        sig[i], Gam[i], Dd[i] = st["sigma"], st["Gamma"], st["D"]
+    sy = yield_stress(alpha, sigma_c) if a < 0.5 else float("nan")
+    ds = xr.Dataset(
+        data_vars=dict(
+            sigma=("gdot", sig, {"units": "sigma_c", "long_name": "steady shear stress"}),
+            Gamma=("gdot", Gam, {"units": "1/tau", "long_name": "plastic activity rate Gamma"}),
+            D=("gdot", Dd, {"units": "sigma_c^2/tau", "long_name": "mechanical noise diffusivity D = alpha Gamma"}),
+        ),
+        coords=dict(gdot=("gdot", gd, {"units": "1/tau", "long_name": "imposed shear rate"})),
+        attrs=dict(
+            alpha=float(alpha),
+            sigma_y=float(sy),
+            sigma_c=sigma_c,
+            G0=G0,
+            tau=tau,
+            hlcreep_version=__version__,
+            description=(
+                "Exact stationary flow curve of the Hebraud-Lequeux model "
+                "(piecewise-exponential solution, hlcreep.stationary); sigma_y is "
+                "the dynamic yield stress lim_{gdot->0} sigma (NaN if alpha/sigma_c^2 >= 1/2)."
+            ),
+        ),
+    )
+    return ds
+
+
+def gdot_of_sigma(alpha, sigma, **units):
+    """Steady shear rate at imposed stress ``sigma`` (inverse flow curve).
+
+    Returns 0.0 for ``sigma <= sigma_y`` (and for sigma <= 0 when alpha >= 1/2);
+    root-finds in log(gdot) with brentq to rtol 1e-12.
+    """
+    sigma_c = float(units.get("sigma_c", 1.0))
+    G0 = float(units.get("G0", 1.0))
+    tau = float(units.get("tau", 1.0))
+    _check_units(sigma_c, G0, tau)
+    try:
+        sv = float(sigma)
+    except (TypeError, ValueError):
+        raise ValueError(f"sigma must be a real number, got {sigma!r}") from None
+    if not math.isfinite(sv):
+        raise ValueError(f"sigma must be finite, got sigma={sigma!r}")
+    a = _alpha_nd(alpha, sigma_c)
+    s_nd = sv / sigma_c
+    sy = yield_stress(alpha, sigma_c) / sigma_c if a < 0.5 else 0.0
+    if s_nd <= sy:
+        return 0.0
+
+    def f(y):
+        return _solve_nd(a, math.exp(y))[2] - s_nd
+
+    lo, hi = math.log(1e-12), math.log(10.0)
+    flo = f(lo)
+    while flo > 0.0 and lo > -690.0:
+        lo -= 5.0
+        flo = f(lo)
+    if flo > 0.0:
+        return float(math.exp(lo)) * sigma_c / (G0 * tau)
+    fhi = f(hi)
+    while fhi < 0.0:
+        hi += 2.0
+        fhi = f(hi)
+        if hi > 700:
+            raise RuntimeError("could not bracket gdot")
+    y = brentq(f, lo, hi, xtol=1e-14, rtol=1e-13, maxiter=500)
+    return math.exp(y) * sigma_c / (G0 * tau)
