@@ -34,7 +34,10 @@ terms of A and b); continuity of P at 0 and the flux jump ``D [P']_0 = -Gamma``
 Integrating ``J' = -P`` outside shows that ``int_{|s|>1} P = g [a]_0 = Gamma``
 holds identically, and the first moment of the equation gives
 ``g = int_{|s|>1} s P`` identically: both are consistency checks, not
-equations.  The only equation left is the normalisation: since P is linear in
+equations.  The stress is evaluated as ``sigma = g + int_0^1 s [P(s) - P(-s)]
+ds`` with the manifestly positive odd part ``P(s) - P(-s) = (1 - e^{-lam s})
+[A e^{-lam (1-s)} + b (1 - e^{-lam (1-s)})]`` (0 < s < 1), which stays accurate
+when P is almost even.  The only equation left is the normalisation: since P is linear in
 Gamma, ``Gamma * m(g, alpha Gamma) = 1`` with m the mass at unit Gamma.  It is
 solved for ``log Gamma`` with ``brentq``.  All region integrals are written with
 positive, cancellation-free special functions (series for small arguments).
@@ -72,10 +75,11 @@ sqrt(D) ~ sqrt(g): ``sigma(g) = sigma_y + A g^(1/2) + O(g)``.
 ``x`` is found with brentq on ``1 - tanh(x)/x = 1 - 2 alpha`` (a monotone,
 cancellation-free form) to xtol 1e-15.
 
-For alpha >= 1/2 there is no yield stress (Gamma stays finite as g -> 0, the
-small-g flow is Newtonian); the finite-g solution is still exact, but the
-relative accuracy of sigma then degrades like eps * Gamma/g at tiny g
-(cancellation between the two halves of an almost symmetric P).
+For alpha >= 1/2 there is no yield stress: Gamma -> Gamma0 > 0 as g -> 0, with
+``sqrt(Gamma0/alpha) + Gamma0 = 1 - 1/(2 alpha)`` (the g = 0 tent solution),
+and the small-g flow is Newtonian, ``sigma ~ eta(alpha) g``.  The odd-part
+form of sigma keeps full relative accuracy there; only the *check*
+``int_{|s|>1} s P = g`` loses digits (like eps Gamma/g) at tiny g.
 
 Units: inputs are nondimensionalised (s/sigma_c, alpha/sigma_c^2,
 G0 gdot tau/sigma_c), solved, and converted back (sigma in the units of
@@ -144,6 +148,28 @@ def _M(z):
             for k in range(1, _NSER)
         )
     return (0.5 - _chi(z)) / z
+
+
+_T1C = [(-1.0) ** k * (1.0 / _FACT[k + 2] - 0.5 / _FACT[k]) for k in range(1, _NSER + 1)]
+_FACT += [math.factorial(k) for k in range(_NSER + 3, _NSER + 5)]
+_T2C = [
+    (-1.0) ** k * (0.5 / _FACT[k] - 1.0 / (_FACT[k] * (k + 2)) - 1.0 / _FACT[k + 2])
+    for k in range(2, _NSER + 2)
+]
+
+
+def _T1(z):
+    """int_0^1 s (1 - e^{-z s}) e^{-z (1-s)} ds / z = (chi(z) - e^{-z}/2)/z,  T1(0) = 1/3."""
+    if z < 2.0:
+        return sum(c * z**j for j, c in enumerate(_T1C))
+    return (_chi(z) - 0.5 * math.exp(-z)) / z
+
+
+def _T2(z):
+    """int_0^1 s (1 - e^{-z s}) (1 - e^{-z (1-s)}) ds / z^2,  T2(0) = 1/12."""
+    if z < 2.0:
+        return sum(c * z**j for j, c in enumerate(_T2C))
+    return (0.5 - _I1(z) - _chi(z) + 0.5 * math.exp(-z)) / (z * z)
 
 
 def _psi_arr(z):
@@ -283,7 +309,12 @@ def _moments(c):
     s_Ri = A * (0.5 + (2.0 / S) * _M(lam))
     s_Li = -b * (_K1(lam) + 0.5 * om * E)
     s_L = -B * (h + h * h)
-    return dict(m_L=m_L, m_Li=m_Li, m_Ri=m_Ri, m_R=m_R, s_L=s_L, s_Li=s_Li, s_Ri=s_Ri, s_R=s_R)
+    # int_{-1}^{1} s P = int_0^1 s [P(s) - P(-s)] ds, with the cancellation-free
+    # odd part P(s) - P(-s) = (1 - e^{-lam s}) [A e^{-lam t} + b (1 - e^{-lam t})]
+    s_in = lam * A * _T1(lam) + lam * lam * b * _T2(lam)
+    return dict(
+        m_L=m_L, m_Li=m_Li, m_Ri=m_Ri, m_R=m_R, s_L=s_L, s_Li=s_Li, s_Ri=s_Ri, s_R=s_R, s_in=s_in
+    )
 
 
 def _mass(c):
@@ -323,7 +354,10 @@ def _solve_nd(a, g):
         c[k] /= mass
     for k in m:
         m[k] /= mass
-    sigma = m["s_L"] + m["s_Li"] + m["s_Ri"] + m["s_R"]
+    # sigma = int_{|s|>1} s P + int_{|s|<1} s P, where the first term equals g
+    # identically (first moment of the stationary equation); this form has no
+    # cancellation even when P is almost even (alpha >= 1/2, tiny g).
+    sigma = g + m["s_in"]
     return c, m, sigma
 
 

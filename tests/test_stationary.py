@@ -40,17 +40,18 @@ def test_consistency(alpha, g):
     # plastic rate = imposed rate
     assert _nd(s, "s_L") + _nd(s, "s_R") == pytest.approx(g, rel=1e-12)
     assert s["D"] == pytest.approx(alpha * G, rel=1e-15)
-    # stress from the region moments equals the sum
+    # stress: g + odd-part inner moment equals the plain sum of region moments
     sig = sum(_nd(s, "s_" + r) for r in ("L", "Li", "Ri", "R"))
-    assert s["sigma"] == pytest.approx(sig, rel=1e-15)
+    assert s["sigma"] == pytest.approx(sig, rel=1e-12)
+    assert _nd(s, "s_Li") + _nd(s, "s_Ri") == pytest.approx(_nd(s, "s_in"), rel=1e-12)
 
-    # continuity of P, P' at +-1 and at 0, flux jump D [P']_0 = -Gamma
+    # continuity of P at -1, 0, 1 (one-sided values one ulp apart; allow the
+    # change |P'/P| * 2 ulp over that distance)
     D = s["D"]
-    scale = max(1e-12, math.sqrt(D)) * 1e-7  # small offset for one-sided values
-    P = lambda x: stationary_density(alpha, g, np.atleast_1d(x))[0]  # noqa: E731
-    for x0 in (-1.0, 1.0, 0.0):
-        pl, pr = P(x0 - 1e-300 - abs(x0) * 1e-16), P(x0 + abs(x0) * 1e-16 + 1e-300)
-        assert pl == pytest.approx(pr, rel=1e-9, abs=1e-300)
+    steep = abs(_nd(s, "mu")) + _nd(s, "nu") + _nd(s, "lam")
+    for x0 in (-1.0, 0.0, 1.0):
+        pl, pr = stationary_density(alpha, g, [np.nextafter(x0, -2.0), np.nextafter(x0, 2.0)])
+        assert pl == pytest.approx(pr, rel=1e-13 + 1e-15 * steep, abs=1e-300)
     # derivatives from the analytic coefficients
     A, b, B = _nd(s, "A"), _nd(s, "b"), _nd(s, "B")
     mu, nu, lam, E, om = (_nd(s, k) for k in ("mu", "nu", "lam", "E", "omega"))
@@ -63,7 +64,7 @@ def test_consistency(alpha, g):
     dP0m = b * lam
     assert D * (dP0p - dP0m) == pytest.approx(-G, rel=1e-11)
     # numerical derivative check of the continuity of P' at +-1
-    if scale > 0:
+    if True:
         h = 1e-6 * min(1.0, math.sqrt(D))
         for x0 in (-1.0, 1.0):
             xs = np.array([x0 - 2 * h, x0 - h, x0, x0 + h, x0 + 2 * h])
@@ -80,6 +81,14 @@ def test_alpha_above_half(alpha, g):
     assert math.isfinite(s["sigma"]) and s["sigma"] > 0
     assert _nd(s, "s_L") + _nd(s, "s_R") == pytest.approx(g, rel=1e-6)
     assert _nd(s, "m_L") + _nd(s, "m_R") == pytest.approx(s["Gamma"], rel=1e-12)
+
+
+def test_alpha_above_half_newtonian():
+    # alpha > 1/2: sigma = eta g at small g, computed without cancellation
+    for alpha in (0.7, 2.0):
+        eta = [stationary_state(alpha, g)["sigma"] / g for g in (1e-12, 1e-10, 1e-8)]
+        assert eta[0] == pytest.approx(eta[2], rel=1e-7)
+        assert eta[0] == pytest.approx(eta[1], rel=1e-9)
 
 
 def test_alpha_above_half_zero_rate_limit():
