@@ -7,6 +7,7 @@ solver (:mod:`hlcreep.solver`, or the paper's explicit scheme with
 """
 
 import math
+import warnings
 
 import numpy as np
 import xarray as xr
@@ -20,7 +21,7 @@ from .results import annotate
 _SCHEMES = ("fv", "paper")
 _MESH_KEYS = ("L", "h_min", "ratio", "h_in", "h_out", "h_zero", "near", "h_far")
 _FV_KEYS = ("atol", "h0", "max_steps", "steady_tol", "steady_slope", "steady_hold", "gamma_floor",
-            "wall_tol")
+            "wall_tol", "upwind_pe")
 _PAPER_KEYS = ("N", "dt", "L", "xi1", "xi2")
 
 
@@ -142,9 +143,21 @@ _DIAG_VARS = {
 }
 
 
+#: relative negativity min(P)/max(P) above which a run warns (under-resolved fronts)
+NEGATIVITY_WARN = 1.0e-9
+
+
 def _dataset(raw, model, protocol, attrs, wall_time):
     """Dimensionless kernel output -> Dataset in user units."""
     m = model
+    p_min = np.nanmin(raw.diag[:, fv.DIAG_PMIN]) if raw.diag.shape[0] else 0.0
+    p_max = np.nanmax(np.abs(raw.P_final)) if raw.P_final is not None else 1.0
+    negativity = min(0.0, float(p_min)) / p_max
+    if negativity < -NEGATIVITY_WARN:
+        warnings.warn(
+            f"{protocol} run: the density went negative (min P / max P = {negativity:.2e}); "
+            "a front is under-resolved; refine the mesh (smaller rtol or h_in/h_min)",
+            RuntimeWarning, stacklevel=3)
     scale = {
         "gdot": m.rate_unit, "gamma": m.strain_unit, "Gamma": 1.0 / m.tau, "mass": 1.0,
         "sigma": m.sigma_c, "s2": m.sigma_c**2, "K": m.sigma_c**2, "p_min": 1.0 / m.sigma_c,
@@ -174,6 +187,11 @@ def _dataset(raw, model, protocol, attrs, wall_time):
             "max over accepted steps of the local error estimate in units of the tolerance "
             "(<= 1 by construction)"),
         wall_time=wall_time, kernel_time=raw.wall_time,
+        negativity=negativity,
+        mesh_refinements=getattr(raw, "refinements", 0), ell_min=getattr(raw, "ell_min", math.nan),
+        ell_min_description=("thinnest absorbing layer beyond sigma_c met during the run, "
+                             "(sqrt(gdot^2 + 4 D) + gdot)/2; the mesh keeps >= 4 cells of "
+                             "width h_min across it"),
     )
     return annotate(ds)
 
@@ -188,16 +206,57 @@ def _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme):
     return model, t_end, rtol
 
 
-def _run_fv(model, P_init, grid, *, creep, g_imposed, reinject, t_end, times, snapshots, rtol,
-            run_opts, steady_g=0.0, gamma_floor=None):
+#: the layer outside |s| = sigma_c must be resolved by this many cells of width h_min
+_CELLS_PER_LAYER = 4.0
+#: layers thinner than this (Gamma has collapsed: arrest) are not chased by refinement
+_ELL_FLOOR = 1.0e-6
+_MAX_REFINEMENTS = 3
+
+
+def _thinnest_layer(raw, alpha, g_imposed):
+    """Smallest width of the absorbing layer beyond |s| = 1 over the relevant part of a run.
+
+    The layer decays like exp(mu (s - 1)), width 1/|mu| = (sqrt(g^2 + 4D) + g)/2
+    with D = alpha Gamma (DESIGN §2); once a run arrests, its layer collapses and
+    no longer matters, so widths below ``_ELL_FLOOR`` are ignored.
+    """
+    Gam = raw.diag[:, fv.DIAG_GAMMA]
+    g = raw.diag[:, fv.DIAG_GDOT] if g_imposed == 0.0 else np.full(Gam.shape, g_imposed)
+    ell = 0.5 * (np.sqrt(g * g + 4.0 * alpha * np.maximum(Gam, 0.0)) + np.abs(g))
+    ell = ell[np.isfinite(ell) & (ell > _ELL_FLOOR)]
+    return float(ell.min()) if ell.size else math.inf
+
+
+def _run_fv(model, make_grid, P_of_grid, *, creep, g_imposed, reinject, t_end, times, snapshots,
+            rtol, run_opts, mesh_opts, steady_g=0.0, gamma_floor=None, refine=True):
+    """Run the kernel; refine the mesh near |s| = 1 until the thinnest layer is resolved.
+
+    The layer width is only known after the run (it follows Gamma(t)), so a run
+    whose layer got thinner than ``_CELLS_PER_LAYER`` cells of width h_min is
+    repeated once more on a mesh with a smaller h_min (at most a few times).
+    Returns (raw, grid, refinements).
+    """
     opts = dict(run_opts)
     if gamma_floor is not None:
         opts.setdefault("gamma_floor", gamma_floor)
-    return _solver.integrate(
-        P_init, grid, model.alpha_reduced, creep=creep, g_imposed=g_imposed, reinject=reinject,
-        t_end=t_end / model.tau, times=times / model.tau,
-        snapshot_times=np.asarray(snapshots, dtype=np.float64) / model.tau, rtol=rtol,
-        steady_g=steady_g, **opts)
+    mesh = dict(mesh_opts)
+    refinements = 0
+    while True:
+        grid = make_grid(mesh)
+        raw = _solver.integrate(
+            P_of_grid(grid), grid, model.alpha_reduced, creep=creep, g_imposed=g_imposed,
+            reinject=reinject, t_end=t_end / model.tau, times=times / model.tau,
+            snapshot_times=np.asarray(snapshots, dtype=np.float64) / model.tau, rtol=rtol,
+            steady_g=steady_g, **opts)
+        ell = _thinnest_layer(raw, model.alpha_reduced, g_imposed)
+        h_min = float(grid.h.min())
+        if (not refine or "h_min" in mesh_opts or h_min <= ell / _CELLS_PER_LAYER
+                or refinements >= _MAX_REFINEMENTS):
+            raw.ell_min = ell
+            raw.refinements = refinements
+            return raw, grid, refinements
+        mesh["h_min"] = ell / (1.5 * _CELLS_PER_LAYER)
+        refinements += 1
 
 
 def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None, times=None,
@@ -244,14 +303,20 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
     s_scale = (s_d if P0 is None else 0.3) / model.sigma_c
     Gamma_steady = stationary_state(a, g_steady)["Gamma"] if g_steady > 0 else 0.0
     hints = _domain_hints(model, density, sig, s_scale, g_steady, Gamma_steady)
-    grid = _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh_opts)
-    P_init, sigma_discrete = _creep_initial(grid, density, sigma_ext)
-    if P0 is not None and not callable(P0):
-        attrs["sigma_ext"] = sigma_discrete * model.sigma_c
-    raw = _run_fv(model, P_init, grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end,
-                  times=times, snapshots=snapshots, rtol=rtol, run_opts=run_opts,
-                  steady_g=g_steady if stop_on_steady else 0.0,
-                  gamma_floor=None if stop_on_arrest else 0.0)
+    discrete_mean = {}
+
+    def P_of_grid(grid):
+        P, discrete_mean["sigma"] = _creep_initial(grid, density, sigma_ext)
+        return P
+
+    raw, grid, _ = _run_fv(
+        model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh),
+        P_of_grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end, times=times,
+        snapshots=snapshots, rtol=rtol, run_opts=run_opts, mesh_opts=mesh_opts,
+        steady_g=g_steady if stop_on_steady else 0.0,
+        gamma_floor=None if stop_on_arrest else 0.0, refine=callable(density))
+    if not callable(density):
+        attrs["sigma_ext"] = discrete_mean["sigma"] * model.sigma_c
     return _dataset(raw, model, "creep", attrs, _time.perf_counter() - wall0)
 
 
@@ -295,10 +360,16 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
     from .stationary import stationary_state
 
     hints = _domain_hints(model, density, 0.0, s_scale, g, stationary_state(a, g)["Gamma"])
-    grid = _solver.default_grid(a, rtol, s_d=s_scale, center=0.0, **hints, **mesh_opts)
-    P_init = cell_averages(grid, density, sigma_c=model.sigma_c)
-    raw = _run_fv(model, P_init, grid, creep=False, g_imposed=g, reinject=True, t_end=t_end,
-                  times=times, snapshots=snapshots, rtol=rtol, run_opts=run_opts, gamma_floor=0.0)
+    # Start-up carries sharp fronts away from |s| = 1 while D is still tiny (cell Péclet
+    # number >> 1): the central scheme needs a finer, more gently graded interior than
+    # creep to stay positive (measured: P_min -2e-4 -> -6e-5 -> 0 as h_in 0.02 -> 0.005).
+    scale = math.sqrt(rtol / _solver.DEFAULT_RTOL)
+    mesh_opts = {"h_in": 0.005 * scale, "ratio": 1.0 + min(0.3, 0.05 * scale)} | mesh_opts
+    raw, grid, _ = _run_fv(
+        model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=0.0, **hints, **mesh),
+        lambda grid: cell_averages(grid, density, sigma_c=model.sigma_c), creep=False,
+        g_imposed=g, reinject=True, t_end=t_end, times=times, snapshots=snapshots, rtol=rtol,
+        run_opts=run_opts, mesh_opts=mesh_opts, gamma_floor=0.0, refine=callable(density))
     ds = _dataset(raw, model, "startup", attrs, _time.perf_counter() - wall0)
     ds["gdot"] = ("t", np.full(ds.sizes["t"], gdot))
     return annotate(ds)
@@ -333,12 +404,12 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
 
     Gamma_steady = stationary_state(a, g_steady)["Gamma"] if g_steady > 0 else 0.0
     hints = _domain_hints(model, density, sig, s_scale, g_steady, Gamma_steady)
-    grid = _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh_opts)
-    P_init, _ = _creep_initial(grid, density, full.attrs["sigma_ext"])
-    # P_q always dies out (gdot_q -> 0); stop once its activity is negligible
-    raw_q = _run_fv(model, P_init, grid, creep=True, g_imposed=0.0, reinject=False, t_end=t_end,
-                    times=full.t.values, snapshots=(), rtol=rtol, run_opts=run_opts,
-                    gamma_floor=None)
+    # P_q always dies out (gdot_q -> 0); the run stops once its activity is negligible
+    raw_q, _, _ = _run_fv(
+        model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh),
+        lambda grid: _creep_initial(grid, density, full.attrs["sigma_ext"])[0], creep=True,
+        g_imposed=0.0, reinject=False, t_end=t_end, times=full.t.values, snapshots=(), rtol=rtol,
+        run_opts=run_opts, mesh_opts=mesh_opts, refine=callable(density))
     q = _dataset(raw_q, model, "creep", {}, 0.0)
     out = xr.Dataset({
         "gdot": full.gdot, "Gamma": full.Gamma,

@@ -83,14 +83,33 @@ def apply_diff(P, dxc, h, out):
 
 
 @njit(cache=True)
-def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, out):
+def face_weights(g, D, dxc, wm, wp, pe_max, j):
+    """Face weights of the advective flux at face j+1/2.
+
+    Volume-weighted (stress-conserving) by default.  With pe_max > 0 (imposed
+    rate only, where stress is an output, not an invariant), faces whose cell
+    Péclet number |g| dxc / D exceeds pe_max switch to upwind: central fluxes
+    there would make P negative behind the fronts that advection carries away
+    from |s| = 1 while D is tiny.  The switch is piecewise constant in D, so the
+    exact Jacobian needs no extra term.
+    """
+    if pe_max > 0.0 and abs(g) * dxc[j] > pe_max * D:
+        if g > 0.0:
+            return 1.0, 0.0
+        return 0.0, 1.0
+    return wm[j], wp[j]
+
+
+@njit(cache=True)
+def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, out):
     """out = f(P) for given g and Gamma (paper Eq. 1, finite-volume form)."""
     n = P.shape[0]
     D = alpha * Gam
     for i in range(n):
         out[i] = -theta[i] * P[i]
     for j in range(n - 1):
-        F = g * (wm[j] * P[j] + wp[j] * P[j + 1]) - D * (P[j + 1] - P[j]) / dxc[j]
+        am, ap = face_weights(g, D, dxc, wm, wp, pe_max, j)
+        F = g * (am * P[j] + ap * P[j + 1]) - D * (P[j + 1] - P[j]) / dxc[j]
         out[j] -= F / h[j]
         out[j + 1] += F / h[j + 1]
     if reinject:
@@ -134,7 +153,7 @@ def solve_tridiag(lo, cp, inv, r, x):
 
 
 @njit(cache=True)
-def build_M(g, D, hd, wm, wp, dxc, h, theta, lo, di, up):
+def build_M(g, D, hd, wm, wp, dxc, h, theta, pe_max, lo, di, up):
     """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D)."""
     n = h.shape[0]
     for i in range(n):
@@ -143,8 +162,9 @@ def build_M(g, D, hd, wm, wp, dxc, h, theta, lo, di, up):
         di[i] = 1.0 + hd * theta[i]
     for j in range(n - 1):
         # face j+1/2 couples cells j and j+1; F = a P_j + c P_{j+1}
-        a = g * wm[j] + D / dxc[j]
-        c = g * wp[j] - D / dxc[j]
+        am, ap = face_weights(g, D, dxc, wm, wp, pe_max, j)
+        a = g * am + D / dxc[j]
+        c = g * ap - D / dxc[j]
         # row j: -F/h_j ; row j+1: +F/h_{j+1}; M = I - hd T0
         di[j] += hd * a / h[j]
         up[j] += hd * c / h[j]
@@ -154,7 +174,7 @@ def build_M(g, D, hd, wm, wp, dxc, h, theta, lo, di, up):
 
 @njit(cache=True)
 def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                wm, wp, dxc, i0m, i0p, work, t, row):
+                wm, wp, dxc, i0m, i0p, pe_max, work, t, row):
     """Observables of a state: the scalar functionals written to the output."""
     n = P.shape[0]
     Gam = dot(b, P)
@@ -175,7 +195,7 @@ def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, th
             pmin = P[i]
     dlng = 0.0
     if creep and g != 0.0:
-        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, work)
+        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, work)
         dlng = t * dot(c, work) / g
     row[DIAG_GDOT] = g
     row[DIAG_GAMMA_STRAIN] = gam_strain
@@ -193,7 +213,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
               t_end, t_out, snap_idx, snaps,
               rtol, atol, h0, max_steps,
               steady_g, steady_tol, steady_slope, steady_hold,
-              gamma_floor, wall_tol, diag_out, stats):
+              gamma_floor, wall_tol, upwind_pe, diag_out, stats):
     """Integrate the HL equation from t = 0 to t_end (or a stopping rule).
 
     Parameters
@@ -210,6 +230,8 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         error in the steady rate is ~1e-3) and |d ln g / d ln t| < steady_slope,
         held until t >= steady_hold * (first time both held).
     gamma_floor : arrest when Gamma < gamma_floor and decreasing (<= 0 disables).
+    upwind_pe : imposed rate only: faces with cell Péclet number above this use
+        upwind values (0 disables; see face_weights).
     stats : float64[8] filled with n_steps, n_rejected, t_reached, err_sum,
         err_max, h_last, n_out_written, t_steady.
 
@@ -217,6 +239,8 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     """
     n = P.shape[0]
     n_out = t_out.shape[0]
+    # upwind switch at high cell Péclet number: imposed rate only (see face_weights)
+    pe_max = 0.0 if creep else upwind_pe
     # geometry
     dxc = np.empty(n - 1)
     wm = np.empty(n - 1)
@@ -268,7 +292,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     gam_strain = 0.0
     Gam = dot(b, P)
     g = dot(c, P) if creep else g_imposed
-    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, F0)
+    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F0)
     F0g = g  # d gamma / dt
 
     dt = h0
@@ -294,7 +318,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     # output times at t = 0 (if any)
     while k_out < n_out and t_out[k_out] <= 0.0:
         diagnostics(P, 0.0, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                    wm, wp, dxc, i0m, i0p, work, 0.0, diag_out[k_out])
+                    wm, wp, dxc, i0m, i0p, pe_max, work, 0.0, diag_out[k_out])
         if snap_idx[k_out] >= 0:
             snaps[snap_idx[k_out], :] = P
         k_out += 1
@@ -313,7 +337,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         hd = _D * dt
         D = alpha * Gam
         # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
-        build_M(g, D, hd, wm, wp, dxc, h, theta, lo, di, up)
+        build_M(g, D, hd, wm, wp, dxc, h, theta, pe_max, lo, di, up)
         factor_tridiag(lo, di, up, cp, inv)
         apply_diff(P, dxc, h, u1)
         for i in range(n):
@@ -350,7 +374,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             Y[i] = P[i] + 0.5 * dt * k1[i]
         GamY = dot(b, Y)
         gY = dot(c, Y) if creep else g_imposed
-        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, F1)
+        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F1)
         F1g = gY
         for i in range(n):
             r[i] = F1[i] - k1[i]
@@ -371,7 +395,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         gamn = gam_strain + dt * k2g
         Gamn = dot(b, Pn)
         gn = dot(c, Pn) if creep else g_imposed
-        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, F2)
+        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F2)
         F2g = gn
 
         # stage 3 (error estimate only)
@@ -416,7 +440,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
                     Y[i] = P[i] + dt * (w1 * k1[i] + w2 * k2[i])
                 gY = gam_strain + dt * (w1 * k1g + w2 * k2g)
                 diagnostics(Y, gY, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                            wm, wp, dxc, i0m, i0p, work, t_out[k_out], diag_out[k_out])
+                            wm, wp, dxc, i0m, i0p, pe_max, work, t_out[k_out], diag_out[k_out])
                 if snap_idx[k_out] >= 0:
                     snaps[snap_idx[k_out], :] = Y
                 k_out += 1
