@@ -76,7 +76,7 @@ def _initial_density(s_d, P0):
     return P0, (float(s_d) if s_d is not None else math.nan)
 
 
-def _initial_rates(density, shift, s_scale):
+def _initial_rates(density, shift, s_scale, sigma_c=1.0):
     """(g0, Gamma0) of the initial state, dimensionless, by quadrature of the density.
 
     Used only to size the domain (the largest rate and diffusion to expect)."""
@@ -84,7 +84,7 @@ def _initial_rates(density, shift, s_scale):
         return 0.0, 1.0
     lo, hi = min(-1.0, shift) - 14 * s_scale - 1.0, max(1.0, shift) + 14 * s_scale + 1.0
     s = np.linspace(lo, hi, 40001)
-    p = np.asarray(density(s - shift), dtype=np.float64)
+    p = np.asarray(density((s - shift) * sigma_c), dtype=np.float64)
     p = np.where(np.isfinite(p), p, 0.0)
     out = np.abs(s) > 1.0
     mass = np.trapezoid(p, s)
@@ -96,37 +96,40 @@ def _initial_rates(density, shift, s_scale):
 
 def _domain_hints(model, density, shift, s_scale, g_steady, Gamma_steady):
     """g_max and D_max (dimensionless) for :func:`hlcreep.solver.default_grid`."""
-    g0, G0_ = _initial_rates(density, shift, s_scale)
+    g0, G0_ = _initial_rates(density, shift, s_scale, model.sigma_c)
     return dict(g_max=max(abs(g0), g_steady), D_max=model.alpha_reduced * max(G0_, Gamma_steady))
 
 
-def _creep_initial(grid, density, sigma_ext):
+def _creep_initial(grid, density, sigma_ext, sigma_c=1.0):
     """Cell averages of P0_int(s - sigma_ext) whose discrete mean is exactly sigma_ext.
 
     Midpoint moments of cell averages differ from the exact mean by O(h^2); the
     imposed stress must be exact, so the shift is corrected by a secant iteration.
     Arrays of cell averages are used as given (their mean defines sigma_ext).
+    ``density`` and ``sigma_ext`` are in user units; the grid is in units of sigma_c.
+    Returns (P, discrete mean in user units).
     """
+    x, h = grid.x, grid.h
     if not callable(density):
         P = cell_averages(grid, density)
-        return P, float(np.sum(grid.h * grid.x * P))
-    x, h = grid.x, grid.h
+        return P, float(np.sum(h * x * P)) * sigma_c
+    target = sigma_ext / sigma_c
 
     def mean_for(shift):
-        P = cell_averages(grid, density, shift=shift)
+        P = cell_averages(grid, density, shift=shift, sigma_c=sigma_c)
         return P, float(np.sum(h * x * P))
 
     s0 = sigma_ext
     P, m0 = mean_for(s0)
-    if abs(m0 - sigma_ext) < 1e-15:
-        return P, sigma_ext
-    s1 = s0 + (sigma_ext - m0)
+    if abs(m0 - target) < 1e-15:
+        return P, m0 * sigma_c
+    s1 = s0 + (target - m0) * sigma_c
     for _ in range(6):
         P, m1 = mean_for(s1)
-        if abs(m1 - sigma_ext) < 1e-15 or m1 == m0:
+        if abs(m1 - target) < 1e-15 or m1 == m0:
             break
-        s0, s1, m0 = s1, s1 + (sigma_ext - m1) * (s1 - s0) / (m1 - m0), m1
-    return P, float(np.sum(h * x * P))
+        s0, s1, m0 = s1, s1 + (target - m1) * (s1 - s0) / (m1 - m0), m1
+    return P, float(np.sum(h * x * P)) * sigma_c
 
 
 # ----------------------------------------------------------------------------- datasets
@@ -306,7 +309,7 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
     discrete_mean = {}
 
     def P_of_grid(grid):
-        P, discrete_mean["sigma"] = _creep_initial(grid, density, sigma_ext)
+        P, discrete_mean["sigma"] = _creep_initial(grid, density, sigma_ext, model.sigma_c)
         return P
 
     raw, grid, _ = _run_fv(
@@ -316,7 +319,7 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
         steady_g=g_steady if stop_on_steady else 0.0,
         gamma_floor=None if stop_on_arrest else 0.0, refine=callable(density))
     if not callable(density):
-        attrs["sigma_ext"] = discrete_mean["sigma"] * model.sigma_c
+        attrs["sigma_ext"] = discrete_mean["sigma"]
     return _dataset(raw, model, "creep", attrs, _time.perf_counter() - wall0)
 
 
@@ -407,7 +410,7 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
     # P_q always dies out (gdot_q -> 0); the run stops once its activity is negligible
     raw_q, _, _ = _run_fv(
         model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh),
-        lambda grid: _creep_initial(grid, density, full.attrs["sigma_ext"])[0], creep=True,
+        lambda grid: _creep_initial(grid, density, full.attrs["sigma_ext"], model.sigma_c)[0], creep=True,
         g_imposed=0.0, reinject=False, t_end=t_end, times=full.t.values, snapshots=(), rtol=rtol,
         run_opts=run_opts, mesh_opts=mesh_opts, refine=callable(density))
     q = _dataset(raw_q, model, "creep", {}, 0.0)

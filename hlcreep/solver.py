@@ -123,8 +123,13 @@ def output_times(t_end, per_decade=50, t_min=1.0e-2):
 def integrate(P0, grid, alpha, *, creep, g_imposed=0.0, reinject=True, t_end, times,
               snapshot_times=(), rtol=DEFAULT_RTOL, atol=None, h0=0.0, max_steps=1_000_000,
               steady_g=0.0, steady_tol=1.0e-2, steady_slope=1.0e-4, steady_hold=3.0, gamma_floor=1.0e-12,
-              wall_tol=1.0e-10, upwind_pe=0.0):
-    """Run the kernel on dimensionless inputs; raise RuntimeError on a failed run."""
+              wall_tol=1.0e-10, upwind_pe=0.0, d_extra=0.0, fixed_dt=0.0, theta=None):
+    """Run the kernel on dimensionless inputs; raise RuntimeError on a failed run.
+
+    ``theta`` overrides the yield indicator of the grid and ``d_extra`` adds a
+    constant diffusion (both only for tests: theta = 0, g = 0 and d_extra > 0 is
+    the pure diffusion equation); ``fixed_dt`` > 0 takes constant steps.
+    """
     times = np.asarray(times, dtype=np.float64)
     snapshot_times = np.asarray(sorted(snapshot_times), dtype=np.float64)
     all_t = np.union1d(times, snapshot_times)
@@ -140,10 +145,11 @@ def integrate(P0, grid, alpha, *, creep, g_imposed=0.0, reinject=True, t_end, ti
         atol = 1.0e-4 * rtol
     t0 = _time.perf_counter()
     status = fv.integrate(
-        P, grid.x, grid.h, grid.theta, float(alpha), int(creep), float(g_imposed), int(reinject),
+        P, grid.x, grid.h, grid.theta if theta is None else np.asarray(theta, dtype=np.float64),
+        float(alpha), int(creep), float(g_imposed), int(reinject),
         float(t_end), all_t, snap_idx, snaps, float(rtol), float(atol), float(h0), int(max_steps),
         float(steady_g), float(steady_tol), float(steady_slope), float(steady_hold), float(gamma_floor), float(wall_tol),
-        float(upwind_pe), diag, stats)
+        float(upwind_pe), float(d_extra), float(fixed_dt), diag, stats)
     wall = _time.perf_counter() - t0
     t_reached = float(stats[2])
     if status not in _STATUS_TEXT:

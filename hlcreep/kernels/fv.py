@@ -101,10 +101,10 @@ def face_weights(g, D, dxc, wm, wp, pe_max, j):
 
 
 @njit(cache=True)
-def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, out):
+def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, out, d_extra=0.0):
     """out = f(P) for given g and Gamma (paper Eq. 1, finite-volume form)."""
     n = P.shape[0]
-    D = alpha * Gam
+    D = alpha * Gam + d_extra
     for i in range(n):
         out[i] = -theta[i] * P[i]
     for j in range(n - 1):
@@ -174,7 +174,7 @@ def build_M(g, D, hd, wm, wp, dxc, h, theta, pe_max, lo, di, up):
 
 @njit(cache=True)
 def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                wm, wp, dxc, i0m, i0p, pe_max, work, t, row):
+                wm, wp, dxc, i0m, i0p, pe_max, d_extra, work, t, row):
     """Observables of a state: the scalar functionals written to the output."""
     n = P.shape[0]
     Gam = dot(b, P)
@@ -195,7 +195,7 @@ def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, th
             pmin = P[i]
     dlng = 0.0
     if creep and g != 0.0:
-        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, work)
+        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, work, d_extra)
         dlng = t * dot(c, work) / g
     row[DIAG_GDOT] = g
     row[DIAG_GAMMA_STRAIN] = gam_strain
@@ -213,7 +213,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
               t_end, t_out, snap_idx, snaps,
               rtol, atol, h0, max_steps,
               steady_g, steady_tol, steady_slope, steady_hold,
-              gamma_floor, wall_tol, upwind_pe, diag_out, stats):
+              gamma_floor, wall_tol, upwind_pe, d_extra, fixed_dt, diag_out, stats):
     """Integrate the HL equation from t = 0 to t_end (or a stopping rule).
 
     Parameters
@@ -230,6 +230,9 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         error in the steady rate is ~1e-3) and |d ln g / d ln t| < steady_slope,
         held until t >= steady_hold * (first time both held).
     gamma_floor : arrest when Gamma < gamma_floor and decreasing (<= 0 disables).
+    d_extra : constant diffusion added to alpha Gamma (0 for the HL model; with
+        theta = 0 and g = 0 it gives the pure diffusion equation used in tests).
+    fixed_dt : > 0 disables error control and takes constant steps (order tests).
     upwind_pe : imposed rate only: faces with cell Péclet number above this use
         upwind values (0 disables; see face_weights).
     stats : float64[8] filled with n_steps, n_rejected, t_reached, err_sum,
@@ -292,10 +295,10 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     gam_strain = 0.0
     Gam = dot(b, P)
     g = dot(c, P) if creep else g_imposed
-    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F0)
+    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F0, d_extra)
     F0g = g  # d gamma / dt
 
-    dt = h0
+    dt = fixed_dt if fixed_dt > 0.0 else h0
     if dt <= 0.0:
         # initial step from the size of the right-hand side (Hairer-Wanner style)
         nrm = 0.0
@@ -318,7 +321,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     # output times at t = 0 (if any)
     while k_out < n_out and t_out[k_out] <= 0.0:
         diagnostics(P, 0.0, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                    wm, wp, dxc, i0m, i0p, pe_max, work, 0.0, diag_out[k_out])
+                    wm, wp, dxc, i0m, i0p, pe_max, d_extra, work, 0.0, diag_out[k_out])
         if snap_idx[k_out] >= 0:
             snaps[snap_idx[k_out], :] = P
         k_out += 1
@@ -335,7 +338,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             dt = t_end - t
             last = True
         hd = _D * dt
-        D = alpha * Gam
+        D = alpha * Gam + d_extra
         # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
         build_M(g, D, hd, wm, wp, dxc, h, theta, pe_max, lo, di, up)
         factor_tridiag(lo, di, up, cp, inv)
@@ -374,7 +377,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             Y[i] = P[i] + 0.5 * dt * k1[i]
         GamY = dot(b, Y)
         gY = dot(c, Y) if creep else g_imposed
-        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F1)
+        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F1, d_extra)
         F1g = gY
         for i in range(n):
             r[i] = F1[i] - k1[i]
@@ -395,7 +398,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         gamn = gam_strain + dt * k2g
         Gamn = dot(b, Pn)
         gn = dot(c, Pn) if creep else g_imposed
-        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F2)
+        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F2, d_extra)
         F2g = gn
 
         # stage 3 (error estimate only)
@@ -426,6 +429,8 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
                 err = eg
         if not np.isfinite(err):
             err = 1e10  # treat as a rejected step: shrink and retry
+        if fixed_dt > 0.0:
+            err = 0.0
 
         if err <= 1.0:
             # ---- accepted: dense output for output times in (t, t+dt]
@@ -440,7 +445,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
                     Y[i] = P[i] + dt * (w1 * k1[i] + w2 * k2[i])
                 gY = gam_strain + dt * (w1 * k1g + w2 * k2g)
                 diagnostics(Y, gY, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                            wm, wp, dxc, i0m, i0p, pe_max, work, t_out[k_out], diag_out[k_out])
+                            wm, wp, dxc, i0m, i0p, pe_max, d_extra, work, t_out[k_out], diag_out[k_out])
                 if snap_idx[k_out] >= 0:
                     snaps[snap_idx[k_out], :] = Y
                 k_out += 1
@@ -487,7 +492,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             fac = 0.9 * e_use ** (-0.7 / 3.0) * err_prev ** (0.4 / 3.0)
             fac = min(5.0, max(0.2, fac))
             err_prev = e_use
-            dt = dt * fac
+            dt = fixed_dt if fixed_dt > 0.0 else dt * fac
         else:
             n_rej += 1
             fac = max(0.1, 0.9 * err ** (-1.0 / 3.0))
