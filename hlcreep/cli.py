@@ -1,0 +1,177 @@
+"""Command-line interface: ``hlcreep creep|startup|first-activation|yield-stress|flow-curve``.
+
+Bad input exits non-zero with a one-line error; a run prints one progress line
+when it starts and one when it ends (a default run takes milliseconds; the
+paper scheme can take an hour, so its start line says what it will cost).
+"""
+
+import argparse
+import sys
+import time
+
+
+def _add_model(p):
+    p.add_argument("--alpha", type=float, required=True, help="mechanical coupling alpha")
+    p.add_argument("--sigma-c", type=float, default=1.0, help="local yield threshold (default 1)")
+    p.add_argument("--G0", type=float, default=1.0, help="shear modulus (default 1)")
+    p.add_argument("--tau", type=float, default=1.0, help="plastic relaxation time (default 1)")
+
+
+def _add_run(p):
+    p.add_argument("--s-d", type=float, required=True, help="width of the initial Gaussian (age proxy)")
+    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-5)")
+    p.add_argument("--scheme", choices=("fv", "paper"), default="fv",
+                   help="fv: error-controlled default; paper: the paper's explicit Euler baseline")
+    p.add_argument("--N", type=int, default=None, help="paper scheme: grid points (default 8192)")
+    p.add_argument("--dt", type=float, default=None, help="paper scheme: time step (default 1e-5)")
+    p.add_argument("-o", "--output", default=None, help="write the result to this netCDF file")
+    p.add_argument("--plot", default=None, help="save a plot (png/pdf) of the run")
+
+
+def _parser():
+    ap = argparse.ArgumentParser(prog="hlcreep", description=__doc__.splitlines()[0])
+    from ._version import __version__
+
+    ap.add_argument("--version", action="version", version=f"hlcreep {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("creep", help="creep run (imposed stress)")
+    _add_model(p)
+    _add_run(p)
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--dsigma", type=float, help="sigma_ext - sigma_y(alpha)")
+    g.add_argument("--sigma-ext", type=float, help="applied stress")
+    p.add_argument("--t-end", type=float, default=1e4, help="final time (default 1e4 tau)")
+
+    p = sub.add_parser("first-activation", help="creep run with the first-activation split (Eqs. 4-5)")
+    _add_model(p)
+    _add_run(p)
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--dsigma", type=float)
+    g.add_argument("--sigma-ext", type=float)
+    p.add_argument("--t-end", type=float, default=1e4)
+
+    p = sub.add_parser("startup", help="start-up run (imposed strain rate)")
+    _add_model(p)
+    _add_run(p)
+    p.add_argument("--gdot", type=float, required=True, help="imposed strain rate")
+    p.add_argument("--strain-end", type=float, default=5.0, help="final strain (default 5)")
+
+    p = sub.add_parser("yield-stress", help="dynamic yield stress sigma_y(alpha) (exact)")
+    p.add_argument("--alpha", type=float, required=True)
+    p.add_argument("--sigma-c", type=float, default=1.0)
+
+    p = sub.add_parser("flow-curve", help="exact stationary flow curve sigma(gdot)")
+    _add_model(p)
+    p.add_argument("--gdot-min", type=float, default=1e-8)
+    p.add_argument("--gdot-max", type=float, default=10.0)
+    p.add_argument("--n", type=int, default=81)
+    p.add_argument("-o", "--output", default=None)
+    p.add_argument("--plot", default=None)
+    return ap
+
+
+def _plot(ds, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.8), constrained_layout=True)
+    a = ds.attrs
+    if a.get("protocol") == "startup":
+        ax.plot(ds.gamma, ds.sigma)
+        ax.set_xlabel(r"strain $\gamma$")
+        ax.set_ylabel(r"stress $\sigma$ [$\sigma_c$]")
+        ax.set_title(rf"start-up $\alpha$={a['alpha']:g}, $s_d$={a['s_d']:g}, "
+                     rf"$\dot\gamma$={a['gdot']:g}", fontsize=9)
+    else:
+        ax.loglog(ds.t, ds.gdot, label=r"$\dot\gamma$")
+        if "gdot_q" in ds:
+            ax.loglog(ds.t, ds.gdot_q, "--", label=r"$\dot\gamma_q$")
+            ax.legend()
+        ax.set_xlabel(r"$t$ [$\tau$]")
+        ax.set_ylabel(r"$\dot\gamma$ [$1/\tau$]")
+        ax.set_title(rf"creep $\alpha$={a['alpha']:g}, $s_d$={a['s_d']:g}, "
+                     rf"$\Delta\sigma$={a['dsigma']:.3g} ({a['stop_reason']})", fontsize=9)
+        ins = ax.inset_axes([0.16, 0.56, 0.33, 0.33])
+        ins.loglog(ds.t, ds.gamma, lw=1)
+        ins.set_xlabel(r"$t$", fontsize=7)
+        ins.set_ylabel(r"$\gamma$", fontsize=7)
+        ins.tick_params(labelsize=6)
+    fig.savefig(path, metadata={"CreationDate": None} if str(path).endswith(".pdf") else None)
+    plt.close(fig)
+
+
+def _paper_opts(args):
+    return {k: v for k, v in (("N", args.N), ("dt", args.dt)) if v is not None}
+
+
+def _run(args):
+    import hlcreep
+
+    if args.command == "yield-stress":
+        print(f"{hlcreep.yield_stress(args.alpha, sigma_c=args.sigma_c):.15g}")
+        return None
+    units = dict(sigma_c=args.sigma_c, G0=args.G0, tau=args.tau)
+    if args.command == "flow-curve":
+        import numpy as np
+
+        ds = hlcreep.flow_curve(args.alpha, np.geomspace(args.gdot_min, args.gdot_max, args.n), **units)
+        print(ds[["sigma", "Gamma"]].to_dataframe().to_string())
+        return ds
+    opts = _paper_opts(args) if args.scheme == "paper" else {}
+    if args.scheme != "paper" and (args.N is not None or args.dt is not None):
+        raise ValueError("--N and --dt apply to --scheme paper only")
+    t0 = time.perf_counter()
+    print(f"hlcreep {args.command}: alpha={args.alpha:g} s_d={args.s_d:g} scheme={args.scheme} ...",
+          file=sys.stderr, flush=True)
+    if args.command == "startup":
+        ds = hlcreep.startup(args.alpha, args.s_d, args.gdot, strain_end=args.strain_end,
+                             rtol=args.rtol, scheme=args.scheme, **units, **opts)
+    else:
+        fn = hlcreep.creep if args.command == "creep" else hlcreep.first_activation
+        kw = dict(scheme=args.scheme) if args.command == "creep" else {}
+        ds = fn(args.alpha, args.s_d, dsigma=args.dsigma, sigma_ext=args.sigma_ext,
+                t_end=args.t_end, rtol=args.rtol, **kw, **units, **opts)
+    a = ds.attrs
+    print(f"hlcreep {args.command}: done in {time.perf_counter() - t0:.3f} s "
+          f"(stop: {a.get('stop_reason')}, t_stop={a.get('t_stop', float('nan')):.4g}, "
+          f"steps: {a.get('n_steps')}, cells: {a.get('n_cells', a.get('N'))})",
+          file=sys.stderr, flush=True)
+    return ds
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        ds = _run(args)
+        if ds is not None:
+            if getattr(args, "output", None):
+                from .results import write_netcdf
+
+                write_netcdf(ds, args.output)
+                print(f"wrote {args.output}", file=sys.stderr)
+            if getattr(args, "plot", None):
+                if args.command == "flow-curve":
+                    import matplotlib
+
+                    matplotlib.use("Agg")
+                    import matplotlib.pyplot as plt
+
+                    fig, ax = plt.subplots(figsize=(5, 3.8), constrained_layout=True)
+                    ax.semilogx(ds.gdot, ds.sigma)
+                    ax.set_xlabel(r"$\dot\gamma$ [$1/\tau$]")
+                    ax.set_ylabel(r"$\sigma$ [$\sigma_c$]")
+                    fig.savefig(args.plot)
+                else:
+                    _plot(ds, args.plot)
+                print(f"wrote {args.plot}", file=sys.stderr)
+    except (ValueError, RuntimeError, OSError) as exc:
+        print(f"hlcreep: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
