@@ -27,6 +27,10 @@ error estimate and a second-order continuous extension (dense output).  Each
 solve with W is a Thomas sweep plus a Woodbury correction of rank 2.  The step
 size follows a PI controller.  The strain gamma is integrated as one more
 component of the same Rosenbrock system so that it is as accurate as P.
+
+``integrate`` releases the GIL (``nogil=True``), so a pipeline can run two
+runs in two threads of one process and pay the interpreter, import and
+cache-loading cost once.
 """
 
 import numpy as np
@@ -208,7 +212,7 @@ def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, th
     row[DIAG_DLNG] = dlng
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
               t_end, t_out, snap_idx, snaps,
               rtol, atol, h0, max_steps,
