@@ -1,0 +1,193 @@
+"""Small numerical kernels shared by the analysis modules (1-D, numpy only).
+
+Everything here works on one series sampled at strictly increasing abscissae
+``x`` (in practice ``x = ln t`` on the solver's log-spaced output grid).  The
+routines are local, so a NaN-padded tail only needs to be cut off first
+(:func:`valid_prefix`).
+
+Why local polynomials and not a global spline: tau_m and tau_f are extrema of
+``ln gdot`` and of its log-slope.  A 3-point parabola through samples at
+50 points per decade places a maximum with an O(h^2) ~ 1e-3 error in ln t,
+which moves tau_f by ~1e-3 relative when the grid is refined -- ten times the
+1e-4 budget of the spec.  A least-squares quartic through 7 samples has an
+O(h^4) ~ 5e-6 error and still averages the solver's round-off noise.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "valid_prefix",
+    "local_derivative",
+    "local_extremum",
+    "local_root",
+    "local_value",
+]
+
+
+def valid_prefix(t, *series, positive=None):
+    """Indices of usable samples: finite t > 0 and finite series values.
+
+    Samples are kept only up to the first invalid one *after* the first valid
+    one, so an interior hole ends the run (a solver that stopped early pads its
+    tail with NaN; an interior NaN is not interpolated over).  ``positive`` is
+    a list of booleans, one per series: if true, that series must also be > 0
+    (needed before taking a logarithm).
+    """
+    t = np.asarray(t, dtype=float)
+    ok = np.isfinite(t) & (t > 0)
+    positive = positive or [False] * len(series)
+    for s, pos in zip(series, positive):
+        s = np.asarray(s, dtype=float)
+        ok &= np.isfinite(s)
+        if pos:
+            ok &= s > 0
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return idx
+    start = idx[0]
+    # stop at the first hole after start
+    holes = np.flatnonzero(~ok[start:])
+    stop = start + holes[0] if holes.size else ok.size
+    return np.arange(start, stop)
+
+
+def _stencil_start(i, n, k):
+    """First index of a k-point stencil centred on i, shifted to stay inside [0, n)."""
+    j0 = i - (k - 1) // 2
+    return int(min(max(j0, 0), max(n - k, 0)))
+
+
+def local_derivative(x, y, k=7):
+    """dy/dx at every node from the interpolating polynomial through k neighbours.
+
+    Works on non-uniform x (weights from a small Vandermonde solve per node,
+    Fornberg-style); order k-1 in the interior and near the ends (the stencil is
+    shifted, not shortened).  With fewer than k points the stencil shrinks to n.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = x.size
+    if n < 2:
+        return np.full(n, np.nan)
+    k = min(k, n)
+    starts = np.array([_stencil_start(i, n, k) for i in range(n)])
+    idx = starts[:, None] + np.arange(k)[None, :]  # (n, k)
+    dx = x[idx] - x[:, None]
+    scale = np.maximum(np.max(np.abs(dx), axis=1), np.finfo(float).tiny)
+    u = dx / scale[:, None]  # (n, k) in [-1, 1]
+    # V[i, a, b] = u_b ** a ; solve V w = e_1  (d/du of u^a at 0 is delta_a1)
+    V = u[:, None, :] ** np.arange(k)[None, :, None]
+    rhs = np.zeros((n, k))
+    rhs[:, 1] = 1.0
+    w = np.linalg.solve(V, rhs[..., None])[..., 0]
+    return np.einsum("ij,ij->i", w, y[idx]) / scale
+
+
+def _window(k, n, half):
+    lo = max(k - half, 0)
+    hi = min(k + half + 1, n)
+    # keep the window size when near an end
+    size = min(2 * half + 1, n)
+    if hi - lo < size:
+        if lo == 0:
+            hi = size
+        else:
+            lo = n - size
+    return lo, hi
+
+
+def _fit(x, f, lo, hi, deg, xc, h):
+    u = (x[lo:hi] - xc) / h
+    deg = min(deg, hi - lo - 1)
+    return np.polynomial.Polynomial.fit(u, f[lo:hi], deg, domain=[-1, 1], window=[-1, 1])
+
+
+def local_extremum(x, f, k, kind="max", half=3, deg=4):
+    """Refine the discrete extremum f[k] with a least-squares polynomial.
+
+    A polynomial of degree ``deg`` is fitted to the 2*half+1 samples around k;
+    the extremum of that polynomial inside [x[k-1], x[k+1]] is returned as
+    ``(x_ext, f_ext)``.  Falls back to the 3-point parabola, then to the sample
+    itself, if the polynomial has no extremum of the right kind there.
+    """
+    x = np.asarray(x, dtype=float)
+    f = np.asarray(f, dtype=float)
+    n = x.size
+    if n < 3:
+        return x[k], f[k]
+    lo, hi = _window(k, n, half)
+    h = max(x[min(k + 1, n - 1)] - x[max(k - 1, 0)], np.finfo(float).tiny) / 2
+    xc = x[k]
+    a = (x[max(k - 1, 0)] - xc) / h
+    b = (x[min(k + 1, n - 1)] - xc) / h
+    sign = 1.0 if kind == "max" else -1.0
+    p = _fit(x, f, lo, hi, deg, xc, h)
+    dp = p.deriv()
+    d2p = dp.deriv()
+    best = None
+    for r in dp.roots():
+        if abs(r.imag) > 1e-9 * max(1.0, abs(r.real)):
+            continue
+        r = r.real
+        if a <= r <= b and sign * d2p(r) < 0:
+            val = p(r)
+            if best is None or sign * val > sign * best[1]:
+                best = (r, val)
+    if best is None:  # 3-point parabola
+        if 0 < k < n - 1:
+            q = _fit(x, f, k - 1, k + 2, 2, xc, h)
+            c2 = q.coef[2]
+            if sign * c2 < 0:
+                r = -q.coef[1] / (2 * c2)
+                if a <= r <= b:
+                    best = (r, q(r))
+    if best is None:
+        return x[k], f[k]
+    return xc + h * best[0], float(best[1])
+
+
+def local_root(x, f, k, half=3, deg=4):
+    """Root of f between x[k] and x[k+1] (f[k], f[k+1] of opposite sign).
+
+    Local least-squares polynomial through the samples around the bracket;
+    bisection-safe fallback to linear interpolation.
+    """
+    from scipy.optimize import brentq
+
+    x = np.asarray(x, dtype=float)
+    f = np.asarray(f, dtype=float)
+    n = x.size
+    lo = max(k - half + 1, 0)
+    hi = min(k + half + 1, n)
+    if hi - lo < min(2 * half, n):
+        lo, hi = (0, min(2 * half, n)) if lo == 0 else (max(n - 2 * half, 0), n)
+    h = max(x[k + 1] - x[k], np.finfo(float).tiny)
+    xc = x[k]
+    p = _fit(x, f, lo, hi, deg, xc, h)
+    fa, fb = p(0.0), p(1.0)
+    if np.sign(fa) != np.sign(fb) and fa != 0 and fb != 0:
+        r = brentq(p, 0.0, 1.0, xtol=1e-14)
+        return xc + h * r
+    # fall back to linear interpolation of the samples
+    if f[k + 1] == f[k]:
+        return x[k]
+    return x[k] + (x[k + 1] - x[k]) * f[k] / (f[k] - f[k + 1])
+
+
+def local_value(x, f, x0, half=3, deg=5):
+    """Value at x0 of the local polynomial fitted around the nearest samples."""
+    x = np.asarray(x, dtype=float)
+    f = np.asarray(f, dtype=float)
+    n = x.size
+    if n == 0 or not np.isfinite(x0):
+        return np.nan
+    if n == 1:
+        return f[0]
+    k = int(np.clip(np.searchsorted(x, x0), 1, n - 1))
+    # centre between k-1 and k
+    lo, hi = _window(k, n, half)
+    h = max(x[k] - x[k - 1], np.finfo(float).tiny)
+    p = _fit(x, f, lo, hi, deg, x[k - 1], h)
+    return float(p((x0 - x[k - 1]) / h))
