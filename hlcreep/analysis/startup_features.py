@@ -1,0 +1,70 @@
+"""Start-up (constant gdot) observables: the stress overshoot.
+
+Definitions
+-----------
+* ``sigma_o``: maximum of the mean stress sigma(t) over the start-up run,
+  refined between samples by the maximum of a least-squares quartic of sigma
+  in ``ln t`` through the 7 samples around the discrete maximum (the output
+  grid is log-spaced in t, hence in gamma = gdot t).
+* ``gamma_o``: the strain at that maximum (local polynomial of ``gamma`` in
+  ln t at the refined time; ``gdot * t`` when ``gamma`` is absent and the
+  ``gdot`` rate is known).  ``t_o`` is the time of the maximum.
+* The maximum must be interior: if sigma is largest at the last valid sample
+  (no overshoot yet, or none at all: monotone approach to the flow curve)
+  sigma_o, gamma_o are NaN and ``overshoot_reason`` says so.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from ._cube import T_DIM, assemble, flag_attrs, lift, m, per_run, require_time, require_vars, time_values
+from ._numerics import local_extremum, local_value, valid_prefix
+
+REASON = ("ok", "no_interior_maximum", "no_data")
+_META = {
+    "sigma_o": m("sigma_c", "stress overshoot", "maximum of the mean stress over the start-up run"),
+    "gamma_o": m("1", "strain at the stress overshoot", "gamma at the maximum of sigma"),
+    "t_o": m("tau", "time of the stress overshoot", "t at the maximum of sigma"),
+    "overshoot_reason": m("1", "overshoot status", "reason code", **flag_attrs(REASON)),
+}
+NAMES = tuple(_META)
+
+
+def _kernel(sigma, gamma, rate, *, t, has_gamma):
+    nan = np.nan
+    idx = valid_prefix(t, sigma)
+    if idx.size < 5:
+        return nan, nan, nan, REASON.index("no_data")
+    tt = np.asarray(t, float)[idx]
+    x = np.log(tt)
+    s = np.asarray(sigma, float)[idx]
+    k = int(np.argmax(s))
+    if k == 0 or k == s.size - 1:
+        return nan, nan, nan, REASON.index("no_interior_maximum")
+    xo, so = local_extremum(x, s, k, "max")
+    if has_gamma:
+        g = np.asarray(gamma, float)[idx]
+        go = local_value(x, g, xo) if np.all(np.isfinite(g)) else nan
+    else:
+        go = float(rate) * np.exp(xo) if np.isfinite(rate) else nan
+    return so, go, np.exp(xo), REASON.index("ok")
+
+
+def overshoot(ds) -> xr.Dataset:
+    """sigma_o, gamma_o, t_o of a start-up run or cube (dims ..., t)."""
+    if not isinstance(ds, xr.Dataset):
+        raise TypeError(f"overshoot() needs an xarray.Dataset, got {type(ds).__name__}")
+    require_time(ds, what="start-up dataset")
+    require_vars(ds, ["sigma"], what="start-up dataset")
+    t = time_values(ds)
+    has_gamma = "gamma" in ds.variables
+    sig = ds["sigma"]
+    gam = ds["gamma"] if has_gamma else sig
+    rate = per_run(ds, "gdot", np.nan)
+    if isinstance(rate, xr.DataArray) and T_DIM in rate.dims:
+        rate = np.nan
+    res = lift(_kernel, [sig, gam, rate], [[T_DIM], [T_DIM], []], len(NAMES),
+               [float, float, float, np.int32], {"t": t, "has_gamma": has_gamma})
+    return assemble(NAMES, res, _META, {"analysis": "hlcreep.analysis.overshoot"})
