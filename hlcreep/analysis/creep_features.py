@@ -47,7 +47,8 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
   arrested runs, NaN for undecided ones.
 * ``gamma_f``: gamma at tau_f (local polynomial of the ``gamma`` variable in
   ln t; if ``gamma`` is absent, the cumulative Simpson integral of gdot from
-  the first sample plus ``gdot[0] t[0]`` -- an approximation, stated in attrs).
+  the first sample plus ``gdot[0] t[0] / (1 + m[0])`` (gdot extrapolated as a
+  power law to t = 0) -- an approximation, stated in attrs).
 """
 
 from __future__ import annotations
@@ -219,8 +220,10 @@ def _creep_kernel(gdot, slope, gamma, stop_reason, gdot_steady, *, t, has_slope,
             else:
                 from scipy.integrate import cumulative_simpson
 
+                # before the first sample, extrapolate gdot ~ t^m0 (m0 = its log-slope there)
                 gd = np.exp(y)
-                g = gd[0] * tt[0] + cumulative_simpson(gd, x=tt, initial=0.0)
+                head = gd[0] * tt[0] / (1 + mm[0]) if mm[0] > -1 else nan
+                g = head + cumulative_simpson(gd, x=tt, initial=0.0)
                 out["gamma_f"] = local_value(x, g, xf)
             out["tau_f_flag"] = flag
         else:
@@ -289,7 +292,7 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, arrest_slope
         "analysis": "hlcreep.analysis.features",
         "slope_source": ("solver dlngdot_dlnt" if has_slope
                          else "7-point local polynomial derivative of ln gdot in ln t"),
-        "gamma_source": "gamma variable" if has_gamma else "cumulative Simpson integral of gdot",
+        "gamma_source": "gamma variable" if has_gamma else "cumulative Simpson integral of gdot (power-law head before t[0])",
         "t_min": float(t_min), "mu_min_tau_m": float(mu_min_tau_m),
         "steady_rtol": float(steady_rtol), "arrest_slope": float(arrest_slope),
         "n_tail": int(n_tail), "min_rise": float(min_rise),
