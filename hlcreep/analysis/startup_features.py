@@ -9,8 +9,10 @@ Definitions
 * ``gamma_o``: the strain at that maximum (local polynomial of ``gamma`` in
   ln t at the refined time; ``gdot * t`` when ``gamma`` is absent and the
   ``gdot`` rate is known).  ``t_o`` is the time of the maximum.
-* The maximum must be interior: if sigma is largest at the last valid sample
-  (no overshoot yet, or none at all: monotone approach to the flow curve)
+* The maximum must be interior and sigma must fall after it by more than
+  ``min_drop`` (1e-6, relative) by the end of the run: if sigma is largest at
+  the last valid sample or flat after its maximum (no overshoot yet, or none
+  at all: monotone approach to the flow curve)
   sigma_o, gamma_o are NaN and ``overshoot_reason`` says so.
 """
 
@@ -32,7 +34,7 @@ _META = {
 NAMES = tuple(_META)
 
 
-def _kernel(sigma, gamma, rate, *, t, has_gamma):
+def _kernel(sigma, gamma, rate, *, t, has_gamma, min_drop):
     nan = np.nan
     idx = valid_prefix(t, sigma)
     if idx.size < 5:
@@ -41,7 +43,7 @@ def _kernel(sigma, gamma, rate, *, t, has_gamma):
     x = np.log(tt)
     s = np.asarray(sigma, float)[idx]
     k = int(np.argmax(s))
-    if k == 0 or k == s.size - 1:
+    if k == 0 or k == s.size - 1 or s[k] - s[-1] <= min_drop * abs(s[k]):
         return nan, nan, nan, REASON.index("no_interior_maximum")
     xo, so = local_extremum(x, s, k, "max")
     if has_gamma:
@@ -52,8 +54,13 @@ def _kernel(sigma, gamma, rate, *, t, has_gamma):
     return so, go, np.exp(xo), REASON.index("ok")
 
 
-def overshoot(ds) -> xr.Dataset:
-    """sigma_o, gamma_o, t_o of a start-up run or cube (dims ..., t)."""
+def overshoot(ds, *, min_drop=1e-6) -> xr.Dataset:
+    """sigma_o, gamma_o, t_o of a start-up run or cube (dims ..., t).
+
+    ``min_drop``: the maximum counts as an overshoot only if sigma falls after
+    it by more than ``min_drop`` (relative) by the end of the run, so a
+    monotone approach that flattens to round-off is not an overshoot.
+    """
     if not isinstance(ds, xr.Dataset):
         raise TypeError(f"overshoot() needs an xarray.Dataset, got {type(ds).__name__}")
     require_time(ds, what="start-up dataset")
@@ -66,5 +73,5 @@ def overshoot(ds) -> xr.Dataset:
     if isinstance(rate, xr.DataArray) and T_DIM in rate.dims:
         rate = np.nan
     res = lift(_kernel, [sig, gam, rate], [[T_DIM], [T_DIM], []], len(NAMES),
-               [float, float, float, np.int32], {"t": t, "has_gamma": has_gamma})
+               [float, float, float, np.int32], {"t": t, "has_gamma": has_gamma, "min_drop": float(min_drop)})
     return assemble(NAMES, res, _META, {"analysis": "hlcreep.analysis.overshoot"})
