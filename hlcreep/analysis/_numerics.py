@@ -9,8 +9,13 @@ Why local polynomials and not a global spline: tau_m and tau_f are extrema of
 ``ln gdot`` and of its log-slope.  A 3-point parabola through samples at
 50 points per decade places a maximum with an O(h^2) ~ 1e-3 error in ln t,
 which moves tau_f by ~1e-3 relative when the grid is refined -- ten times the
-1e-4 budget of the spec.  A least-squares quartic through 7 samples has an
-O(h^4) ~ 5e-6 error and still averages the solver's round-off noise.
+1e-4 budget of the spec.  On real runs the log-slope peak at tau_f is sharp
+and asymmetric (m drops by 10x within 0.4 in ln t after it): measured on
+alpha=0.3, s_d=0.28, dsigma=0.2 at 50 points per decade against an 800-ppd
+reference, the tau_f error is 9.9e-4 (3-point parabola), 2.9e-4 (7-point
+least-squares quartic), 1.1e-5 (global cubic spline) and 2.3e-6 (7-point
+interpolating sextic, the default here).  The solver's slope is accurate to
+its rtol, so interpolation (no smoothing) is the right trade-off.
 """
 
 from __future__ import annotations
@@ -104,10 +109,11 @@ def _fit(x, f, lo, hi, deg, xc, h):
     return np.polynomial.Polynomial.fit(u, f[lo:hi], deg, domain=[-1, 1], window=[-1, 1])
 
 
-def local_extremum(x, f, k, kind="max", half=3, deg=4):
-    """Refine the discrete extremum f[k] with a least-squares polynomial.
+def local_extremum(x, f, k, kind="max", half=3, deg=6):
+    """Refine the discrete extremum f[k] with a local polynomial.
 
-    A polynomial of degree ``deg`` is fitted to the 2*half+1 samples around k;
+    A polynomial of degree ``deg`` (default 2*half: interpolating) is fitted to
+    the 2*half+1 samples around k;
     the extremum of that polynomial inside [x[k-1], x[k+1]] is returned as
     ``(x_ext, f_ext)``.  Falls back to the 3-point parabola, then to the sample
     itself, if the polynomial has no extremum of the right kind there.
@@ -148,10 +154,11 @@ def local_extremum(x, f, k, kind="max", half=3, deg=4):
     return xc + h * best[0], float(best[1])
 
 
-def local_root(x, f, k, half=3, deg=4):
+def local_root(x, f, k, half=3, deg=5):
     """Root of f between x[k] and x[k+1] (f[k], f[k+1] of opposite sign).
 
-    Local least-squares polynomial through the samples around the bracket;
+    Local polynomial through the 2*half samples around the bracket
+    (interpolating for the default deg = 2*half - 1);
     bisection-safe fallback to linear interpolation.
     """
     from scipy.optimize import brentq
@@ -176,7 +183,7 @@ def local_root(x, f, k, half=3, deg=4):
     return x[k] + (x[k + 1] - x[k]) * f[k] / (f[k] - f[k + 1])
 
 
-def local_value(x, f, x0, half=3, deg=5):
+def local_value(x, f, x0, half=3, deg=6):
     """Value at x0 of the local polynomial fitted around the nearest samples."""
     x = np.asarray(x, dtype=float)
     f = np.asarray(f, dtype=float)

@@ -11,15 +11,15 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
   downward-to-upward zero crossing of ``m`` after ``t_min`` that is followed by
   a rise of ``ln gdot`` of at least ``min_rise`` (so that round-off wiggles of
   ``m`` around 0 on a steady plateau are not taken for a minimum).  The
-  crossing is located by the root of a local least-squares quartic of ``m``
-  through the 6-7 samples around it; ``gdot_min`` is the local polynomial of
+  crossing is located by the root of the quintic interpolating ``m`` at the 6
+  samples around it; ``gdot_min`` is the local polynomial of
   ``ln gdot`` evaluated there.
 * ``tau_f`` is the time of the maximum of ``m`` after ``tau_m`` (after
   ``t_min`` when there is no minimum), i.e. the inflection of gdot on log-log
-  axes.  The discrete maximum is refined by the maximum of a least-squares
-  quartic of ``m`` through the 7 samples around it (O(h^4); the 3-point
-  parabola is O(h^2) and misses the 1e-4 grid-refinement budget at 50 points
-  per decade).  The maximum must be interior (not the last sample: the run
+  axes.  The discrete maximum is refined by the maximum of the sextic
+  interpolating ``m`` at the 7 samples around it (the 3-point parabola misses
+  the 1e-4 grid-refinement budget at 50 points per decade by 10x on real
+  runs, whose slope peak is sharp and asymmetric; see ``_numerics``).  The maximum must be interior (not the last sample: the run
   was still accelerating) and positive (gdot rising).  Refinement beyond the
   DESIGN wording: when there is no minimum after ``t_min`` and the largest
   slope after ``t_min`` is on its left edge (the run was already
@@ -90,12 +90,12 @@ MIN_POINTS = 5
 _META = {
     "tau_m": m("tau", "time of the first minimum of the strain rate",
                "first minimum of gdot(t) for t >= t_min (=1), the zero crossing of "
-               "d ln gdot/d ln t refined between samples by a local quartic; NaN if none"),
+               "d ln gdot/d ln t refined between samples by a local interpolating polynomial; NaN if none"),
     "gdot_min": m("1/tau", "minimum strain rate", "gdot at tau_m"),
     "tau_f": m("tau", "fluidisation time",
                "inflection of gdot(t) on log-log axes before the steady plateau: time of "
                "the maximum of d ln gdot/d ln t after tau_m (after t_min if no minimum), "
-               "refined by a local quartic; +inf for arrested runs; NaN if not found"),
+               "refined by a local sextic; +inf for arrested runs; NaN if not found"),
     "gdot_f": m("1/tau", "strain rate at the fluidisation time", "gdot at tau_f"),
     "gamma_f": m("1", "strain at the fluidisation time", "gamma(tau_f) = int_0^tau_f gdot dt"),
     "slope_f": m("1", "maximum log-slope of the strain rate",

@@ -3,8 +3,8 @@
 Definitions
 -----------
 * ``sigma_o``: maximum of the mean stress sigma(t) over the start-up run,
-  refined between samples by the maximum of a least-squares quartic of sigma
-  in ``ln t`` through the 7 samples around the discrete maximum (the output
+  refined between samples by the maximum of the sextic interpolating sigma
+  in ``ln t`` at the 7 samples around the discrete maximum (the output
   grid is log-spaced in t, hence in gamma = gdot t).
 * ``gamma_o``: the strain at that maximum (local polynomial of ``gamma`` in
   ln t at the refined time; ``gdot * t`` when ``gamma`` is absent and the
