@@ -69,9 +69,12 @@ def overshoot(ds, *, min_drop=1e-6) -> xr.Dataset:
     has_gamma = "gamma" in ds.variables
     sig = ds["sigma"]
     gam = ds["gamma"] if has_gamma else sig
-    rate = per_run(ds, "gdot", np.nan)
-    if isinstance(rate, xr.DataArray) and T_DIM in rate.dims:
-        rate = np.nan
+    rate = np.nan
+    if not has_gamma:  # gamma = gdot t needs the imposed rate
+        if "gdot" in ds.variables and T_DIM in ds["gdot"].dims:
+            rate = ds["gdot"].mean(T_DIM, skipna=True)
+        else:
+            rate = per_run(ds, "gdot", np.nan)
     res = lift(_kernel, [sig, gam, rate], [[T_DIM], [T_DIM], []], len(NAMES),
                [float, float, float, np.int32], {"t": t, "has_gamma": has_gamma, "min_drop": float(min_drop)})
     return assemble(NAMES, res, _META, {"analysis": "hlcreep.analysis.overshoot"})

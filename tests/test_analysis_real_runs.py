@@ -1,0 +1,117 @@
+"""hlcreep.analysis on real solver runs (a few seconds in all, after numba's cache is warm).
+
+Skipped while the solver or the exact stationary solution (which the protocols
+use for sigma_y and gdot_steady) is not on the branch.
+"""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+pytest.importorskip("hlcreep.stationary", reason="hlcreep.stationary not merged yet")
+protocols = pytest.importorskip("hlcreep.protocols", reason="solver not merged yet")
+
+from hlcreep.analysis import (  # noqa: E402
+    decode_flag,
+    features,
+    first_activation_features,
+    fit_beta,
+    lambda_mapping,
+    overshoot,
+)
+
+pytestmark = pytest.mark.slow
+
+FLUID = dict(alpha=0.3, s_d=0.28, dsigma=0.2, t_end=1e4)
+
+
+@pytest.fixture(scope="module")
+def fluid():
+    return protocols.creep(**FLUID)
+
+
+def test_fluidised_run(fluid):
+    f = features(fluid)
+    assert fluid.attrs["stop_reason"] == "steady"
+    assert decode_flag(f.outcome).item() == "fluidised"
+    assert 1 < float(f.tau_m) < float(f.tau_f) < 100
+    assert float(f.gdot_min) < float(f.gdot_f) < float(f.gdot_inf)
+    assert abs(float(f.gdot_inf) / fluid.attrs["gdot_steady"] - 1) < 1e-2
+    # tau_m ~ 2 < 10: a minimum but no decade of creep -> no mu, with the reason
+    assert np.isnan(float(f.mu))
+    assert decode_flag(f.mu_reason).item() == "creep_regime_shorter_than_one_decade"
+    # the 7-point derivative of ln gdot agrees with the solver's exact slope
+    g = features(fluid, use_exact_slope=False)
+    assert float(g.tau_f) == pytest.approx(float(f.tau_f), rel=1e-4)
+
+
+def test_tau_f_grid_refinement_real(fluid):
+    fine = protocols.creep(**FLUID, per_decade=100)
+    f1, f2 = features(fluid), features(fine)
+    assert abs(float(f2.tau_f) / float(f1.tau_f) - 1) < 1e-4
+    assert abs(float(f2.tau_m) / float(f1.tau_m) - 1) < 1e-4
+
+
+def test_arrested_run():
+    ds = protocols.creep(alpha=0.4, s_d=0.2, dsigma=0.05, t_end=1e5)
+    f = features(ds)
+    assert ds.attrs["stop_reason"] == "arrested"
+    assert decode_flag(f.outcome).item() == "arrested"
+    assert np.isposinf(float(f.tau_f)) and float(f.gdot_inf) == 0.0
+    # without the solver's verdict: the decay itself is recognised as arrest
+    ds = protocols.creep(alpha=0.4, s_d=0.2, dsigma=0.05, t_end=200.0, stop_on_arrest=False)
+    assert ds.attrs["stop_reason"] == "t_end"
+    f = features(ds)
+    assert decode_flag(f.outcome).item() == "arrested" and np.isposinf(float(f.tau_f))
+
+
+def test_lambda_mapping_eq_s2(fluid):
+    lm = lambda_mapping(fluid)
+    assert lm["lambda"].dims == ("t",)
+    s_d0 = float(lm.s_d_t[0])
+    assert s_d0 == pytest.approx(FLUID["s_d"], rel=1e-2)
+    lam = lm["lambda"].values
+    assert np.all((lam > 0) & (lam <= 1))
+    # the residual is the solver's global time-integration error: ~15 rtol, and it
+    # falls with rtol (measured 1.6e-4, 1.7e-5, 2.0e-6, 4.7e-7 for rtol 1e-5..1e-8)
+    r5 = float(lm.S2_max_rel_residual)
+    r7 = float(lambda_mapping(protocols.creep(**FLUID, rtol=1e-7)).S2_max_rel_residual)
+    assert r5 < 30 * fluid.attrs["rtol"]
+    assert r7 < 30 * 1e-7 and r7 < r5 / 10
+
+
+def test_first_activation_real():
+    fa = protocols.first_activation(**FLUID)
+    r = first_activation_features(fa)
+    assert decode_flag(r.track_flag).item() == "ok"
+    assert float(r.tau_m) < float(r.t_track)
+    assert 0 < float(r.activated_at_tau_m) < float(r.activated_at_tau_f) < float(r.activated_final)
+
+
+def test_startup_overshoot_real():
+    s = protocols.startup(alpha=0.2, s_d=0.26, gdot=1e-2)
+    o = overshoot(s)
+    assert decode_flag(o.overshoot_reason).item() == "ok"
+    assert float(o.sigma_o) > float(s.sigma[-1])
+    fine = overshoot(protocols.startup(alpha=0.2, s_d=0.26, gdot=1e-2, n_out=2000))
+    assert float(fine.sigma_o) == pytest.approx(float(o.sigma_o), rel=1e-8)
+    assert float(fine.gamma_o) == pytest.approx(float(o.gamma_o), rel=1e-5)
+
+
+def test_real_cube_with_padding_and_beta():
+    runs = []
+    for d in (0.16, 0.2, 0.24, 0.28):
+        ds = protocols.creep(alpha=0.3, s_d=0.28, dsigma=d, t_end=1e4)
+        ds = ds[["gdot", "dlngdot_dlnt", "gamma"]].assign(
+            stop_reason=ds.attrs["stop_reason"], gdot_steady=ds.attrs["gdot_steady"])
+        runs.append(ds.expand_dims(dsigma=[d]))
+    cube = xr.concat(runs, dim="dsigma", join="outer")  # pads the early-stopped tails
+    assert cube.gdot.isnull().any()
+    f = features(cube)
+    for i, ds in enumerate(runs):
+        one = features(ds.isel(dsigma=0))
+        assert float(f.tau_f[i]) == pytest.approx(float(one.tau_f), rel=1e-12)
+    assert (decode_flag(f.outcome) == "fluidised").all()
+    b = fit_beta(f.tau_f)
+    assert decode_flag(b.beta_reason).item() == "ok"
+    assert float(b.beta) > 0 and float(b.beta_eff) >= float(b.beta) * 0.5
