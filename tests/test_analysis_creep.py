@@ -236,3 +236,16 @@ def test_bad_input():
 
 def test_public_api_lazy_export():
     assert hlcreep.features is features
+
+
+def test_cube_per_run_vars_broadcast_over_t():
+    # combine_by_coords(data_vars="all") broadcasts per-run values over t: still accepted
+    ds, want = _cube()
+    b = ds.assign(stop_reason=ds.stop_reason.broadcast_like(ds.gdot))
+    f = features(b)
+    fin = np.isfinite(want)
+    assert np.allclose(f.tau_f.values[fin], want[fin], rtol=1e-5)
+    assert decode_flag(f.outcome).values[1, 0, 0] == "arrested"
+    bad = ds.assign(gdot_steady=ds.gdot.fillna(1.0))  # varies along t: refused
+    with pytest.raises(ValueError, match="varies along"):
+        features(bad)

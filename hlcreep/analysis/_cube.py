@@ -70,7 +70,17 @@ def per_run(ds, name, default, dtype=float):
     if name in ds.variables:
         da = ds[name]
         if T_DIM in da.dims:
-            raise ValueError(f"per-run variable {name!r} must not depend on {T_DIM!r}")
+            # combine_by_coords(data_vars="all") broadcasts per-run values over t:
+            # accept that if the value is constant along t, take it at the first time
+            first = da.isel({T_DIM: 0}, drop=True)
+            v, f0 = np.asarray(da.transpose(T_DIM, ...).values), np.asarray(first.values)
+            if v.dtype.kind in "fc":
+                same = np.isnan(v) | (v == f0) | np.isnan(f0)
+            else:
+                same = (v == f0) | np.isin(v.astype(str), ["", "nan", "None"])
+            if not np.all(same):
+                raise ValueError(f"per-run variable {name!r} varies along {T_DIM!r}")
+            return first
         return da
     if name in ds.attrs:
         val = ds.attrs[name]
