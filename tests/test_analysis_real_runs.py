@@ -58,11 +58,15 @@ def test_arrested_run():
     assert ds.attrs["stop_reason"] == "arrested"
     assert decode_flag(f.outcome).item() == "arrested"
     assert np.isposinf(float(f.tau_f)) and float(f.gdot_inf) == 0.0
-    # without the solver's verdict: the decay itself is recognised as arrest
-    ds = protocols.creep(alpha=0.4, s_d=0.2, dsigma=0.05, t_end=200.0, stop_on_arrest=False)
+    # without the solver's verdict: the decay itself is recognised as arrest once it is
+    # exponential (log-slope -2.7 at t = 100, -12 at 1e3, -35 at 3e3 on this run)
+    ds = protocols.creep(alpha=0.4, s_d=0.2, dsigma=0.05, t_end=3e3, stop_on_arrest=False)
     assert ds.attrs["stop_reason"] == "t_end"
     f = features(ds)
     assert decode_flag(f.outcome).item() == "arrested" and np.isposinf(float(f.tau_f))
+    # cut at t = 200, where the decay is still power-law-like (slope ~ -3): undecided, no tau_f
+    early = features(ds.sel(t=slice(None, 200.0)))
+    assert decode_flag(early.outcome).item() == "undecided" and np.isnan(float(early.tau_f))
 
 
 def test_lambda_mapping_eq_s2(fluid):
