@@ -77,8 +77,24 @@ def note(ax, text):
             fontsize=8, color="0.4")
 
 
+def tidy_log_axes(fig):
+    """Log axes spanning less than a decade label their minor ticks and overlap:
+    label 1-2-5 ticks in plain numbers instead."""
+    from matplotlib.ticker import LogLocator, NullFormatter, FuncFormatter
+
+    for ax in fig.get_axes():
+        for axis, lim in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+            if axis.get_scale() != "log" or min(lim) <= 0:
+                continue
+            if np.log10(max(lim) / min(lim)) < 1.5:
+                axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+                axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                axis.set_minor_formatter(NullFormatter())
+
+
 def save_figure(fig, pdf, png=None, dpi=150):
     """pdf with metadata CreationDate=None (byte-identical across runs), png beside."""
+    tidy_log_axes(fig)
     pdf = Path(pdf)
     pdf.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(pdf, metadata={"CreationDate": None})

@@ -30,7 +30,7 @@ def _curves(ax, creep, points, label_fmt, with_gamma=None):
 
 
 def _gamma_inset(ax):
-    ins = inset(ax, (0.14, 0.12, 0.36, 0.34))
+    ins = inset(ax, (0.60, 0.10, 0.36, 0.32))
     ins.set_xlabel(LABEL["t"], fontsize=7, labelpad=1)
     ins.set_ylabel(LABEL["gamma"], fontsize=7, labelpad=1)
     ins.tick_params(labelsize=6)
@@ -65,7 +65,7 @@ def plot_fig1a(creep, scene, **_):
     ax.set_ylabel(LABEL["gdot"])
     ax.set_title(rf"$\alpha={a:g}$, $s_d={s:g}$", fontsize=9)
     if n:
-        ax.legend(fontsize=7, loc="upper right", frameon=False)
+        ax.legend(fontsize=7, loc="upper left", frameon=False)
     else:
         note(ax, "no runs")
     return fig
@@ -84,7 +84,7 @@ def plot_fig1b(creep, scene, **_):
     ax.set_ylabel(LABEL["gdot"])
     ax.set_title(rf"$\alpha={a:g}$, $\Delta\sigma={d:g}$", fontsize=9)
     if n:
-        ax.legend(fontsize=7, loc="upper right", frameon=False)
+        ax.legend(fontsize=7, loc="upper left", frameon=False)
     else:
         note(ax, "no runs")
     return fig
