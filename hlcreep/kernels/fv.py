@@ -311,8 +311,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             nrm += h[i] * (F0[i] / sc) ** 2
         nrm = np.sqrt(nrm / hsum)
         dt = 0.01 / nrm if nrm > 0.0 else 1e-6
-        dt = min(dt, 1e-3, t_end)
-    dt_min = 1e-14 * max(t_end, 1.0)
+        dt = min(max(dt, 1e-12), 1e-3, t_end)
 
     k_out = 0
     n_steps = 0
@@ -334,7 +333,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         if n_steps + n_rej >= max_steps:
             status = STATUS_MAX_STEPS
             break
-        if dt < dt_min:
+        if dt < 1e-14 * max(t, 1e-2):
             status = STATUS_STEP_UNDERFLOW
             break
         last = False

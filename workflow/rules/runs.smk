@@ -1,4 +1,6 @@
 # One job per parameter point; each writes one netCDF file atomically.
+# The jobs run in-process (run:), see hlcreep.pipeline: no interpreter start,
+# import or numba-cache load per job.
 
 
 rule run_creep:
@@ -17,8 +19,8 @@ rule run_creep:
     params:
         opts=run_opts("creep"),
         solver_version=SOLVER_VERSION,
-    script:
-        "../scripts/run_point.py"
+    run:
+        run_point("creep", wildcards, params.opts, output[0], log[0], params.solver_version)
 
 
 rule run_first_activation:
@@ -37,8 +39,8 @@ rule run_first_activation:
     params:
         opts=run_opts("first_activation"),
         solver_version=SOLVER_VERSION,
-    script:
-        "../scripts/run_point.py"
+    run:
+        run_point("first_activation", wildcards, params.opts, output[0], log[0], params.solver_version)
 
 
 rule run_startup:
@@ -57,8 +59,8 @@ rule run_startup:
     params:
         opts=run_opts("startup"),
         solver_version=SOLVER_VERSION,
-    script:
-        "../scripts/run_point.py"
+    run:
+        run_point("startup", wildcards, params.opts, output[0], log[0], params.solver_version)
 
 
 rule run_flow_curve:
@@ -77,5 +79,13 @@ rule run_flow_curve:
     params:
         gdot=FLOW_GDOT,
         solver_version=SOLVER_VERSION,
-    script:
-        "../scripts/run_point.py"
+    run:
+        run_point(
+            "flow_curve",
+            wildcards,
+            {},
+            output[0],
+            log[0],
+            params.solver_version,
+            flow_gdot=params.gdot,
+        )

@@ -6,3 +6,7 @@ printshellcmds: true
 show-failed-logs: true
 latency-wait: 5
 max-jobs-per-second: 100
+# run: jobs (the solver runs, hlcreep.pipeline.run_point) execute in threads of the
+# Snakemake process instead of a new interpreter each: the ~3 s of interpreter
+# start, imports and numba-cache load are paid once per workflow, not per job.
+force-use-threads: true
