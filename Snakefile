@@ -5,7 +5,9 @@
 #   snakemake --configfile config/test.yaml -j2 the tiny CI configuration
 #   snakemake --report report.html              captioned report of the figures
 #
-# The default profile (workflow/profiles/default) is picked up automatically.
+# The default profile (workflow/profiles/default) is picked up automatically through
+# the link profiles -> workflow/profiles (Snakemake searches profiles/default next to
+# a root Snakefile, workflow/profiles/default only next to workflow/Snakefile).
 
 import os
 

@@ -15,17 +15,17 @@
 defaults:
   creep:
     t_end: 1.0e+4
-    rtol: 1.0e-6
+    rtol: 1.0e-5
     ppd: 50
     scheme: fv
   startup:
     strain_end: 5.0
-    rtol: 1.0e-6
+    rtol: 1.0e-5
     ppd: 50
     scheme: fv
   first_activation:
     t_end: 1.0e+4
-    rtol: 1.0e-6
+    rtol: 1.0e-5
     ppd: 50
     scheme: fv
 

@@ -13,6 +13,7 @@ dependencies:
   - matplotlib=3.11.2
   - pyyaml=6.0.4
   - snakemake=9.27.1
+  - snakemake-executor-plugin-slurm=2.8.0
   - jsonschema=4.26.0
   - pytest=9.2.0
   - pip

@@ -63,27 +63,27 @@ N_DIAG = 9
 
 
 @njit(cache=True)
-def apply_adv(P, wm, wp, h, out):
+def apply_adv(P, wm, wp, ih, out):
     """out = Adv P: the advective part per unit rate g (volume-weighted faces)."""
     n = P.shape[0]
     for i in range(n):
         out[i] = 0.0
     for j in range(n - 1):
         F = wm[j] * P[j] + wp[j] * P[j + 1]
-        out[j] -= F / h[j]
-        out[j + 1] += F / h[j + 1]
+        out[j] -= F * ih[j]
+        out[j + 1] += F * ih[j + 1]
 
 
 @njit(cache=True)
-def apply_diff(P, dxc, h, out):
+def apply_diff(P, idx, ih, out):
     """out = Diff P: the diffusive part per unit D (zero-flux walls)."""
     n = P.shape[0]
     for i in range(n):
         out[i] = 0.0
     for j in range(n - 1):
-        F = -(P[j + 1] - P[j]) / dxc[j]
-        out[j] -= F / h[j]
-        out[j + 1] += F / h[j + 1]
+        F = -(P[j + 1] - P[j]) * idx[j]
+        out[j] -= F * ih[j]
+        out[j + 1] += F * ih[j + 1]
 
 
 @njit(cache=True)
@@ -105,7 +105,7 @@ def face_weights(g, D, dxc, wm, wp, pe_max, j):
 
 
 @njit(cache=True)
-def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, out, d_extra=0.0):
+def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, out, d_extra=0.0):
     """out = f(P) for given g and Gamma (paper Eq. 1, finite-volume form)."""
     n = P.shape[0]
     D = alpha * Gam + d_extra
@@ -113,12 +113,12 @@ def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, out
         out[i] = -theta[i] * P[i]
     for j in range(n - 1):
         am, ap = face_weights(g, D, dxc, wm, wp, pe_max, j)
-        F = g * (am * P[j] + ap * P[j + 1]) - D * (P[j + 1] - P[j]) / dxc[j]
-        out[j] -= F / h[j]
-        out[j + 1] += F / h[j + 1]
+        F = g * (am * P[j] + ap * P[j + 1]) - D * (P[j + 1] - P[j]) * idx[j]
+        out[j] -= F * ih[j]
+        out[j + 1] += F * ih[j + 1]
     if reinject:
-        out[i0m] += 0.5 * Gam / h[i0m]
-        out[i0p] += 0.5 * Gam / h[i0p]
+        out[i0m] += 0.5 * Gam * ih[i0m]
+        out[i0p] += 0.5 * Gam * ih[i0p]
 
 
 @njit(cache=True)
@@ -157,9 +157,9 @@ def solve_tridiag(lo, cp, inv, r, x):
 
 
 @njit(cache=True)
-def build_M(g, D, hd, wm, wp, dxc, h, theta, pe_max, lo, di, up):
+def build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up):
     """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D)."""
-    n = h.shape[0]
+    n = ih.shape[0]
     for i in range(n):
         lo[i] = 0.0
         up[i] = 0.0
@@ -167,18 +167,18 @@ def build_M(g, D, hd, wm, wp, dxc, h, theta, pe_max, lo, di, up):
     for j in range(n - 1):
         # face j+1/2 couples cells j and j+1; F = a P_j + c P_{j+1}
         am, ap = face_weights(g, D, dxc, wm, wp, pe_max, j)
-        a = g * am + D / dxc[j]
-        c = g * ap - D / dxc[j]
+        a = g * am + D * idx[j]
+        c = g * ap - D * idx[j]
         # row j: -F/h_j ; row j+1: +F/h_{j+1}; M = I - hd T0
-        di[j] += hd * a / h[j]
-        up[j] += hd * c / h[j]
-        lo[j + 1] -= hd * a / h[j + 1]
-        di[j + 1] -= hd * c / h[j + 1]
+        di[j] += hd * a * ih[j]
+        up[j] += hd * c * ih[j]
+        lo[j + 1] -= hd * a * ih[j + 1]
+        di[j + 1] -= hd * c * ih[j + 1]
 
 
 @njit(cache=True)
 def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                wm, wp, dxc, i0m, i0p, pe_max, d_extra, work, t, row):
+                wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, t, row):
     """Observables of a state: the scalar functionals written to the output."""
     n = P.shape[0]
     Gam = dot(b, P)
@@ -199,7 +199,7 @@ def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, th
             pmin = P[i]
     dlng = 0.0
     if creep and g != 0.0:
-        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, work, d_extra)
+        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, work, d_extra)
         dlng = t * dot(c, work) / g
     row[DIAG_GDOT] = g
     row[DIAG_GAMMA_STRAIN] = gam_strain
@@ -252,8 +252,13 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     dxc = np.empty(n - 1)
     wm = np.empty(n - 1)
     wp = np.empty(n - 1)
+    ih = np.empty(n)
+    idx = np.empty(n - 1)
+    for i in range(n):
+        ih[i] = 1.0 / h[i]
     for j in range(n - 1):
         dxc[j] = x[j + 1] - x[j]
+        idx[j] = 1.0 / dxc[j]
         wm[j] = h[j] / (h[j] + h[j + 1])
         wp[j] = h[j + 1] / (h[j] + h[j + 1])
     b = np.empty(n)
@@ -299,7 +304,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     gam_strain = 0.0
     Gam = dot(b, P)
     g = dot(c, P) if creep else g_imposed
-    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F0, d_extra)
+    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F0, d_extra)
     F0g = g  # d gamma / dt
 
     dt = fixed_dt if fixed_dt > 0.0 else h0
@@ -324,7 +329,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     # output times at t = 0 (if any)
     while k_out < n_out and t_out[k_out] <= 0.0:
         diagnostics(P, 0.0, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                    wm, wp, dxc, i0m, i0p, pe_max, d_extra, work, 0.0, diag_out[k_out])
+                    wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, 0.0, diag_out[k_out])
         if snap_idx[k_out] >= 0:
             snaps[snap_idx[k_out], :] = P
         k_out += 1
@@ -343,14 +348,14 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         hd = _D * dt
         D = alpha * Gam + d_extra
         # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
-        build_M(g, D, hd, wm, wp, dxc, h, theta, pe_max, lo, di, up)
+        build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up)
         factor_tridiag(lo, di, up, cp, inv)
-        apply_diff(P, dxc, h, u1)
+        apply_diff(P, idx, ih, u1)
         for i in range(n):
             u1[i] = hd * (alpha * u1[i] + e0[i])
         solve_tridiag(lo, cp, inv, u1, z1)
         if creep:
-            apply_adv(P, wm, wp, h, u2)
+            apply_adv(P, wm, wp, ih, u2)
             for i in range(n):
                 u2[i] *= hd
             solve_tridiag(lo, cp, inv, u2, z2)
@@ -380,7 +385,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             Y[i] = P[i] + 0.5 * dt * k1[i]
         GamY = dot(b, Y)
         gY = dot(c, Y) if creep else g_imposed
-        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F1, d_extra)
+        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F1, d_extra)
         F1g = gY
         for i in range(n):
             r[i] = F1[i] - k1[i]
@@ -401,7 +406,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         gamn = gam_strain + dt * k2g
         Gamn = dot(b, Pn)
         gn = dot(c, Pn) if creep else g_imposed
-        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, h, theta, i0m, i0p, pe_max, F2, d_extra)
+        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F2, d_extra)
         F2g = gn
 
         # stage 3 (error estimate only)
@@ -448,7 +453,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
                     Y[i] = P[i] + dt * (w1 * k1[i] + w2 * k2[i])
                 gY = gam_strain + dt * (w1 * k1g + w2 * k2g)
                 diagnostics(Y, gY, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                            wm, wp, dxc, i0m, i0p, pe_max, d_extra, work, t_out[k_out], diag_out[k_out])
+                            wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, t_out[k_out], diag_out[k_out])
                 if snap_idx[k_out] >= 0:
                     snaps[snap_idx[k_out], :] = Y
                 k_out += 1

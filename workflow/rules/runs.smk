@@ -10,8 +10,6 @@ rule run_creep:
         "results/logs/runs/creep/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.log",
     benchmark:
         "results/benchmarks/runs/creep/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.tsv"
-    group:
-        "runs"
     threads: 1
     resources:
         mem_mb=500,
@@ -30,8 +28,6 @@ rule run_first_activation:
         "results/logs/runs/first_activation/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.log",
     benchmark:
         "results/benchmarks/runs/first_activation/alpha{alpha}/s_d{s_d}_dsigma{dsigma}.tsv"
-    group:
-        "runs"
     threads: 1
     resources:
         mem_mb=500,
@@ -50,8 +46,6 @@ rule run_startup:
         "results/logs/runs/startup/alpha{alpha}/s_d{s_d}_gdot{gdot}.log",
     benchmark:
         "results/benchmarks/runs/startup/alpha{alpha}/s_d{s_d}_gdot{gdot}.tsv"
-    group:
-        "runs"
     threads: 1
     resources:
         mem_mb=500,
@@ -70,8 +64,6 @@ rule run_flow_curve:
         "results/logs/runs/flow_curve/alpha{alpha}.log",
     benchmark:
         "results/benchmarks/runs/flow_curve/alpha{alpha}.tsv"
-    group:
-        "runs"
     threads: 1
     resources:
         mem_mb=500,

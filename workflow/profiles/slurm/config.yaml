@@ -39,7 +39,13 @@ set-resources:
   fits:
     mem_mb: 2000
     runtime: 30
-# every run rule is in group "runs"; bundle 100 independent points per SLURM job
+# the run rules form group "runs" on the cluster only (locally a group would spawn
+# one interpreter per job); bundle 100 independent points per SLURM job
+groups:
+  run_creep: runs
+  run_startup: runs
+  run_first_activation: runs
+  run_flow_curve: runs
 group-components:
   runs: 100
 set-threads:
