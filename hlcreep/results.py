@@ -9,10 +9,15 @@ leaves a half-written file under the final name.
 import json
 import os
 import tempfile
+import threading
 
 import numpy as np
 
 from ._version import __version__
+
+# HDF5 (under netCDF4) is not thread-safe: the pipeline writes from two threads of
+# one process (it segfaulted in libhdf5 without this lock).
+NETCDF_LOCK = threading.Lock()
 
 #: CF metadata of every variable a run can hold: name -> (units, long_name)
 VARIABLES = {
@@ -78,7 +83,8 @@ def write_netcdf(ds, path, *, compress=True):
     fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc", dir=directory)
     os.close(fd)
     try:
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+        with NETCDF_LOCK:
+            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -93,4 +99,5 @@ def open_results(path, **kwargs):
     """Open a results file or cube (lazily with dask when ``chunks`` is given)."""
     import xarray as xr
 
-    return xr.open_dataset(path, engine="netcdf4", **kwargs)
+    with NETCDF_LOCK:
+        return xr.open_dataset(path, engine="netcdf4", **kwargs)

@@ -10,3 +10,6 @@ max-jobs-per-second: 100
 # Snakemake process instead of a new interpreter each: the ~3 s of interpreter
 # start, imports and numba-cache load are paid once per workflow, not per job.
 force-use-threads: true
+# the ILP scheduler costs seconds per decision on a ~1000-job DAG; jobs here are
+# independent and uniform, so greedy scheduling loses nothing
+scheduler: greedy
