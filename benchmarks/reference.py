@@ -1,0 +1,138 @@
+"""Converged references for the benchmark cases (results/benchmarks/reference.nc).
+
+Each case is run with the default solver on three mesh levels at a tight time
+tolerance (rtol = 1e-9): level k has every mesh width and ``ratio - 1`` halved
+k times from a base mesh (h_min=4e-5, h_in=4e-3, h_out=1e-2, ratio=1.04,
+h_far=0.5), so the number of cells roughly doubles per level.  The scheme is
+second order in h; the observed order ``p = log2(|Q0 - Q1| / |Q1 - Q2|)`` is
+stored for each scalar, and the reference value is the Richardson extrapolation
+``Q2 + (Q2 - Q1) / (2**2 - 1)`` (order 2 assumed, pointwise for gdot(t) and
+sigma(t)).  ``|Q_ref - Q2|`` is stored as the reference's own error bound; the
+benchmark's errors are meaningful only above it.
+
+Usage: python benchmarks/reference.py [--force] [--cases a,b,c,d]
+The file is reused when present (delete it or pass --force to recompute).
+"""
+
+import argparse
+import json
+import os
+import time
+
+import numpy as np
+import xarray as xr
+
+from _common import CASES, OUTDIR, ROOT, features, run_case  # noqa: F401
+
+REF_RTOL = 1.0e-9
+BASE_MESH = dict(h_min=4.0e-5, h_in=4.0e-3, h_out=1.0e-2, ratio=1.04, h_far=0.5)
+LEVELS = 3
+PATH = os.path.join(OUTDIR, "reference.nc")
+
+
+def mesh_level(k):
+    m = BASE_MESH
+    f = 0.5 ** k
+    return dict(h_min=m["h_min"] * f, h_in=m["h_in"] * f, h_out=m["h_out"] * f,
+                ratio=1.0 + (m["ratio"] - 1.0) * f, h_far=m["h_far"] * f)
+
+
+def richardson(q0, q1, q2, p=2.0):
+    """Extrapolated value, observed order, and |ext - finest|."""
+    ext = q2 + (q2 - q1) / (2.0 ** p - 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p_obs = np.log2(np.abs(q0 - q1) / np.abs(q1 - q2))
+    return ext, p_obs, np.abs(ext - q2)
+
+
+def compute_case(name, case, log=print):
+    runs = []
+    for k in range(LEVELS):
+        t0 = time.perf_counter()
+        ds = run_case(case, rtol=REF_RTOL, **mesh_level(k))
+        f = features(ds)
+        runs.append((ds, f))
+        log(f"  ref {name} level {k}: {ds.attrs['n_cells']} cells, {ds.attrs['n_steps']} steps, "
+            f"{time.perf_counter() - t0:.2f} s, " + ", ".join(f"{k_}={v:.8g}" for k_, v in f.items()))
+    out = xr.Dataset()
+    sfx = "_" + name
+    series = "gdot" if case["protocol"] == "creep" else "sigma"
+    tname = "t" + sfx
+    t = runs[-1][0].t.values
+    for ds, _ in runs:
+        if ds.sizes["t"] != t.size:
+            raise RuntimeError(f"reference {name}: a level stopped early")
+    y = [ds[series].values for ds, _ in runs]
+    ext, _, err = richardson(*y)
+    out[series + sfx] = (tname, ext, {"long_name": f"reference {series}, Richardson-extrapolated"})
+    out[series + "_fine" + sfx] = (tname, y[2], {"long_name": f"{series} on the finest level"})
+    out[series + "_err" + sfx] = (tname, err, {"long_name": "|extrapolated - finest|"})
+    out["gamma" + sfx] = (tname, richardson(*[ds.gamma.values for ds, _ in runs])[0])
+    out["Gamma" + sfx] = (tname, runs[-1][0].Gamma.values)
+    out = out.assign_coords({tname: t})
+    scal = {}
+    for key in runs[0][1]:
+        q = [f[key] for _, f in runs]
+        ext, p_obs, err = richardson(*q)
+        scal[key] = dict(value=float(ext), levels=[float(v) for v in q], order=float(p_obs),
+                         err=float(err))
+        out[key + sfx] = ((), float(ext), {"levels": json.dumps(q), "observed_order": float(p_obs),
+                                           "err_bound": float(err)})
+    out.attrs["case" + sfx] = json.dumps(case)
+    out.attrs["levels" + sfx] = json.dumps([dict(mesh_level(k), n_cells=int(ds.attrs["n_cells"]),
+                                                  n_steps=int(ds.attrs["n_steps"]))
+                                             for k, (ds, _) in enumerate(runs)])
+    out.attrs["Gamma_max" + sfx] = float(np.nanmax(runs[-1][0].Gamma.values))
+    return out, scal
+
+
+def load_or_compute(cases=None, force=False, log=print):
+    """The reference Dataset, computed for missing cases and stored."""
+    cases = list(CASES) if cases is None else cases
+    have = None
+    if os.path.exists(PATH) and not force:
+        with xr.open_dataset(PATH) as f:
+            have = f.load()
+    missing = [c for c in cases if have is None or f"case_{c}" not in have.attrs]
+    if not missing:
+        return have
+    parts = [] if have is None else [have]
+    for c in missing:
+        log(f"computing reference for case {c}: {CASES[c]['label']}")
+        part, _ = compute_case(c, CASES[c], log=log)
+        parts.append(part)
+    ref = xr.merge(parts, combine_attrs="no_conflicts")
+    ref.attrs.update(ref_rtol=REF_RTOL, base_mesh=json.dumps(BASE_MESH), n_levels=LEVELS,
+                     description="converged references for the hlcreep benchmarks "
+                                 "(benchmarks/reference.py)")
+    os.makedirs(OUTDIR, exist_ok=True)
+    tmp = PATH + ".tmp"
+    ref.to_netcdf(tmp)
+    os.replace(tmp, PATH)
+    return ref
+
+
+def reference_table(ref):
+    rows = ["| case | quantity | reference (Richardson) | level 0 | level 1 | level 2 | observed order | "
+            "\\|ref - level 2\\| |", "|---|---|---|---|---|---|---|---|"]
+    for c in CASES:
+        if f"case_{c}" not in ref.attrs:
+            continue
+        for key in ("tau_m", "tau_f", "gamma_end", "sigma_o", "strain_o"):
+            v = f"{key}_{c}"
+            if v not in ref:
+                continue
+            a = ref[v].attrs
+            lv = json.loads(a["levels"])
+            rows.append(f"| {c} | {key} | {float(ref[v]):.9g} | {lv[0]:.9g} | {lv[1]:.9g} | "
+                        f"{lv[2]:.9g} | {a['observed_order']:.2f} | {a['err_bound']:.1e} |")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--force", action="store_true")
+    ap.add_argument("--cases", default=",".join(CASES))
+    a = ap.parse_args()
+    ref = load_or_compute(a.cases.split(","), force=a.force)
+    print(reference_table(ref))
