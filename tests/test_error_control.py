@@ -1,0 +1,76 @@
+"""Issue 2: the tolerance controls the error of tau_f.
+
+* Tightening rtol shrinks the tau_f error against a converged solution at
+  roughly the scheme's order: the default mesh scales its widths with
+  sqrt(rtol) and the scheme is second order in h and in t, so the error should
+  fall about tenfold per decade of rtol.
+* At the default tolerance tau_f is within 1e-3 (relative) of a converged
+  solution at three or more (alpha, s_d, dsigma) points with a creep regime
+  (a minimum of gdot at tau_m > 1 before fluidisation).
+
+The converged solution is the Richardson extrapolation (order 2) of two mesh
+levels at rtol = 1e-9 (benchmarks/reference.py levels 0 and 1); tau_f and
+tau_m are extracted as in the benchmarks (exact log-slope, parabola refinement).
+Points with a long creep regime (tau_m >= 10) currently miss the 1e-3 target
+at the default tolerance (measured 1.3e-3 .. 9.4e-3): they are strict xfails
+so that a fix of the default mesh shows up as XPASS.
+"""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                "benchmarks"))
+from _common import features, run_case  # noqa: E402
+import reference as R  # noqa: E402
+
+
+def converged_tau_f(case):
+    q = [features(run_case(case, rtol=1e-9, **R.mesh_level(k))) for k in (0, 1)]
+    out = {}
+    for key in ("tau_f", "tau_m"):
+        out[key] = q[1][key] + (q[1][key] - q[0][key]) / 3.0
+    return out
+
+
+def creep_case(alpha, s_d, dsigma, t_end):
+    return dict(protocol="creep", alpha=alpha, s_d=s_d, dsigma=dsigma, t_end=t_end)
+
+
+CASE_A = creep_case(0.3, 0.28, 0.20, 25.0)
+
+
+def test_tau_f_error_falls_with_rtol_at_the_schemes_order():
+    ref = converged_tau_f(CASE_A)["tau_f"]
+    rtols = (1e-5, 1e-6, 1e-7)
+    err = [abs(features(run_case(CASE_A, rtol=r))["tau_f"] / ref - 1.0) for r in rtols]
+    # measured: 4.9e-4, 6.4e-5, 6.1e-6 (order ~1 in rtol, i.e. 2 in h)
+    for e0, e1 in zip(err, err[1:]):
+        order = np.log10(e0 / e1)
+        assert 0.6 < order < 1.6, (err, order)
+    assert err[0] < 1e-3
+
+
+POINTS = [
+    pytest.param(0.30, 0.28, 0.20, 25.0, id="a=0.3,sd=0.28,ds=0.20"),
+    pytest.param(0.30, 0.30, 0.18, 40.0, id="a=0.3,sd=0.30,ds=0.18"),
+    pytest.param(0.30, 0.26, 0.22, 40.0, id="a=0.3,sd=0.26,ds=0.22"),
+    pytest.param(0.20, 0.30, 0.20, 40.0, id="a=0.2,sd=0.30,ds=0.20 (tau_m=14)",
+                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: default mesh "
+                                         "under-resolves the layers at small Gamma (measured 1.3e-3)")),
+    pytest.param(0.30, 0.22, 0.23, 80.0, id="a=0.3,sd=0.22,ds=0.23 (tau_m=11.6)",
+                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: default mesh "
+                                         "under-resolves the layers at small Gamma (measured 9.4e-3)")),
+]
+
+
+@pytest.mark.parametrize("alpha,s_d,dsigma,t_end", POINTS)
+def test_default_tolerance_tau_f_within_1e_3(alpha, s_d, dsigma, t_end):
+    case = creep_case(alpha, s_d, dsigma, t_end)
+    ref = converged_tau_f(case)
+    f = features(run_case(case))
+    assert np.isfinite(ref["tau_m"]) and ref["tau_m"] > 1.0  # a creep regime
+    assert abs(f["tau_f"] / ref["tau_f"] - 1.0) < 1e-3, (f["tau_f"], ref["tau_f"])
