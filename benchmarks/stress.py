@@ -158,8 +158,9 @@ def true_error(ds, ref, p):
     if common.size == 0:
         return np.nan, np.nan, np.nan
     y, yr = ds[var].values[i], ref[var].values[j]
-    floor = 1e-6 * np.nanmax(np.abs(yr))
-    e_series = float(np.nanmax(np.abs(y - yr) / np.maximum(np.abs(yr), floor)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        floor = 1e-6 * np.nanmax(np.abs(yr))
+        e_series = float(np.nanmax(np.abs(y - yr) / np.maximum(np.abs(yr), floor)))
     fa, fr = features(ds), features(ref)
     key = "tau_f" if p["protocol"] == "creep" else "sigma_o"
     e_feat = abs(fa[key] / fr[key] - 1.0) if np.isfinite(fa[key]) and np.isfinite(fr[key]) else np.nan

@@ -1,0 +1,85 @@
+"""Quick seeded subset of the stability stress test (benchmarks/stress.py).
+
+Every run must be classified: ok (all invariants and the true-error check pass),
+or a failure whose message names its cause; never an unclear exception, never
+unbounded.  Known solver weaknesses are strict xfails with minimal reproducers,
+so that fixing them shows up as XPASS (and the marker must then go).
+"""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                "benchmarks"))
+import stress as S  # noqa: E402
+
+SEED = 2018
+
+
+@pytest.fixture(scope="module")
+def quick_records():
+    pts = S.creep_points(6, SEED) + S.startup_points(2, SEED) + [
+        dict(protocol="creep", alpha=0.3, s_d=3e-3, dsigma=0.2, kind="edge: tiny s_d"),
+        dict(protocol="creep", alpha=0.499, s_d=0.3, dsigma=0.2, kind="edge: alpha near 1/2"),
+        dict(protocol="startup", alpha=0.2, s_d=0.26, gdot=10.0, kind="edge: start-up gdot range"),
+        dict(protocol="startup", alpha=0.45, s_d=0.5, gdot=0.1, kind="start-up control"),
+    ]
+    return S.run_all(pts, log=None)
+
+
+def test_every_run_is_classified_and_bounded(quick_records):
+    known = {"ok", "slow"} | {"failed: " + c for c, _ in S.CAUSES} | {"failed: invalid input"}
+    for r in quick_records:
+        assert r["outcome"] != "unclear failure", r
+        assert r["outcome"] in known or r["outcome"].startswith("silent: "), r
+        assert r["wall"] < S.SLOW_S, r
+        if r["outcome"].startswith("failed"):
+            assert r["detail"], r  # the message names the cause
+        if r["outcome"] == "ok":
+            assert r["mass_err"] <= S.MASS_TOL and r["p_min"] >= S.PMIN_TOL
+            assert r["n_steps"] < S.MAX_STEPS
+
+
+def test_quick_subset_has_ok_runs_in_both_protocols(quick_records):
+    for proto in ("creep", "startup"):
+        assert any(r["outcome"] == "ok" for r in quick_records if r["protocol"] == proto)
+
+
+def test_invariants_are_checked_not_assumed():
+    """The checker flags a corrupted result (guards against a harness that passes everything)."""
+    import hlcreep
+
+    p = dict(protocol="creep", alpha=0.3, s_d=0.28, dsigma=0.2)
+    ds = hlcreep.creep(0.3, 0.28, dsigma=0.2, t_end=10.0)
+    assert S.check_run(ds, p, 1e-5)[0] == []
+    bad = ds.copy(deep=True)
+    bad["mass"][3] += 1e-6
+    bad["p_min"][5] = -1e-6
+    bad["gdot"][7] = np.nan
+    names = {k for k, _ in S.check_run(bad, p, 1e-5)[0]}
+    assert {"mass not conserved", "negative P", "NaN/inf in output"} <= names
+
+
+@pytest.mark.xfail(strict=True, reason="known: initial-step heuristic below dt_min = 1e-14 t_end; "
+                   "fast creep from a narrow Gaussian fails at t = 0 with 'time step underflow' "
+                   "(runs with t_end <= 1e3 or h0=1e-6)")
+def test_fast_creep_from_narrow_start_runs():
+    r = S.run_point(dict(protocol="creep", alpha=0.3, s_d=0.045, dsigma=1.4, kind="repro"),
+                    1e-5, accuracy=False)
+    assert r["outcome"] == "ok", r
+
+
+@pytest.mark.xfail(strict=True, reason="known: central fluxes with D = alpha Gamma ~ 0 at the start of "
+                   "start-up (infinite cell Peclet number) give P < 0 (measured p_min = -0.65)")
+def test_startup_keeps_P_nonnegative():
+    r = S.run_point(dict(protocol="startup", alpha=0.1822, s_d=0.03112, gdot=1.077e-5, kind="repro"),
+                    1e-5, accuracy=False)
+    assert r["outcome"] == "ok", r
+
+
+def test_paper_guard_triggers_exactly_at_the_limit():
+    rows = S.paper_guard_check(log=lambda *a: None)
+    assert all(g["ok"] for g in rows), rows
