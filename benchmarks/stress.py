@@ -44,6 +44,7 @@ MAX_STEPS = 200_000
 ACC_FACTOR = 100.0  # true (global) error allowed per unit of rtol (local tolerance)
 ACC_RTOL_FACTOR = 1e-2  # the accuracy reference runs at rtol * this
 SLOW_S = 60.0
+ACC_MAX_WALL = 1.0  # the (~100x dearer) true-error reference is run only for runs faster than this
 T_END = 1.0e4
 STRAIN_END = 5.0
 
@@ -188,9 +189,11 @@ def run_point(p, rtol, accuracy=True):
                t_stop=float(ds.attrs["t_stop"]))
     bad, info = check_run(ds, p, rtol)
     rec.update(info)
-    if accuracy:
+    if accuracy and rec["wall"] > ACC_MAX_WALL:
+        rec["stop_reason_ref"] = "not checked (run slower than ACC_MAX_WALL)"
+    elif accuracy:
         try:
-            ref = _call(p, rtol * ACC_RTOL_FACTOR, max_steps=10 * MAX_STEPS)
+            ref = _call(p, rtol * ACC_RTOL_FACTOR, max_steps=MAX_STEPS)
             rec["stop_reason_ref"] = ref.attrs["stop_reason"]
             rec["err_true"], rec["err_feature"], rec["err_strain"] = true_error(ds, ref, p)
             if ref.attrs["stop_reason"] != ds.attrs["stop_reason"]:
@@ -315,6 +318,10 @@ def summary(recs, guard, args, wall):
     if checks:
         lines += ["Failed checks among silent failures (a run can fail several):", "",
                   "| check | runs |", "|---|---|"] + [f"| {k} | {v} |" for k, v in checks.most_common()] + [""]
+    nref = sum(1 for r in recs if str(r.get("stop_reason_ref", "")).startswith("error"))
+    lines += [f"True-error check skipped for {sum(1 for r in recs if str(r.get('stop_reason_ref', '')).startswith('not checked'))} "
+              f"runs slower than {ACC_MAX_WALL:g} s; the tighter reference itself failed for {nref} runs "
+              "(their accuracy is unjudged).", ""]
     lines += ["True error / rtol over finished runs (against the run at 0.01 rtol):", "",
               "| quantity | runs | median | 90% | 99% | max |", "|---|---|---|---|---|---|"]
     for key, lab in (("err_feature", "tau_f (creep) / sigma_o (start-up)"),

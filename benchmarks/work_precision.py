@@ -267,11 +267,11 @@ def main():
     ap.add_argument("--quick", action="store_true", help="a ~2-minute version")
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--paper-max-steps", type=float, default=None,
-                    help="step budget per explicit run (default 1e7; quick 2e5)")
+                    help="step budget per explicit run (default 4e6; quick 2e5)")
     ap.add_argument("--repeats", type=int, default=None)
     args = ap.parse_args()
     cases = args.cases.split(",")
-    max_steps = args.paper_max_steps or (2e5 if args.quick else 1e7)
+    max_steps = args.paper_max_steps or (2e5 if args.quick else 4e6)
     repeats = args.repeats or (3 if args.quick else 5)
     paper_N = (1024, 2048) if args.quick else PAPER_N
     rtols = (1e-2, 1e-4, 1e-6) if args.quick else RTOLS

@@ -59,11 +59,11 @@ POINTS = [
     pytest.param(0.30, 0.30, 0.18, 40.0, id="a=0.3,sd=0.30,ds=0.18"),
     pytest.param(0.30, 0.26, 0.22, 40.0, id="a=0.3,sd=0.26,ds=0.22"),
     pytest.param(0.20, 0.30, 0.20, 40.0, id="a=0.2,sd=0.30,ds=0.20 (tau_m=14)",
-                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: default mesh "
-                                         "under-resolves the layers at small Gamma (measured 1.3e-3)")),
+                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: tau_f error at the "
+                                         "default rtol is 1.3e-3 (error ~ rtol, larger constant)")),
     pytest.param(0.30, 0.22, 0.23, 80.0, id="a=0.3,sd=0.22,ds=0.23 (tau_m=11.6)",
-                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: default mesh "
-                                         "under-resolves the layers at small Gamma (measured 9.4e-3)")),
+                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: tau_f error at the "
+                                         "default rtol is 9.4e-3 (error ~ rtol, larger constant)")),
 ]
 
 

@@ -72,8 +72,9 @@ def test_fast_creep_from_narrow_start_runs():
     assert r["outcome"] == "ok", r
 
 
-@pytest.mark.xfail(strict=True, reason="known: central fluxes with D = alpha Gamma ~ 0 at the start of "
-                   "start-up (infinite cell Peclet number) give P < 0 (measured p_min = -0.65)")
+@pytest.mark.xfail(strict=True, reason="known: P < 0 in start-up from a narrow Gaussian while D = alpha Gamma ~ 0 "
+                   "(infinite cell Peclet number); measured p_min = -0.65 before, -0.55 after the "
+                   "upwind switch of main 8b5f1be")
 def test_startup_keeps_P_nonnegative():
     r = S.run_point(dict(protocol="startup", alpha=0.1822, s_d=0.03112, gdot=1.077e-5, kind="repro"),
                     1e-5, accuracy=False)
