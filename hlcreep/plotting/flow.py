@@ -10,6 +10,7 @@ from ._common import ALPHA_COLORS, LABEL, figure, has_point, note, sel, values
 def plot_figS1a(flow_curve, scene, creep_features=None, **_):
     fig, ax = figure()
     n = 0
+    y_top = 0.0  # the stress range of the creep steady states sets the view
     for k, a in enumerate(values(scene, "alpha", "flow_curve")):
         if not has_point(flow_curve, alpha=a):
             continue
@@ -30,10 +31,15 @@ def plot_figS1a(flow_curve, scene, creep_features=None, **_):
         x = cf["gdot_inf"].values[fluid.values]
         y = sig.values[fluid.values]
         if x.size:
+            y_top = max(y_top, float(np.nanmax(y)))
             ax.semilogx(x, y, "s", ms=3.5, mfc="none", color=color,
                         label=rf"$\alpha={a:g}$ creep steady states")
     ax.set_xlabel(LABEL["gdot"])
     ax.set_ylabel(LABEL["sigma"])
+    if y_top > 0:
+        # the exact curves run on to sigma ~ 10 at gdot = 10; zoom on the creep range
+        ax.set_ylim(0.0, 1.25 * y_top)
+        ax.set_xlim(right=3.0)
     if n:
         ax.legend(fontsize=6, frameon=False, loc="upper left")
     else:
