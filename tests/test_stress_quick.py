@@ -63,10 +63,8 @@ def test_invariants_are_checked_not_assumed():
     assert {"mass not conserved", "negative P", "NaN/inf in output"} <= names
 
 
-@pytest.mark.xfail(strict=True, reason="known: initial-step heuristic below dt_min = 1e-14 t_end; "
-                   "fast creep from a narrow Gaussian fails at t = 0 with 'time step underflow' "
-                   "(runs with t_end <= 1e3 or h0=1e-6)")
 def test_fast_creep_from_narrow_start_runs():
+    # failed at t = 0 with "time step underflow" until the initial step got a floor
     r = S.run_point(dict(protocol="creep", alpha=0.3, s_d=0.045, dsigma=1.4, kind="repro"),
                     1e-5, accuracy=False)
     assert r["outcome"] == "ok", r
