@@ -31,6 +31,7 @@ import math
 import os
 import re
 import time
+import warnings
 import traceback
 
 import numpy as np
@@ -178,7 +179,10 @@ def run_point(p, rtol, accuracy=True):
                stop_reason_ref="", t_stop=np.nan)
     t0 = time.perf_counter()
     try:
-        ds = _call(p, rtol)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ds = _call(p, rtol)
+        warned = any("went negative" in str(w.message) for w in caught)
     except Exception as exc:  # noqa: BLE001 -- classified, never swallowed silently
         rec["wall"] = time.perf_counter() - t0
         rec["outcome"], rec["detail"] = classify_error(exc)
@@ -206,7 +210,11 @@ def run_point(p, rtol, accuracy=True):
                                               f"{rec['err_strain']:.2e} > {ACC_FACTOR:g} rtol"))
         except Exception as exc:  # noqa: BLE001
             rec["stop_reason_ref"] = "error: " + classify_error(exc)[0]
-    if bad:
+    if bad and warned and all(k == "negative P" for k, _ in bad):
+        # the solver said so itself (RuntimeWarning + attrs["negativity"]): not silent
+        rec["outcome"] = "flagged: negative P (warned)"
+        rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
+    elif bad:
         rec["outcome"] = "silent: " + bad[0][0]
         rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
     elif rec["wall"] > SLOW_S:
