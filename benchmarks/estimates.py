@@ -2,11 +2,12 @@
 
 Reads results/benchmarks/work_precision.nc (true errors against the converged
 reference) and writes results/benchmarks/estimates.md.  The solver's estimate
-is ``err_est * rtol``: err_est (Dataset attribute) is the largest local error
-estimate of an accepted step in units of the tolerance, so ``err_est * rtol``
-is what the solver claims about its (per-step, time-only) error.  The ratio
-true / estimate > 1 means the estimate understates the error; the issue asks
-for <= 3 at the default tolerance.
+of the total (mesh + time) error comes from its companion run at 10 x rtol:
+``attrs["err_est_gdot"]`` (``err_est_sigma`` for start-up) for the series and
+``features(ds).tau_f_err_est`` (the overshoot of the companion for sigma_o).
+The step controller's ``err_est * rtol`` (local, time only) is shown beside it.
+The ratio true / estimate > 1 means the estimate understates the error; the
+issue asks for <= 3 at the default tolerance.
 
 Usage: python benchmarks/estimates.py
 """
@@ -22,11 +23,13 @@ from _common import CASES, OUTDIR
 def main():
     wp = xr.open_dataset(os.path.join(OUTDIR, "work_precision.nc")).load()
     fv = wp.where(wp.method == "fv", drop=True)
-    lines = ["True error / solver estimate (err_est x rtol) for the default solver, per case and rtol. "
-             "`gdot`: max rel. error of gdot(t) (sigma(t) for start-up) over the run; "
-             "`feature`: rel. error of tau_f (sigma_o for start-up).", "",
-             "| case | rtol | estimate | true (series) | true/est | true (feature) | true/est |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["True error / solver estimate for the default solver, per case and rtol. "
+             "`series`: max rel. error of gdot(t) (sigma(t) for start-up) over the run; "
+             "`feature`: rel. error of tau_f (sigma_o for start-up). Estimates from the "
+             "companion run at 10 x rtol; `local`: the step controller's err_est x rtol.", "",
+             "| case | rtol | est (series) | true (series) | true/est | est (feature) | true (feature) "
+             "| true/est | local est | true/local |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     ratios_default = []
     for name in CASES:
         sel = fv.where(fv.case == name, drop=True)
@@ -36,12 +39,14 @@ def main():
         for i in range(sel.sizes["run"]):
             r = sel.isel(run=i)
             est = float(r.est)
+            estf = float(r.est_feature) if "est_feature" in r else np.nan
+            loc = float(r.est_local) if "est_local" in r else np.nan
             ts = float(r.err_series)
             tf = float(r[feat]) if feat in r else np.nan
             lines.append(f"| {name} | {float(r.rtol):.0e} | {est:.1e} | {ts:.1e} | {ts / est:.3g} | "
-                         f"{tf:.1e} | {tf / est:.3g} |")
+                         f"{estf:.1e} | {tf:.1e} | {tf / estf:.3g} | {loc:.1e} | {ts / loc:.3g} |")
             if np.isclose(float(r.rtol), 1e-5):
-                ratios_default.append((name, ts / est, tf / est))
+                ratios_default.append((name, ts / est, tf / estf))
     lines += ["", "At the default rtol = 1e-5: " + "; ".join(
         f"case {n}: series {a:.3g}x, feature {b:.3g}x" for n, a, b in ratios_default) + ".", ""]
     md = "\n".join(lines)

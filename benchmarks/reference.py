@@ -49,7 +49,7 @@ def compute_case(name, case, log=print):
     runs = []
     for k in range(LEVELS):
         t0 = time.perf_counter()
-        ds = run_case(case, rtol=REF_RTOL, **mesh_level(k))
+        ds = run_case(case, rtol=REF_RTOL, estimate_error=False, **mesh_level(k))
         f = features(ds)
         runs.append((ds, f))
         log(f"  ref {name} level {k}: {ds.attrs['n_cells']} cells, {ds.attrs['n_steps']} steps, "

@@ -124,17 +124,39 @@ def run_paper(case, ref, name, N, dt, max_steps, repeats):
     return dict(e, method="paper", N=N, dt=dt, rtol=np.nan, n_cells=N, n_steps=n_done,
                 fraction=n_done / n_full, wall=wall, repeats=len(walls),
                 wall_full=wall * n_full / n_done, kernel_time=float(ds.attrs["kernel_time"]),
-                est=np.nan, us_per_step=1e6 * float(ds.attrs["kernel_time"]) / n_done)
+                est=np.nan, est_feature=np.nan, est_local=np.nan,
+                us_per_step=1e6 * float(ds.attrs["kernel_time"]) / n_done)
+
+
+def solver_estimates(ds, case):
+    """The solver's own error estimates (companion run at 10 x rtol): series and feature."""
+    import hlcreep
+
+    if case["protocol"] == "creep":
+        series = float(ds.attrs.get("err_est_gdot", np.nan))
+        f = hlcreep.features(ds)
+        feat = float(f.tau_f_err_est / f.tau_f) if "tau_f_err_est" in f else np.nan
+    else:
+        series = float(ds.attrs.get("err_est_sigma", np.nan))
+        if "sigma_companion" in ds:
+            so = float(hlcreep.overshoot(ds).sigma_o)
+            soc = float(hlcreep.overshoot(ds.assign(sigma=ds.sigma_companion)).sigma_o)
+            feat = abs(so - soc) / 3.0 / abs(so)
+        else:
+            feat = np.nan
+    return series, feat
 
 
 def run_fv(case, ref, name, repeats, rtol, **mesh):
     ds, wall, walls = timed(lambda: run_case(case, rtol=rtol, **mesh), repeats)
     e = errors(ds, ref, name, case)
+    est_series, est_feature = solver_estimates(ds, case)
     return dict(e, method="fv mesh" if mesh else "fv", N=int(ds.attrs["n_cells"]), dt=np.nan,
                 rtol=rtol, n_cells=int(ds.attrs["n_cells"]), n_steps=int(ds.attrs["n_steps"]),
                 fraction=1.0, wall=wall, repeats=len(walls), wall_full=wall,
                 kernel_time=float(ds.attrs["kernel_time"]),
-                est=float(ds.attrs["err_est"]) * rtol, us_per_step=np.nan)
+                est=est_series, est_feature=est_feature, est_local=float(ds.attrs["err_est"]) * rtol,
+                us_per_step=np.nan)
 
 
 def compile_overheads(case):

@@ -199,6 +199,55 @@ def _dataset(raw, model, protocol, attrs, wall_time):
     return annotate(ds)
 
 
+#: between the run and its companion at 10x rtol the error falls by ~10 (error ~ rtol:
+#: h^2 ~ rtol and the time error ~ rtol); dividing the difference by 3 assumes only a
+#: factor 4, so the estimate errs on the safe side (it may overstate up to ~3x).
+_COMPANION_FACTOR = 10.0
+_COMPANION_DIVISOR = 3.0
+
+
+def _attach_error_estimate(ds, raw_c, model, var, col, unit):
+    """Global error estimate from a companion run at ``_COMPANION_FACTOR`` x rtol.
+
+    The step controller's ``err_est`` bounds the local time error only; the mesh
+    error (the larger part) is invisible to it.  The companion run uses the mesh
+    and time tolerance of ``rtol * 10``; ``|X - X_companion| / 3`` estimates the
+    error of X (conservatively, see ``_COMPANION_DIVISOR``).
+    """
+    t = ds.t.values
+    comp = np.full(t.size, np.nan)
+    tc = raw_c.t * model.tau
+    idx = np.searchsorted(tc, t)
+    ok = (idx < tc.size) & (np.abs(tc[np.minimum(idx, tc.size - 1)] - t) <= 1e-12 * np.maximum(t, 1))
+    comp[ok] = raw_c.diag[idx[ok], col] * unit
+    ds[f"{var}_companion"] = ("t", comp)
+    err = np.abs(ds[var].values - comp) / _COMPANION_DIVISOR
+    ds[f"{var}_err_est"] = ("t", err)
+    ds[f"{var}_companion"].attrs.update(
+        units=ds[var].attrs.get("units", ""),
+        long_name=f"{var} of the companion run at {_COMPANION_FACTOR:g} x rtol (error estimate)")
+    ds[f"{var}_err_est"].attrs.update(
+        units=ds[var].attrs.get("units", ""),
+        long_name=f"estimated absolute error of {var}: |{var} - {var}_companion| / "
+                  f"{_COMPANION_DIVISOR:g}")
+    if var == "gdot":
+        ds["dlngdot_dlnt_companion"] = ("t", np.where(ok, raw_c.diag[np.minimum(idx, tc.size - 1),
+                                                                     fv.DIAG_DLNG], np.nan))
+        ds["dlngdot_dlnt_companion"].attrs.update(
+            units="1", long_name="d ln gdot / d ln t of the companion run (error estimate)")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = err / np.abs(ds[var].values)
+    rel = rel[np.isfinite(rel)]
+    ds.attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
+    ds.attrs[f"err_est_{var}_description"] = (
+        f"max over t of the estimated relative error of {var} (companion run at "
+        f"{_COMPANION_FACTOR:g} x rtol, difference / {_COMPANION_DIVISOR:g}): mesh and time error")
+    ds.attrs["companion_rtol"] = raw_c.rtol
+    ds.attrs["companion_n_cells"] = raw_c.grid.n_cells
+    ds.attrs["companion_stop_reason"] = raw_c.stop_reason
+    return ds
+
+
 # ----------------------------------------------------------------------------- protocols
 def _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme):
     model = HLModel(alpha, sigma_c=sigma_c, G0=G0, tau=tau)
@@ -264,7 +313,8 @@ def _run_fv(model, make_grid, P_of_grid, *, creep, g_imposed, reinject, t_end, t
 
 def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None, times=None,
           scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0,
-          stop_on_steady=True, stop_on_arrest=True, per_decade=50, **options):
+          stop_on_steady=True, stop_on_arrest=True, per_decade=50, estimate_error=True,
+          **options):
     """Creep: a step stress sigma_ext applied at t = 0 to P0_int shifted by sigma_ext.
 
     Solves paper Eq. (1) with the stress-control closure Eq. (3), which keeps
@@ -281,6 +331,11 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
     Returns a Dataset over ``t`` (default: ``per_decade`` log-spaced points per
     decade from 1e-2 tau to t_end) with gdot, gamma, Gamma, D, dlngdot_dlnt,
     sigma, mass, s2, K, p_min, and ``P`` over (t_snap, s) at ``snapshots``.
+
+    ``estimate_error`` (default) repeats the run at 10 x rtol (a coarser mesh and
+    looser steps, ~1/3 of the cost) and stores ``gdot_err_est`` and
+    ``attrs["err_est_gdot"]``: an estimate of the total (mesh + time) error,
+    which the step controller's ``err_est`` does not see.
     """
     import time as _time
 
@@ -312,25 +367,35 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
         P, discrete_mean["sigma"] = _creep_initial(grid, density, sigma_ext, model.sigma_c)
         return P
 
-    raw, grid, _ = _run_fv(
-        model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh),
-        P_of_grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end, times=times,
-        snapshots=snapshots, rtol=rtol, run_opts=run_opts, mesh_opts=mesh_opts,
-        steady_g=g_steady if stop_on_steady else 0.0,
-        gamma_floor=None if stop_on_arrest else 0.0, refine=callable(density))
+    def solve(r, snaps):
+        return _run_fv(
+            model, lambda mesh: _solver.default_grid(a, r, s_d=s_scale, center=sig, **hints, **mesh),
+            P_of_grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end, times=times,
+            snapshots=snaps, rtol=r, run_opts=run_opts, mesh_opts=mesh_opts,
+            steady_g=g_steady if stop_on_steady else 0.0,
+            gamma_floor=None if stop_on_arrest else 0.0, refine=callable(density))[0]
+
+    raw = solve(rtol, snapshots)
     if not callable(density):
         attrs["sigma_ext"] = discrete_mean["sigma"]
-    return _dataset(raw, model, "creep", attrs, _time.perf_counter() - wall0)
+    if estimate_error:
+        raw_c = solve(min(0.1, _COMPANION_FACTOR * rtol), ())
+    ds = _dataset(raw, model, "creep", attrs, math.nan)
+    if estimate_error:
+        _attach_error_estimate(ds, raw_c, model, "gdot", fv.DIAG_GDOT, model.rate_unit)
+    ds.attrs["wall_time"] = _time.perf_counter() - wall0
+    return ds
 
 
 def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=None, times=None,
             scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0, n_out=1000,
-            **options):
+            estimate_error=True, **options):
     """Start-up: constant strain rate ``gdot`` from P0_int (centred at 0); output sigma(t).
 
     Solves paper Eq. (1) at imposed gdot.  Runs to ``strain_end`` (default 5)
     or ``t_end``; default output: ``n_out`` times uniform in strain.  The
-    Dataset holds sigma, gamma (= gdot t), Gamma, D, mass, s2, K, p_min over t.
+    Dataset holds sigma, gamma (= gdot t), Gamma, D, mass, s2, K, p_min over t;
+    with ``estimate_error`` also ``sigma_err_est`` (see :func:`creep`).
     """
     import time as _time
 
@@ -366,15 +431,24 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
     # Start-up carries sharp fronts away from |s| = 1 while D is still tiny (cell Péclet
     # number >> 1): the central scheme needs a finer, more gently graded interior than
     # creep to stay positive (measured: P_min -2e-4 -> -6e-5 -> 0 as h_in 0.02 -> 0.005).
-    scale = math.sqrt(rtol / _solver.DEFAULT_RTOL)
-    mesh_opts = {"h_in": 0.005 * scale, "ratio": 1.0 + min(0.3, 0.05 * scale)} | mesh_opts
-    raw, grid, _ = _run_fv(
-        model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=0.0, **hints, **mesh),
-        lambda grid: cell_averages(grid, density, sigma_c=model.sigma_c), creep=False,
-        g_imposed=g, reinject=True, t_end=t_end, times=times, snapshots=snapshots, rtol=rtol,
-        run_opts=run_opts, mesh_opts=mesh_opts, gamma_floor=0.0, refine=callable(density))
-    ds = _dataset(raw, model, "startup", attrs, _time.perf_counter() - wall0)
+    user_mesh = mesh_opts
+
+    def solve(r, snaps):
+        scale = math.sqrt(r / _solver.DEFAULT_RTOL)
+        mesh = {"h_in": 0.005 * scale, "ratio": 1.0 + min(0.3, 0.05 * scale)} | user_mesh
+        return _run_fv(
+            model, lambda m: _solver.default_grid(a, r, s_d=s_scale, center=0.0, **hints, **m),
+            lambda grid: cell_averages(grid, density, sigma_c=model.sigma_c), creep=False,
+            g_imposed=g, reinject=True, t_end=t_end, times=times, snapshots=snaps, rtol=r,
+            run_opts=run_opts, mesh_opts=mesh, gamma_floor=0.0, refine=callable(density))[0]
+
+    raw = solve(rtol, snapshots)
+    ds = _dataset(raw, model, "startup", attrs, math.nan)
     ds["gdot"] = ("t", np.full(ds.sizes["t"], gdot))
+    if estimate_error:
+        raw_c = solve(min(0.1, _COMPANION_FACTOR * rtol), ())
+        _attach_error_estimate(ds, raw_c, model, "sigma", fv.DIAG_MEAN, model.sigma_c)
+    ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return annotate(ds)
 
 
@@ -395,7 +469,7 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
     wall0 = _time.perf_counter()
     full = creep(alpha, s_d, dsigma=dsigma, sigma_ext=sigma_ext, t_end=t_end, rtol=rtol,
                  times=times, P0=P0, sigma_c=sigma_c, G0=G0, tau=tau, per_decade=per_decade,
-                 stop_on_steady=False, **options)
+                 stop_on_steady=False, estimate_error=False, **options)
     model, t_end, rtol = _common(alpha, sigma_c, G0, tau, t_end, rtol, "fv")
     sig = full.attrs["sigma_ext"] / model.sigma_c
     mesh_opts, run_opts = _split_options(options, "fv")

@@ -80,7 +80,8 @@ def write_netcdf(ds, path, *, compress=True):
         for name, var in ds.data_vars.items():
             if var.dtype.kind in "fiu":
                 encoding[name] = {"zlib": True, "complevel": 4}
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc", dir=directory)
+    # the temporary name must not look like a result (*.nc) to anything that globs
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc.part", dir=directory)
     os.close(fd)
     try:
         with NETCDF_LOCK:

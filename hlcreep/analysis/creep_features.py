@@ -301,4 +301,31 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, arrest_slope
               "hlcreep_version"):
         if k in ds.attrs:
             attrs[f"source_{k}"] = ds.attrs[k]
-    return assemble(NAMES, res, _META, attrs)
+    out = assemble(NAMES, res, _META, attrs)
+    if "gdot_companion" in ds.variables:
+        out = _companion_errors(out, ds, t_min=t_min, mu_min_tau_m=mu_min_tau_m,
+                                steady_rtol=steady_rtol, arrest_slope=arrest_slope, n_tail=n_tail,
+                                min_rise=min_rise, use_exact_slope=use_exact_slope)
+    return out
+
+
+def _companion_errors(out, ds, **kw):
+    """tau_m / tau_f error estimates from the solver's companion run (10 x rtol).
+
+    Same estimate as the solver's ``gdot_err_est``: |X - X_companion| / 3.
+    """
+    comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est"], errors="ignore")
+    comp = comp.rename({"gdot_companion": "gdot"})
+    if "dlngdot_dlnt_companion" in comp.variables:
+        comp = comp.rename({"dlngdot_dlnt_companion": "dlngdot_dlnt"})
+    fc = features(comp, **kw)
+    for name in ("tau_m", "tau_f"):
+        with np.errstate(invalid="ignore"):
+            err = np.abs(out[name] - fc[name]) / 3.0
+        out[f"{name}_err_est"] = err.where(np.isfinite(out[name]) & np.isfinite(fc[name]))
+        out[f"{name}_err_est"].attrs.update(
+            units=out[name].attrs.get("units", "tau"),
+            long_name=f"estimated error of {name}",
+            description=(f"|{name} - {name} of the solver's companion run at 10 x rtol| / 3 "
+                         "(mesh and time error; conservative)"))
+    return out

@@ -1,0 +1,40 @@
+"""The solver's global error estimate (companion run at 10 x rtol) must not understate
+the true error by more than 3x at the default tolerance (issue 5, item 4)."""
+
+import numpy as np
+import pytest
+
+import hlcreep
+
+CASES = [  # (alpha, s_d, dsigma, t_end): short creep, long creep regime, near sigma_y^S
+    (0.3, 0.28, 0.20, 25.0),
+    (0.3, 0.22, 0.23, 80.0),
+    (0.4, 0.26, 0.20, 800.0),
+]
+
+
+@pytest.mark.parametrize("alpha,s_d,dsigma,t_end", CASES)
+def test_estimate_covers_true_error_within_3x(alpha, s_d, dsigma, t_end):
+    kw = dict(dsigma=dsigma, t_end=t_end, stop_on_steady=False, stop_on_arrest=False)
+    run = hlcreep.creep(alpha, s_d, **kw)
+    ref = hlcreep.creep(alpha, s_d, rtol=1e-7, estimate_error=False, times=run.t.values, **kw)
+    true_series = float(np.nanmax(np.abs(run.gdot.values / ref.gdot.values - 1)))
+    assert true_series <= 3.0 * run.attrs["err_est_gdot"], (true_series, run.attrs["err_est_gdot"])
+    f, fr = hlcreep.features(run), hlcreep.features(ref)
+    true_tau_f = abs(float(f.tau_f) - float(fr.tau_f))
+    assert true_tau_f <= 3.0 * float(f.tau_f_err_est), (true_tau_f, float(f.tau_f_err_est))
+    # and it is an estimate, not a blanket bound: within 30x of the truth
+    assert float(f.tau_f_err_est) <= 30.0 * true_tau_f
+
+
+def test_startup_estimate_covers_true_error():
+    run = hlcreep.startup(0.2, 0.26, 1e-2, strain_end=1.5)
+    ref = hlcreep.startup(0.2, 0.26, 1e-2, strain_end=1.5, rtol=1e-7, estimate_error=False,
+                          times=run.t.values)
+    true = float(np.nanmax(np.abs(run.sigma.values / ref.sigma.values - 1)))
+    assert true <= 3.0 * run.attrs["err_est_sigma"]
+
+
+def test_estimate_can_be_switched_off():
+    ds = hlcreep.creep(0.3, 0.28, dsigma=0.2, t_end=10.0, estimate_error=False)
+    assert "gdot_err_est" not in ds and "err_est_gdot" not in ds.attrs
