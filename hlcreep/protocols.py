@@ -83,7 +83,7 @@ def _initial_rates(density, shift, s_scale, sigma_c=1.0):
     if not callable(density):
         return 0.0, 1.0
     lo, hi = min(-1.0, shift) - 14 * s_scale - 1.0, max(1.0, shift) + 14 * s_scale + 1.0
-    s = np.linspace(lo, hi, 40001)
+    s = np.linspace(lo, hi, 8001)
     p = np.asarray(density((s - shift) * sigma_c), dtype=np.float64)
     p = np.where(np.isfinite(p), p, 0.0)
     out = np.abs(s) > 1.0

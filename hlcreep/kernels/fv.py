@@ -36,6 +36,11 @@ cache-loading cost once.
 import numpy as np
 from numba import njit
 
+# Floating-point contraction, reassociation and reciprocal approximation let LLVM
+# vectorise the reductions and divisions; "nnan"/"ninf" stay off (fastmath=True
+# would drop the NaN/Inf checks the step control and the monitors rely on).
+_FM = {"contract", "reassoc", "arcp", "nsz"}
+
 # ode23s constants
 _D = 1.0 / (2.0 + np.sqrt(2.0))
 _E32 = 6.0 + np.sqrt(2.0)
@@ -62,7 +67,7 @@ DIAG_DLNG = 8
 N_DIAG = 9
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def apply_adv(P, wm, wp, ih, out):
     """out = Adv P: the advective part per unit rate g (volume-weighted faces)."""
     n = P.shape[0]
@@ -74,7 +79,7 @@ def apply_adv(P, wm, wp, ih, out):
         out[j + 1] += F * ih[j + 1]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def apply_diff(P, idx, ih, out):
     """out = Diff P: the diffusive part per unit D (zero-flux walls)."""
     n = P.shape[0]
@@ -86,7 +91,7 @@ def apply_diff(P, idx, ih, out):
         out[j + 1] += F * ih[j + 1]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def face_weights(g, D, dxc, wm, wp, pe_max, j):
     """Face weights of the advective flux at face j+1/2.
 
@@ -104,7 +109,7 @@ def face_weights(g, D, dxc, wm, wp, pe_max, j):
     return wm[j], wp[j]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, out, d_extra=0.0):
     """out = f(P) for given g and Gamma (paper Eq. 1, finite-volume form)."""
     n = P.shape[0]
@@ -121,7 +126,7 @@ def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_ma
         out[i0p] += 0.5 * Gam * ih[i0p]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def dot(a, b):
     s = 0.0
     for i in range(a.shape[0]):
@@ -129,7 +134,7 @@ def dot(a, b):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def factor_tridiag(lo, di, up, cp, inv):
     """Thomas factorisation of the tridiagonal matrix (lo, di, up).
 
@@ -145,7 +150,7 @@ def factor_tridiag(lo, di, up, cp, inv):
             cp[i] = up[i] * inv[i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def solve_tridiag(lo, cp, inv, r, x):
     """Solve with the stored Thomas factors; r and x may be the same array."""
     n = r.shape[0]
@@ -156,7 +161,7 @@ def solve_tridiag(lo, cp, inv, r, x):
         x[i] -= cp[i] * x[i + 1]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up):
     """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D)."""
     n = ih.shape[0]
@@ -176,7 +181,7 @@ def build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up):
         di[j + 1] -= hd * c * ih[j + 1]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FM)
 def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
                 wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, t, row):
     """Observables of a state: the scalar functionals written to the output."""
@@ -212,7 +217,7 @@ def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, th
     row[DIAG_DLNG] = dlng
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=_FM)
 def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
               t_end, t_out, snap_idx, snaps,
               rtol, atol, h0, max_steps,
