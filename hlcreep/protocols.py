@@ -206,6 +206,14 @@ _COMPANION_FACTOR = 10.0
 _COMPANION_DIVISOR = 3.0
 
 
+def _companion(rtol):
+    """(rtol, snapshots, mesh scale) of the error-estimate companion run: 10x the
+    tolerance and a mesh coarser by sqrt(10), even where the main mesh is already
+    at its coarsest (rtol >= 1e-4), so that the mesh error shows in the difference."""
+    return (min(0.1, _COMPANION_FACTOR * rtol), (),
+            min(10.0, math.sqrt(_COMPANION_FACTOR) * _solver.mesh_scale(rtol)))
+
+
 def _attach_error_estimate(ds, raw_c, model, var, col, unit):
     """Global error estimate from a companion run at ``_COMPANION_FACTOR`` x rtol.
 
@@ -367,9 +375,10 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
         P, discrete_mean["sigma"] = _creep_initial(grid, density, sigma_ext, model.sigma_c)
         return P
 
-    def solve(r, snaps):
+    def solve(r, snaps, scale=None):
         return _run_fv(
-            model, lambda mesh: _solver.default_grid(a, r, s_d=s_scale, center=sig, **hints, **mesh),
+            model, lambda mesh: _solver.default_grid(a, r, s_d=s_scale, center=sig, scale=scale,
+                                                     **hints, **mesh),
             P_of_grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end, times=times,
             snapshots=snaps, rtol=r, run_opts=run_opts, mesh_opts=mesh_opts,
             steady_g=g_steady if stop_on_steady else 0.0,
@@ -379,7 +388,7 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
     if not callable(density):
         attrs["sigma_ext"] = discrete_mean["sigma"]
     if estimate_error:
-        raw_c = solve(min(0.1, _COMPANION_FACTOR * rtol), ())
+        raw_c = solve(*_companion(rtol))
     ds = _dataset(raw, model, "creep", attrs, math.nan)
     if estimate_error:
         _attach_error_estimate(ds, raw_c, model, "gdot", fv.DIAG_GDOT, model.rate_unit)
@@ -433,11 +442,12 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
     # creep to stay positive (measured: P_min -2e-4 -> -6e-5 -> 0 as h_in 0.02 -> 0.005).
     user_mesh = mesh_opts
 
-    def solve(r, snaps):
-        scale = math.sqrt(r / _solver.DEFAULT_RTOL)
-        mesh = {"h_in": 0.005 * scale, "ratio": 1.0 + min(0.3, 0.05 * scale)} | user_mesh
+    def solve(r, snaps, scale=None):
+        sc = _solver.mesh_scale(r) if scale is None else scale
+        mesh = {"h_in": 0.005 * sc, "ratio": 1.0 + min(0.3, 0.05 * sc)} | user_mesh
         return _run_fv(
-            model, lambda m: _solver.default_grid(a, r, s_d=s_scale, center=0.0, **hints, **m),
+            model, lambda m: _solver.default_grid(a, r, s_d=s_scale, center=0.0, scale=scale,
+                                                  **hints, **m),
             lambda grid: cell_averages(grid, density, sigma_c=model.sigma_c), creep=False,
             g_imposed=g, reinject=True, t_end=t_end, times=times, snapshots=snaps, rtol=r,
             run_opts=run_opts, mesh_opts=mesh, gamma_floor=0.0, refine=callable(density))[0]
@@ -446,7 +456,7 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
     ds = _dataset(raw, model, "startup", attrs, math.nan)
     ds["gdot"] = ("t", np.full(ds.sizes["t"], gdot))
     if estimate_error:
-        raw_c = solve(min(0.1, _COMPANION_FACTOR * rtol), ())
+        raw_c = solve(*_companion(rtol))
         _attach_error_estimate(ds, raw_c, model, "sigma", fv.DIAG_MEAN, model.sigma_c)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return annotate(ds)

@@ -73,9 +73,14 @@ def decay_length(g, D):
     return (math.sqrt(g * g + 4.0 * D) + g) / 2.0
 
 
+def mesh_scale(rtol):
+    """Mesh scale factor for a tolerance: widths ~ sqrt(rtol / DEFAULT_RTOL), clipped."""
+    return min(3.0, max(0.05, math.sqrt(rtol / DEFAULT_RTOL)))
+
+
 def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=None,
                  h_min=None, ratio=None, h_in=None, h_out=None, h_zero=None, near=None,
-                 h_far=None):
+                 h_far=None, scale=None):
     """Mesh and domain chosen from the tolerance and the parameters (dimensionless).
 
     * widths and ratio - 1 scale like sqrt(rtol / DEFAULT_RTOL) (second order in h);
@@ -85,8 +90,12 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
       diffusion ``D_max`` expected, and the initial distribution; beyond it the
       cells grow to ``h_far``;
     * L holds 40 decay lengths and the initial distribution (|center| + 12 s_d).
+
+    ``scale`` overrides the mesh scale (the error-estimate companion uses a
+    coarser mesh than :func:`mesh_scale` allows).
     """
-    scale = min(3.0, max(0.05, math.sqrt(rtol / DEFAULT_RTOL)))
+    if scale is None:
+        scale = mesh_scale(rtol)
     ell = decay_length(g_max, alpha if D_max is None else D_max)
     if L is None:
         L = max(15.0, 1.0 + 40.0 * ell, abs(center) + 12.0 * s_d + 1.0)
