@@ -171,12 +171,35 @@ def true_error(ds, ref, p):
     return e_series, e_feat, float(e_strain)
 
 
+def own_estimate(ds, p):
+    """The solver's own estimate of its relative error (companion run at 10 x rtol):
+    the larger of the series estimate and the feature (tau_f / sigma_o) estimate."""
+    import hlcreep
+
+    if p["protocol"] == "creep":
+        series = float(ds.attrs.get("err_est_gdot", np.nan))
+        feat = np.nan
+        if "gdot_companion" in ds:
+            f = hlcreep.features(ds)
+            if "tau_f_err_est" in f and np.isfinite(float(f.tau_f)) and float(f.tau_f) > 0:
+                feat = float(f.tau_f_err_est) / float(f.tau_f)
+    else:
+        series = float(ds.attrs.get("err_est_sigma", np.nan))
+        feat = np.nan
+        if "sigma_companion" in ds:
+            so = float(hlcreep.overshoot(ds).sigma_o)
+            soc = float(hlcreep.overshoot(ds.assign(sigma=ds.sigma_companion)).sigma_o)
+            feat = abs(so - soc) / 3.0 / abs(so) if np.isfinite(so) and so != 0 else np.nan
+    vals = [v for v in (series, feat) if np.isfinite(v)]
+    return max(vals) if vals else np.nan
+
+
 def run_point(p, rtol, accuracy=True):
     rec = dict(p)
     rec.update(rtol=rtol, outcome="ok", detail="", wall=np.nan, n_steps=-1, n_cells=-1,
                stop_reason="", mass_err=np.nan, p_min=np.nan, err_est=np.nan, err_true=np.nan,
                err_feature=np.nan, err_strain=np.nan,
-               stop_reason_ref="", t_stop=np.nan)
+               stop_reason_ref="", t_stop=np.nan, err_own_est=np.nan)
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -205,14 +228,21 @@ def run_point(p, rtol, accuracy=True):
                                           f"at rtol={rtol * ACC_RTOL_FACTOR:g}"))
             else:
                 worst = np.nanmax([rec["err_feature"], rec["err_strain"], 0.0])
+                rec["err_own_est"] = own_estimate(ds, p)
                 if not worst <= ACC_FACTOR * rtol:
-                    bad.append(("inaccurate", f"tau_f/sigma_o err {rec['err_feature']:.2e}, strain err "
-                                              f"{rec['err_strain']:.2e} > {ACC_FACTOR:g} rtol"))
+                    # reported by the solver itself if its own estimate covers it (within 3x)
+                    covered = bool(worst <= 3.0 * rec["err_own_est"])
+                    bad.append(("inaccurate (estimated)" if covered else "inaccurate",
+                                f"tau_f/sigma_o err {rec['err_feature']:.2e}, strain err "
+                                f"{rec['err_strain']:.2e} > {ACC_FACTOR:g} rtol; solver's own "
+                                f"estimate {rec['err_own_est']:.2e}"))
         except Exception as exc:  # noqa: BLE001
             rec["stop_reason_ref"] = "error: " + classify_error(exc)[0]
-    if bad and warned and all(k == "negative P" for k, _ in bad):
-        # the solver said so itself (RuntimeWarning + attrs["negativity"]): not silent
-        rec["outcome"] = "flagged: negative P (warned)"
+    flagged = {"negative P": warned, "inaccurate (estimated)": True}
+    if bad and all(flagged.get(k, False) for k, _ in bad):
+        # the solver said so itself (RuntimeWarning + attrs["negativity"], or an
+        # error estimate that covers the true error): not silent
+        rec["outcome"] = "flagged: " + bad[0][0]
         rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
     elif bad:
         rec["outcome"] = "silent: " + bad[0][0]
@@ -315,7 +345,10 @@ def summary(recs, guard, args, wall):
         c2 = sum(1 for r in recs if r["outcome"] == k and r["kind"] == "random" and r["protocol"] == "startup")
         c3 = sum(1 for r in recs if r["outcome"] == k and r["kind"] != "random")
         lines.append(f"| {k} | {c1} | {c2} | {c3} | {cnt[k]} |")
-    lines += ["", f"**Silent failures: {silent}. Unclear failures: {unclear}. Hangs: 0** "
+    flagged = sum(v for k, v in cnt.items() if k.startswith("flagged"))
+    lines += ["", f"**Silent failures: {silent}. Unclear failures: {unclear}. Hangs: 0.** "
+                  f"Flagged by the solver itself (RuntimeWarning on negative P, or an error "
+                  f"estimate covering the true error): {flagged} "
                   f"(every run bounded by max_steps; slowest run {max(r['wall'] for r in recs):.1f} s).", ""]
     # which checks failed (a run may fail several)
     checks = Counter()

@@ -34,7 +34,7 @@ def test_every_run_is_classified_and_bounded(quick_records):
     known = {"ok", "slow"} | {"failed: " + c for c, _ in S.CAUSES} | {"failed: invalid input"}
     for r in quick_records:
         assert r["outcome"] != "unclear failure", r
-        assert r["outcome"] in known or r["outcome"].startswith("silent: "), r
+        assert r["outcome"] in known or r["outcome"].startswith(("silent: ", "flagged: ")), r
         assert r["wall"] < S.SLOW_S, r
         if r["outcome"].startswith("failed"):
             assert r["detail"], r  # the message names the cause
