@@ -8,7 +8,6 @@ leaves a half-written file under the final name.
 
 import json
 import os
-import tempfile
 import threading
 
 import numpy as np
@@ -80,9 +79,10 @@ def write_netcdf(ds, path, *, compress=True):
         for name, var in ds.data_vars.items():
             if var.dtype.kind in "fiu":
                 encoding[name] = {"zlib": True, "complevel": 4}
-    # the temporary name must not look like a result (*.nc) to anything that globs
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc.part", dir=directory)
-    os.close(fd)
+    # One fixed temporary name per target, which must not look like a result (*.nc)
+    # to anything that globs: the rerun of a killed job overwrites and renames the
+    # half-written file the kill left behind instead of leaving it there for good.
+    tmp = os.path.join(directory, f".{os.path.basename(path)}.part")
     try:
         with NETCDF_LOCK:
             ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)

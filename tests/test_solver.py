@@ -238,4 +238,4 @@ def test_netcdf_roundtrip_keeps_units_and_provenance(tmp_path):
                 "n_steps", "err_est", "wall_time", "solver_version"):
         assert key in back.attrs, key
     np.testing.assert_array_equal(back.gdot.values, ds.gdot.values)
-    assert not list(tmp_path.glob(".tmp-*"))
+    assert not list(tmp_path.glob(".*.part"))
