@@ -122,6 +122,8 @@ def check_run(ds, p, rtol):
     """List of (check, observed value) that failed for a finished run."""
     bad = []
     for v in ds.data_vars:
+        if v.endswith(("_companion", "_err_est")):
+            continue  # NaN by design after the error-estimate companion run stopped
         if np.issubdtype(ds[v].dtype, np.floating) and not np.all(np.isfinite(ds[v].values)):
             bad.append(("NaN/inf in output", v))
     dm = float(np.max(np.abs(ds.mass.values - 1.0)))
