@@ -18,7 +18,9 @@ rule run_creep:
         opts=run_opts("creep"),
         solver_version=SOLVER_VERSION,
     run:
-        run_point("creep", wildcards, params.opts, output[0], log[0], params.solver_version)
+        run_point(
+            "creep", wildcards, params.opts, output[0], log[0], params.solver_version
+        )
 
 
 rule run_first_activation:
@@ -36,7 +38,14 @@ rule run_first_activation:
         opts=run_opts("first_activation"),
         solver_version=SOLVER_VERSION,
     run:
-        run_point("first_activation", wildcards, params.opts, output[0], log[0], params.solver_version)
+        run_point(
+            "first_activation",
+            wildcards,
+            params.opts,
+            output[0],
+            log[0],
+            params.solver_version,
+        )
 
 
 rule run_startup:
@@ -54,7 +63,9 @@ rule run_startup:
         opts=run_opts("startup"),
         solver_version=SOLVER_VERSION,
     run:
-        run_point("startup", wildcards, params.opts, output[0], log[0], params.solver_version)
+        run_point(
+            "startup", wildcards, params.opts, output[0], log[0], params.solver_version
+        )
 
 
 rule run_flow_curve:
