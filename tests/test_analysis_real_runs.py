@@ -82,6 +82,9 @@ def test_lambda_mapping_eq_s2(fluid):
     r7 = float(lambda_mapping(protocols.creep(**FLUID, rtol=1e-7)).S2_max_rel_residual)
     assert r5 < 30 * fluid.attrs["rtol"]
     assert r7 < 30 * 1e-7 and r7 < r5 / 10
+    # and it stays below the solver's own estimate of its error for the same run
+    if "err_est_gdot" in fluid.attrs:
+        assert r5 < fluid.attrs["err_est_gdot"]
 
 
 def test_first_activation_real():
