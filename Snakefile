@@ -29,6 +29,7 @@ include: "workflow/rules/cubes.smk"
 include: "workflow/rules/analysis.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/report.smk"
+include: "workflow/rules/benchmarks.smk"
 
 
 report: "workflow/report/workflow.rst"
