@@ -162,6 +162,19 @@ def solve_tridiag(lo, cp, inv, r, x):
 
 
 @njit(cache=True, fastmath=_FM)
+def solve_W(lo, cp, inv, r, x, z1, z2, b, c, C11, C12, C21, C22, det):
+    """x = W^{-1} r for W = M - U V^T: a Thomas sweep with M, then the rank-2
+    Woodbury correction x += Z C^{-1} V^T x (Z = M^{-1} U, C = I - V^T Z)."""
+    solve_tridiag(lo, cp, inv, r, x)
+    vb = dot(b, x)
+    vc = dot(c, x)
+    a1 = (C22 * vb - C12 * vc) / det
+    a2 = (-C21 * vb + C11 * vc) / det
+    for i in range(x.shape[0]):
+        x[i] += z1[i] * a1 + z2[i] * a2
+
+
+@njit(cache=True, fastmath=_FM)
 def build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up):
     """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D)."""
     n = ih.shape[0]
@@ -375,13 +388,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         det = C11 * C22 - C12 * C21
 
         # stage 1: W k1 = F0
-        solve_tridiag(lo, cp, inv, F0, k1)
-        vb = dot(b, k1)
-        vc = dot(c, k1)
-        a1 = (C22 * vb - C12 * vc) / det
-        a2 = (-C21 * vb + C11 * vc) / det
-        for i in range(n):
-            k1[i] += z1[i] * a1 + z2[i] * a2
+        solve_W(lo, cp, inv, F0, k1, z1, z2, b, c, C11, C12, C21, C22, det)
         # the strain row of the augmented system: W_gg = 1, W_gP = -hd c^T
         k1g = F0g + hd * dot(c, k1)
 
@@ -394,13 +401,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         F1g = gY
         for i in range(n):
             r[i] = F1[i] - k1[i]
-        solve_tridiag(lo, cp, inv, r, k2)
-        vb = dot(b, k2)
-        vc = dot(c, k2)
-        a1 = (C22 * vb - C12 * vc) / det
-        a2 = (-C21 * vb + C11 * vc) / det
-        for i in range(n):
-            k2[i] += z1[i] * a1 + z2[i] * a2
+        solve_W(lo, cp, inv, r, k2, z1, z2, b, c, C11, C12, C21, C22, det)
         k2g = (F1g - k1g) + hd * dot(c, k2) + k1g
         for i in range(n):
             k2[i] += k1[i]
@@ -417,13 +418,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         # stage 3 (error estimate only)
         for i in range(n):
             r[i] = F2[i] - _E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i])
-        solve_tridiag(lo, cp, inv, r, k3)
-        vb = dot(b, k3)
-        vc = dot(c, k3)
-        a1 = (C22 * vb - C12 * vc) / det
-        a2 = (-C21 * vb + C11 * vc) / det
-        for i in range(n):
-            k3[i] += z1[i] * a1 + z2[i] * a2
+        solve_W(lo, cp, inv, r, k3, z1, z2, b, c, C11, C12, C21, C22, det)
 
         # error: cell-width weighted RMS of P, and the relative errors of Gamma and g
         eP = 0.0
