@@ -94,11 +94,12 @@ def _plot(ds, path):
         ax.set_ylabel(r"$\dot\gamma$ [$1/\tau$]")
         ax.set_title(rf"creep $\alpha$={a['alpha']:g}, $s_d$={a['s_d']:g}, "
                      rf"$\Delta\sigma$={a['dsigma']:.3g} ({a['stop_reason']})", fontsize=9)
-        ins = ax.inset_axes([0.16, 0.56, 0.33, 0.33])
-        ins.loglog(ds.t, ds.gamma, lw=1)
-        ins.set_xlabel(r"$t$", fontsize=7)
-        ins.set_ylabel(r"$\gamma$", fontsize=7)
-        ins.tick_params(labelsize=6)
+        if "gamma" in ds:
+            ins = ax.inset_axes([0.16, 0.56, 0.33, 0.33])
+            ins.loglog(ds.t, ds.gamma, lw=1)
+            ins.set_xlabel(r"$t$", fontsize=7)
+            ins.set_ylabel(r"$\gamma$", fontsize=7)
+            ins.tick_params(labelsize=6)
     fig.savefig(path, metadata={"CreationDate": None} if str(path).endswith(".pdf") else None)
     plt.close(fig)
 

@@ -20,6 +20,13 @@ def test_cli_creep_writes_netcdf_and_plot(tmp_path, capsys):
     assert "done in" in capsys.readouterr().err
 
 
+def test_cli_first_activation_plot(tmp_path):
+    png = tmp_path / "fa.png"
+    assert main(["first-activation", "--alpha", "0.3", "--s-d", "0.28", "--dsigma", "0.2",
+                 "--t-end", "100", "--plot", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
 def test_cli_startup_and_yield_stress(tmp_path, capsys):
     assert main(["startup", "--alpha", "0.2", "--s-d", "0.26", "--gdot", "0.01",
                  "-o", str(tmp_path / "s.nc")]) == 0
