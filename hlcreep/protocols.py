@@ -146,8 +146,9 @@ _DIAG_VARS = {
 }
 
 
-#: relative negativity min(P)/max(P) above which a run warns (under-resolved fronts)
-NEGATIVITY_WARN = 1.0e-9
+#: relative negativity min(P)/max(P) beyond which a run warns (under-resolved fronts);
+#: the stress test asks P >= -1e-12, so anything it would count as negative is reported
+NEGATIVITY_WARN = 1.0e-12
 
 
 def _dataset(raw, model, protocol, attrs, wall_time):
