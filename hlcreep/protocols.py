@@ -157,7 +157,7 @@ def _dataset(raw, model, protocol, attrs, wall_time):
     p_min = np.nanmin(raw.diag[:, fv.DIAG_PMIN]) if raw.diag.shape[0] else 0.0
     p_max = np.nanmax(np.abs(raw.P_final)) if raw.P_final is not None else 1.0
     negativity = min(0.0, float(p_min)) / p_max
-    if negativity < -NEGATIVITY_WARN:
+    if p_min < -NEGATIVITY_WARN * min(1.0, p_max):  # relative, and at most 1e-12 absolute
         warnings.warn(
             f"{protocol} run: the density went negative (min P / max P = {negativity:.2e}); "
             "a front is under-resolved; refine the mesh (smaller rtol or h_in/h_min)",
