@@ -322,13 +322,24 @@ def _mass(c):
     return m["m_L"] + m["m_Li"] + m["m_Ri"] + m["m_R"]
 
 
-def _solve_gamma(a, g):
-    """Gamma(g) from the normalisation Gamma * m(g, a Gamma) = 1."""
+def _solve_gamma(a, g, hint=None):
+    """Gamma(g) from the normalisation Gamma * m(g, a Gamma) = 1.
+
+    ``hint`` (a nearby Gamma, e.g. from the previous step of an outer root find)
+    narrows the bracket to a factor e^(+-1/2) around it when it brackets the root.
+    """
 
     def f(y):
         G = math.exp(y)
         return math.log(G * _mass(_coeffs(g, a * G, 1.0)))
 
+    if hint is not None and hint > 0.0:
+        lo, hi = math.log(hint) - 0.5, min(0.0, math.log(hint) + 0.5)
+        if lo < hi:
+            flo, fhi = f(lo), f(hi)
+            if flo < 0.0 < fhi:
+                return math.exp(brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps,
+                                       maxiter=500))
     hi = 0.0  # Gamma = 1: mass >= Gamma_out = 1, f >= 0
     lo = math.log(1e-3 * min(g, 1.0))
     flo = f(lo)
@@ -344,8 +355,8 @@ def _solve_gamma(a, g):
     return math.exp(y)
 
 
-def _solve_nd(a, g):
-    G = _solve_gamma(a, g)
+def _solve_nd(a, g, hint=None):
+    G = _solve_gamma(a, g, hint)
     c = _coeffs(g, a * G, G)
     m = _moments(c)
     mass = m["m_L"] + m["m_Li"] + m["m_Ri"] + m["m_R"]
@@ -561,8 +572,12 @@ def gdot_of_sigma(alpha, sigma, **units):
     if s_nd <= sy:
         return 0.0
 
+    last = {}  # Gamma of the previous evaluation: warm-starts the inner root find
+
     def f(y):
-        return _solve_nd(a, math.exp(y))[2] - s_nd
+        c, m, sig = _solve_nd(a, math.exp(y), last.get("Gamma"))
+        last["Gamma"] = c["Gamma"]
+        return sig - s_nd
 
     lo, hi = math.log(1e-12), math.log(10.0)
     flo = f(lo)
