@@ -162,10 +162,37 @@ def solve_tridiag(lo, cp, inv, r, x):
 
 
 @njit(cache=True, fastmath=_FM)
+def solve_tridiag3(lo, cp, inv, r1, x1, r2, x2, r3, x3):
+    """Three solves with the same Thomas factors in one sweep: the three
+    recurrences are independent, so interleaving them hides their latency."""
+    n = r1.shape[0]
+    x1[0] = r1[0] * inv[0]
+    x2[0] = r2[0] * inv[0]
+    x3[0] = r3[0] * inv[0]
+    for i in range(1, n):
+        li, vi = lo[i], inv[i]
+        x1[i] = (r1[i] - li * x1[i - 1]) * vi
+        x2[i] = (r2[i] - li * x2[i - 1]) * vi
+        x3[i] = (r3[i] - li * x3[i - 1]) * vi
+    for i in range(n - 2, -1, -1):
+        ci = cp[i]
+        x1[i] -= ci * x1[i + 1]
+        x2[i] -= ci * x2[i + 1]
+        x3[i] -= ci * x3[i + 1]
+
+
+@njit(cache=True, fastmath=_FM)
 def solve_W(lo, cp, inv, r, x, z1, z2, b, c, C11, C12, C21, C22, det):
     """x = W^{-1} r for W = M - U V^T: a Thomas sweep with M, then the rank-2
-    Woodbury correction x += Z C^{-1} V^T x (Z = M^{-1} U, C = I - V^T Z)."""
+    Woodbury correction."""
     solve_tridiag(lo, cp, inv, r, x)
+    woodbury(x, z1, z2, b, c, C11, C12, C21, C22, det)
+
+
+@njit(cache=True, fastmath=_FM)
+def woodbury(x, z1, z2, b, c, C11, C12, C21, C22, det):
+    """x <- x + Z C^{-1} V^T x, turning x = M^{-1} r into W^{-1} r
+    (Z = M^{-1} U, C = I - V^T Z, V = [b, c])."""
     vb = dot(b, x)
     vc = dot(c, x)
     a1 = (C22 * vb - C12 * vc) / det
@@ -371,15 +398,15 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         apply_diff(P, idx, ih, u1)
         for i in range(n):
             u1[i] = hd * (alpha * u1[i] + e0[i])
-        solve_tridiag(lo, cp, inv, u1, z1)
         if creep:
             apply_adv(P, wm, wp, ih, u2)
             for i in range(n):
                 u2[i] *= hd
-            solve_tridiag(lo, cp, inv, u2, z2)
         else:
             for i in range(n):
-                z2[i] = 0.0
+                u2[i] = 0.0
+        # Z = M^{-1} U and the stage-1 sweep M^{-1} F0 share one pass
+        solve_tridiag3(lo, cp, inv, u1, z1, u2, z2, F0, k1)
         # capacitance C = I - V^T Z, V = [b, c]
         C11 = 1.0 - dot(b, z1)
         C12 = -dot(b, z2)
@@ -387,8 +414,8 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         C22 = 1.0 - dot(c, z2)
         det = C11 * C22 - C12 * C21
 
-        # stage 1: W k1 = F0
-        solve_W(lo, cp, inv, F0, k1, z1, z2, b, c, C11, C12, C21, C22, det)
+        # stage 1: W k1 = F0 (Woodbury correction of the sweep above)
+        woodbury(k1, z1, z2, b, c, C11, C12, C21, C22, det)
         # the strain row of the augmented system: W_gg = 1, W_gP = -hd c^T
         k1g = F0g + hd * dot(c, k1)
 
