@@ -236,7 +236,7 @@ def run_point(p, rtol, accuracy=True):
                     covered = bool(worst <= 3.0 * rec["err_own_est"])
                     bad.append(("inaccurate (estimated)" if covered else "inaccurate",
                                 f"tau_f/sigma_o err {rec['err_feature']:.2e}, strain err "
-                                f"{rec['err_strain']:.2e} > {ACC_FACTOR:g} rtol; solver's own "
+                                f"{rec['err_strain']:.2e} > {ACC_FACTOR:g} rtol, solver's own "
                                 f"estimate {rec['err_own_est']:.2e}"))
         except Exception as exc:  # noqa: BLE001
             rec["stop_reason_ref"] = "error: " + classify_error(exc)[0]
