@@ -2,8 +2,6 @@
 # They time the solvers, so run them alone (-j1) on a quiet machine.
 import sys
 
-PYTHON = sys.executable
-
 
 rule bench_reference:
     output:
@@ -11,8 +9,10 @@ rule bench_reference:
     log:
         "results/logs/benchmarks/reference.log",
     threads: 1
+    params:
+        python=sys.executable,
     shell:
-        "cd benchmarks && {PYTHON} reference.py > ../{log} 2>&1"
+        "cd benchmarks && {params.python} reference.py > ../{log} 2>&1"
 
 
 rule bench_work_precision:
@@ -23,8 +23,10 @@ rule bench_work_precision:
     log:
         "results/logs/benchmarks/work_precision.log",
     threads: 2
+    params:
+        python=sys.executable,
     shell:
-        "cd benchmarks && {PYTHON} work_precision.py > ../{log} 2>&1"
+        "cd benchmarks && {params.python} work_precision.py > ../{log} 2>&1"
 
 
 rule bench_estimates:
@@ -34,8 +36,10 @@ rule bench_estimates:
         "results/benchmarks/estimates.md",
     log:
         "results/logs/benchmarks/estimates.log",
+    params:
+        python=sys.executable,
     shell:
-        "cd benchmarks && {PYTHON} estimates.py > ../{log} 2>&1"
+        "cd benchmarks && {params.python} estimates.py > ../{log} 2>&1"
 
 
 rule bench_stress:
@@ -44,5 +48,7 @@ rule bench_stress:
     log:
         "results/logs/benchmarks/stress.log",
     threads: 1
+    params:
+        python=sys.executable,
     shell:
-        "cd benchmarks && {PYTHON} stress.py > ../{log} 2>&1"
+        "cd benchmarks && {params.python} stress.py > ../{log} 2>&1"
