@@ -15,7 +15,6 @@ T0 = time.perf_counter()
 
 
 def main(log):
-    import numpy as np
     import xarray as xr
 
     from hlcreep import analysis
