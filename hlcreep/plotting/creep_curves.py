@@ -52,42 +52,36 @@ def _linear_guide(ins):
     ins.loglog(tt, g_hi * tt / t_hi, "k--", lw=0.8, label=r"$\propto t$")
 
 
+def _creep_panel(creep, pts, label_fmt, title):
+    """gdot(t) curves for the given points, inset gamma(t) with a linear guide."""
+    fig, ax = figure((4.8, 3.8))
+    ins = _gamma_inset(ax)
+    n = _curves(ax, creep, pts, label_fmt, with_gamma=ins)
+    _linear_guide(ins)
+    ax.set_xlabel(LABEL["t"])
+    ax.set_ylabel(LABEL["gdot"])
+    ax.set_title(title, fontsize=9)
+    if n:
+        ax.legend(fontsize=7, loc="upper left", frameon=False)
+    else:
+        note(ax, "no runs")
+    return fig
+
+
 def plot_fig1a(creep, scene, **_):
     """gdot(t) at fixed s_d for several dsigma; inset gamma(t) with a linear guide."""
     a = values(scene, "alpha", "creep")[0]
     s = values(scene, "s_d", "creep")[0]
     pts = [({"alpha": a, "s_d": s, "dsigma": d}, d) for d in values(scene, "dsigma", "creep")]
-    fig, ax = figure((4.8, 3.8))
-    ins = _gamma_inset(ax)
-    n = _curves(ax, creep, pts, r"$\Delta\sigma={:.2f}$", with_gamma=ins)
-    _linear_guide(ins)
-    ax.set_xlabel(LABEL["t"])
-    ax.set_ylabel(LABEL["gdot"])
-    ax.set_title(rf"$\alpha={a:g}$, $s_d={s:g}$", fontsize=9)
-    if n:
-        ax.legend(fontsize=7, loc="upper left", frameon=False)
-    else:
-        note(ax, "no runs")
-    return fig
+    return _creep_panel(creep, pts, r"$\Delta\sigma={:.2f}$", rf"$\alpha={a:g}$, $s_d={s:g}$")
 
 
 def plot_fig1b(creep, scene, **_):
-    """gdot(t) at fixed dsigma for several s_d; inset gamma(t)."""
+    """gdot(t) at fixed dsigma for several s_d; inset gamma(t) with a linear guide."""
     a = values(scene, "alpha", "creep")[0]
     d = values(scene, "dsigma", "creep")[0]
     pts = [({"alpha": a, "s_d": s, "dsigma": d}, s) for s in values(scene, "s_d", "creep")]
-    fig, ax = figure((4.8, 3.8))
-    ins = _gamma_inset(ax)
-    n = _curves(ax, creep, pts, r"$s_d={:.2f}$", with_gamma=ins)
-    _linear_guide(ins)
-    ax.set_xlabel(LABEL["t"])
-    ax.set_ylabel(LABEL["gdot"])
-    ax.set_title(rf"$\alpha={a:g}$, $\Delta\sigma={d:g}$", fontsize=9)
-    if n:
-        ax.legend(fontsize=7, loc="upper left", frameon=False)
-    else:
-        note(ax, "no runs")
-    return fig
+    return _creep_panel(creep, pts, r"$s_d={:.2f}$", rf"$\alpha={a:g}$, $\Delta\sigma={d:g}$")
 
 
 def plot_fig2b(first_activation, scene, creep_features=None, **_):
