@@ -48,6 +48,7 @@ import time
 import numpy as np
 
 from .kernels import paper as _k
+from .model import check_finite
 
 __all__ = ["run_paper_scheme", "paper_stability_limit", "paper_grid", "PaperSchemeError"]
 
@@ -93,13 +94,7 @@ def paper_grid(N, L, xi1, xi2, sigma_c):
 
 
 def _pos_finite(name, x):
-    try:
-        x = float(x)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {x!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise ValueError(f"{name} must be finite and > 0, got {x!r}")
-    return x
+    return check_finite(name, x, positive=True)
 
 
 def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
@@ -175,12 +170,7 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
     elif protocol == "startup":
         if gdot is None:
             raise ValueError("gdot is required for protocol='startup'")
-        try:
-            gdot_imp = float(gdot)
-        except (TypeError, ValueError):
-            raise ValueError(f"gdot must be a real number, got {gdot!r}") from None
-        if not math.isfinite(gdot_imp):
-            raise ValueError(f"gdot must be finite, got {gdot!r}")
+        gdot_imp = check_finite("gdot", gdot)
         is_creep = 0
     else:
         raise ValueError(f"protocol must be 'creep' or 'startup', got {protocol!r}")

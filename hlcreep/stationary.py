@@ -93,6 +93,8 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from .model import check_finite
+
 __all__ = [
     "yield_stress",
     "stationary_state",
@@ -199,28 +201,15 @@ def _chi_arr(z):
 # --------------------------------------------------------------------------
 def _check_units(sigma_c, G0, tau):
     for name, val in (("sigma_c", sigma_c), ("G0", G0), ("tau", tau)):
-        v = float(val)
-        if not (math.isfinite(v) and v > 0.0):
-            raise ValueError(f"{name} must be positive and finite, got {val!r}")
+        check_finite(name, val, positive=True)
 
 
 def _alpha_nd(alpha, sigma_c):
-    try:
-        a = float(alpha) / float(sigma_c) ** 2
-    except (TypeError, ValueError):
-        raise ValueError(f"alpha must be a real number, got {alpha!r}") from None
-    if not (math.isfinite(a) and a > 0.0):
-        raise ValueError(f"alpha must be positive and finite, got alpha={alpha!r}")
-    return a
+    return check_finite("alpha", alpha, positive=True) / float(sigma_c) ** 2
 
 
 def _g_nd(gdot, sigma_c, G0, tau):
-    try:
-        gd = float(gdot)
-    except (TypeError, ValueError):
-        raise ValueError(f"gdot must be a real number, got {gdot!r}") from None
-    if not (math.isfinite(gd) and gd > 0.0):
-        raise ValueError(f"gdot must be > 0 and finite, got gdot={gdot!r}")
+    gd = check_finite("gdot", gdot, positive=True)
     g = G0 * gd * tau / sigma_c
     if not (math.isfinite(g) and g > 0.0):
         raise ValueError(f"gdot out of range: G0*gdot*tau/sigma_c = {g!r}")
