@@ -203,56 +203,106 @@ def woodbury(x, z1, z2, b, c, C11, C12, C21, C22, det):
 
 @njit(cache=True, fastmath=_FM)
 def build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up):
-    """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D)."""
+    """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D).
+
+    Face j+1/2 carries F_j = a_j P_j + c_j P_{j+1} with a_j = g wm_j + D / dx_j,
+    c_j = g wp_j - D / dx_j, and enters row j as -F_j / h_j and row j+1 as
+    +F_j / h_{j+1}.  Each row is written once from its two faces (a gather):
+    scattering into di[j] and di[j+1] from one face was 13x slower (the
+    read-modify-write chain through memory kept LLVM from vectorising).
+    """
     n = ih.shape[0]
+    a_prev = 0.0  # face i-1/2 (none before the first cell: zero-flux wall)
+    c_prev = 0.0
     for i in range(n):
-        lo[i] = 0.0
-        up[i] = 0.0
-        di[i] = 1.0 + hd * theta[i]
-    for j in range(n - 1):
-        # face j+1/2 couples cells j and j+1; F = a P_j + c P_{j+1}
-        am, ap = face_weights(g, D, dxc, wm, wp, pe_max, j)
-        a = g * am + D * idx[j]
-        c = g * ap - D * idx[j]
-        # row j: -F/h_j ; row j+1: +F/h_{j+1}; M = I - hd T0
-        di[j] += hd * a * ih[j]
-        up[j] += hd * c * ih[j]
-        lo[j + 1] -= hd * a * ih[j + 1]
-        di[j + 1] -= hd * c * ih[j + 1]
+        if i < n - 1:
+            am, ap = face_weights(g, D, dxc, wm, wp, pe_max, i)
+            a = g * am + D * idx[i]
+            c = g * ap - D * idx[i]
+        else:  # zero-flux wall after the last cell
+            a = 0.0
+            c = 0.0
+        s = hd * ih[i]
+        di[i] = 1.0 + hd * theta[i] + s * (a - c_prev)
+        up[i] = s * c
+        lo[i] = -s * a_prev
+        a_prev = a
+        c_prev = c
+
+
+# rows of the observables' weight matrix (see observable_weights)
+_W_GAMMA = 0
+_W_G = 1
+_W_MASS = 2
+_W_MEAN = 3
+_W_S2 = 4
+_W_K = 5
+_W_CADV = 6
+_W_CDIFF = 7
+_N_W = 8
 
 
 @njit(cache=True, fastmath=_FM)
-def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, t, row):
-    """Observables of a state: the scalar functionals written to the output."""
-    n = P.shape[0]
-    Gam = dot(b, P)
-    g = dot(c, P) if creep else g_imposed
-    mass = 0.0
-    mean = 0.0
-    s2 = 0.0
-    K = 0.0
-    pmin = P[0]
+def observable_weights(x, h, b, c, theta, alpha, wm, wp, ih, idx, W):
+    """Weights of the observables as linear functionals of the cell averages.
+
+    Rows: Gamma = b.P (Eq. 2), g = c.P (Eq. 3), mass = h.P, <s> = (h x).P,
+    <s^2> = (h x^2).P, K = (h theta (x^2 - 2 alpha)).P, and the two pieces of
+    c.f(P) = -c.P + g (Adv^T c).P + D (Diff^T c).P + Gamma c.e0 (c.e0 = 0: no cell
+    next to s = 0 yields), i.e. d g / dt along the solution.  Every observable of
+    the dense-output state Y = P + dt (w1 k1 + w2 k2) is then a combination of
+    W.P, W.k1 and W.k2: O(1) per output time instead of a sweep over the mesh.
+    """
+    n = x.shape[0]
     for i in range(n):
-        w = h[i] * P[i]
-        mass += w
-        mean += w * x[i]
-        s2 += w * x[i] * x[i]
-        if theta[i] > 0.0:
-            K += w * (x[i] * x[i] - 2.0 * alpha)
-        if P[i] < pmin:
-            pmin = P[i]
+        W[_W_GAMMA, i] = b[i]
+        W[_W_G, i] = c[i]
+        W[_W_MASS, i] = h[i]
+        W[_W_MEAN, i] = h[i] * x[i]
+        W[_W_S2, i] = h[i] * x[i] * x[i]
+        W[_W_K, i] = h[i] * theta[i] * (x[i] * x[i] - 2.0 * alpha)
+        W[_W_CADV, i] = 0.0
+        W[_W_CDIFF, i] = 0.0
+    for j in range(n - 1):
+        # face j+1/2 moves flux F from cell j to j+1: c.(div F) picks up F * delta_j
+        delta = c[j + 1] * ih[j + 1] - c[j] * ih[j]
+        W[_W_CADV, j] += wm[j] * delta
+        W[_W_CADV, j + 1] += wp[j] * delta
+        W[_W_CDIFF, j] += idx[j] * delta
+        W[_W_CDIFF, j + 1] -= idx[j] * delta
+
+
+@njit(cache=True, fastmath=_FM)
+def apply_weights(W, v, out):
+    """out[k] = W[k, :] . v for every observable row k (one pass over the mesh)."""
+    for k in range(_N_W):
+        out[k] = 0.0
+    for i in range(v.shape[0]):
+        vi = v[i]
+        for k in range(_N_W):
+            out[k] += W[k, i] * vi
+
+
+@njit(cache=True, fastmath=_FM)
+def write_diagnostics(o, gam_strain, pmin, g_imposed, creep, alpha, d_extra, t, row):
+    """One output row from the observables ``o`` (= W.Y) of a state Y.
+
+    d ln g / d ln t = t (c.f(Y)) / g with c.f(Y) from the weight rows
+    (see observable_weights): -g + g (Adv^T c).Y + D (Diff^T c).Y, D = alpha Gamma.
+    """
+    Gam = o[_W_GAMMA]
+    g = o[_W_G] if creep else g_imposed
     dlng = 0.0
     if creep and g != 0.0:
-        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, work, d_extra)
-        dlng = t * dot(c, work) / g
+        D = alpha * Gam + d_extra
+        dlng = t * (-g + g * o[_W_CADV] + D * o[_W_CDIFF]) / g
     row[DIAG_GDOT] = g
     row[DIAG_GAMMA_STRAIN] = gam_strain
     row[DIAG_GAMMA] = Gam
-    row[DIAG_MASS] = mass
-    row[DIAG_MEAN] = mean
-    row[DIAG_S2] = s2
-    row[DIAG_K] = K
+    row[DIAG_MASS] = o[_W_MASS]
+    row[DIAG_MEAN] = o[_W_MEAN]
+    row[DIAG_S2] = o[_W_S2]
+    row[DIAG_K] = o[_W_K]
     row[DIAG_PMIN] = pmin
     row[DIAG_DLNG] = dlng
 
@@ -322,6 +372,12 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     hsum = 0.0
     for i in range(n):
         hsum += h[i]
+    W = np.empty((_N_W, n))
+    observable_weights(x, h, b, c, theta, alpha, wm, wp, ih, idx, W)
+    oP = np.empty(_N_W)
+    o1 = np.empty(_N_W)
+    o2 = np.empty(_N_W)
+    oY = np.empty(_N_W)
 
     # work arrays (allocated once)
     lo = np.empty(n)
@@ -342,7 +398,6 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     z1 = np.empty(n)
     z2 = np.empty(n)
     tmp = np.empty(n)
-    work = np.empty(n)
     r = np.empty(n)
 
     t = 0.0
@@ -373,8 +428,11 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     status = STATUS_OK
     # output times at t = 0 (if any)
     while k_out < n_out and t_out[k_out] <= 0.0:
-        diagnostics(P, 0.0, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                    wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, 0.0, diag_out[k_out])
+        apply_weights(W, P, oP)
+        pmin = P[0]
+        for i in range(n):
+            pmin = min(pmin, P[i])
+        write_diagnostics(oP, 0.0, pmin, g_imposed, creep, alpha, d_extra, 0.0, diag_out[k_out])
         if snap_idx[k_out] >= 0:
             snaps[snap_idx[k_out], :] = P
         k_out += 1
@@ -470,19 +528,29 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         if err <= 1.0:
             # ---- accepted: dense output for output times in (t, t+dt]
             t_new = t_end if last else t + dt
+            if k_out < n_out and t_out[k_out] <= t_new:
+                apply_weights(W, P, oP)
+                apply_weights(W, k1, o1)
+                apply_weights(W, k2, o2)
             while k_out < n_out and t_out[k_out] <= t_new:
                 th = (t_out[k_out] - t) / dt
                 if th > 1.0:
                     th = 1.0
                 w1 = th * (1.0 - th) / (1.0 - 2.0 * _D)
                 w2 = th * (th - 2.0 * _D) / (1.0 - 2.0 * _D)
+                a1 = dt * w1
+                a2 = dt * w2
+                for k in range(_N_W):
+                    oY[k] = oP[k] + a1 * o1[k] + a2 * o2[k]
+                pmin = P[0] + a1 * k1[0] + a2 * k2[0]
                 for i in range(n):
-                    Y[i] = P[i] + dt * (w1 * k1[i] + w2 * k2[i])
+                    pmin = min(pmin, P[i] + a1 * k1[i] + a2 * k2[i])
                 gY = gam_strain + dt * (w1 * k1g + w2 * k2g)
-                diagnostics(Y, gY, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
-                            wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, t_out[k_out], diag_out[k_out])
+                write_diagnostics(oY, gY, pmin, g_imposed, creep, alpha, d_extra, t_out[k_out],
+                                  diag_out[k_out])
                 if snap_idx[k_out] >= 0:
-                    snaps[snap_idx[k_out], :] = Y
+                    for i in range(n):
+                        snaps[snap_idx[k_out], i] = P[i] + a1 * k1[i] + a2 * k2[i]
                 k_out += 1
             dGam = Gamn - Gam
             t = t_new
