@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+_GAUSS4 = np.polynomial.legendre.leggauss(4)
+
 
 def _graded_segment(length, h_end, ratio, h_cap, h_start=None, near=None, h_far=None):
     """Widths of cells filling ``[0, length]`` from its *end*, grown geometrically.
@@ -120,7 +122,7 @@ class Grid:
 
     def cell_average(self, density):
         """Cell averages of a density given as a callable P(s) (Gauss-Legendre, 4 points per cell)."""
-        nodes, weights = np.polynomial.legendre.leggauss(4)
+        nodes, weights = _GAUSS4
         a, b = self.faces[:-1], self.faces[1:]
         mid, half = 0.5 * (a + b), 0.5 * (b - a)
         s = mid[:, None] + half[:, None] * nodes[None, :]

@@ -151,8 +151,12 @@ _DIAG_VARS = {
 NEGATIVITY_WARN = 1.0e-12
 
 
-def _dataset(raw, model, protocol, attrs, wall_time):
-    """Dimensionless kernel output -> Dataset in user units."""
+def _dataset(raw, model, protocol, attrs, wall_time, extra=None):
+    """Dimensionless kernel output -> Dataset in user units.
+
+    ``extra``: ``(data_vars, attrs)`` to add (the error estimate); the Dataset
+    is built in one go, since every later ``ds[name] = ...`` re-aligns it.
+    """
     m = model
     p_min = np.nanmin(raw.diag[:, fv.DIAG_PMIN]) if raw.diag.shape[0] else 0.0
     p_max = np.nanmax(np.abs(raw.P_final)) if raw.P_final is not None else 1.0
@@ -162,20 +166,20 @@ def _dataset(raw, model, protocol, attrs, wall_time):
             f"{protocol} run: the density went negative (min P / max P = {negativity:.2e}); "
             "a front is under-resolved; refine the mesh (smaller rtol or h_in/h_min)",
             RuntimeWarning, stacklevel=3)
-    scale = {
-        "gdot": m.rate_unit, "gamma": m.strain_unit, "Gamma": 1.0 / m.tau, "mass": 1.0,
-        "sigma": m.sigma_c, "s2": m.sigma_c**2, "K": m.sigma_c**2, "p_min": 1.0 / m.sigma_c,
-        "dlngdot_dlnt": 1.0,
-    }
     t = raw.t * m.tau
-    data = {name: ("t", raw.diag[:, col] * scale[name]) for name, col in _DIAG_VARS.items()}
+    data = {name: ("t", raw.diag[:, col] * _diag_unit(m, name)) for name, col in _DIAG_VARS.items()}
     data["D"] = ("t", raw.diag[:, fv.DIAG_GAMMA] * m.alpha_reduced * m.sigma_c**2 / m.tau)
     if protocol != "creep":
         del data["dlngdot_dlnt"]
-    ds = xr.Dataset(data, coords={"t": t})
+    coords = {"t": t}
     if raw.snaps.shape[0]:
-        ds = ds.assign_coords(t_snap=raw.snap_times * m.tau, s=raw.grid.x * m.sigma_c)
-        ds["P"] = (("t_snap", "s"), raw.snaps / m.sigma_c)
+        coords.update(t_snap=raw.snap_times * m.tau, s=raw.grid.x * m.sigma_c)
+        data["P"] = (("t_snap", "s"), raw.snaps / m.sigma_c)
+    extra_attrs = {}
+    if extra is not None:
+        data.update(extra[0])
+        extra_attrs = extra[1]
+    ds = xr.Dataset(data, coords=coords)
     g = raw.grid
     ds.attrs.update(model.attrs())
     ds.attrs.update(attrs)
@@ -197,7 +201,17 @@ def _dataset(raw, model, protocol, attrs, wall_time):
                              "(sqrt(gdot^2 + 4 D) + gdot)/2; the mesh keeps >= 4 cells of "
                              "width h_min across it"),
     )
+    ds.attrs.update(extra_attrs)
     return annotate(ds)
+
+
+def _diag_unit(m, name):
+    """User unit of a kernel diagnostic (the kernel works in sigma_c = G0 = tau = 1)."""
+    return {
+        "gdot": m.rate_unit, "gamma": m.strain_unit, "Gamma": 1.0 / m.tau, "mass": 1.0,
+        "sigma": m.sigma_c, "s2": m.sigma_c**2, "K": m.sigma_c**2, "p_min": 1.0 / m.sigma_c,
+        "dlngdot_dlnt": 1.0,
+    }[name]
 
 
 #: between the run and its companion at 10x rtol the error falls by ~10 (error ~ rtol:
@@ -207,54 +221,62 @@ _COMPANION_FACTOR = 10.0
 _COMPANION_DIVISOR = 3.0
 
 
-def _companion(rtol):
+def _companion(rtol, scale):
     """(rtol, snapshots, mesh scale) of the error-estimate companion run: 10x the
-    tolerance and a mesh coarser by sqrt(10), even where the main mesh is already
-    at its coarsest (rtol >= 1e-4), so that the mesh error shows in the difference."""
+    tolerance and a mesh coarser by sqrt(10) than the main run's ``scale``, even where
+    the main mesh is already at its coarsest (rtol >= 1e-4), so that the mesh error
+    shows in the difference."""
     return (min(0.1, _COMPANION_FACTOR * rtol), (),
-            min(10.0, math.sqrt(_COMPANION_FACTOR) * _solver.mesh_scale(rtol)))
+            min(10.0, math.sqrt(_COMPANION_FACTOR) * scale))
 
 
-def _attach_error_estimate(ds, raw_c, model, var, col, unit):
+def _error_estimate(raw, raw_c, model, var, col):
     """Global error estimate from a companion run at ``_COMPANION_FACTOR`` x rtol.
 
     The step controller's ``err_est`` bounds the local time error only; the mesh
     error (the larger part) is invisible to it.  The companion run uses the mesh
     and time tolerance of ``rtol * 10``; ``|X - X_companion| / 3`` estimates the
     error of X (conservatively, see ``_COMPANION_DIVISOR``).
+    Returns ``(data_vars, attrs)`` for :func:`_dataset`.
     """
-    t = ds.t.values
+    from .results import VARIABLES
+
+    unit = _diag_unit(model, var)
+    units = VARIABLES[var][0]
+    t = raw.t
+    tc = raw_c.t
+    value = raw.diag[:, col] * unit
     comp = np.full(t.size, np.nan)
-    tc = raw_c.t * model.tau
     idx = np.searchsorted(tc, t)
     ok = (idx < tc.size) & (np.abs(tc[np.minimum(idx, tc.size - 1)] - t) <= 1e-12 * np.maximum(t, 1))
-    comp[ok] = raw_c.diag[idx[ok], col] * unit
-    ds[f"{var}_companion"] = ("t", comp)
-    err = np.abs(ds[var].values - comp) / _COMPANION_DIVISOR
-    ds[f"{var}_err_est"] = ("t", err)
-    ds[f"{var}_companion"].attrs.update(
-        units=ds[var].attrs.get("units", ""),
-        long_name=f"{var} of the companion run at {_COMPANION_FACTOR:g} x rtol (error estimate)")
-    ds[f"{var}_err_est"].attrs.update(
-        units=ds[var].attrs.get("units", ""),
-        long_name=f"estimated absolute error of {var}: |{var} - {var}_companion| / "
-                  f"{_COMPANION_DIVISOR:g}")
+    row = np.minimum(idx, tc.size - 1)
+    comp[ok] = raw_c.diag[row[ok], col] * unit
+    err = np.abs(value - comp) / _COMPANION_DIVISOR
+    data = {
+        f"{var}_companion": ("t", comp, dict(
+            units=units,
+            long_name=f"{var} of the companion run at {_COMPANION_FACTOR:g} x rtol (error estimate)")),
+        f"{var}_err_est": ("t", err, dict(
+            units=units,
+            long_name=f"estimated absolute error of {var}: |{var} - {var}_companion| / "
+                      f"{_COMPANION_DIVISOR:g}")),
+    }
     if var == "gdot":
-        ds["dlngdot_dlnt_companion"] = ("t", np.where(ok, raw_c.diag[np.minimum(idx, tc.size - 1),
-                                                                     fv.DIAG_DLNG], np.nan))
-        ds["dlngdot_dlnt_companion"].attrs.update(
-            units="1", long_name="d ln gdot / d ln t of the companion run (error estimate)")
+        data["dlngdot_dlnt_companion"] = ("t", np.where(ok, raw_c.diag[row, fv.DIAG_DLNG], np.nan), dict(
+            units="1", long_name="d ln gdot / d ln t of the companion run (error estimate)"))
     with np.errstate(invalid="ignore", divide="ignore"):
-        rel = err / np.abs(ds[var].values)
+        rel = err / np.abs(value)
     rel = rel[np.isfinite(rel)]
-    ds.attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
-    ds.attrs[f"err_est_{var}_description"] = (
-        f"max over t of the estimated relative error of {var} (companion run at "
-        f"{_COMPANION_FACTOR:g} x rtol, difference / {_COMPANION_DIVISOR:g}): mesh and time error")
-    ds.attrs["companion_rtol"] = raw_c.rtol
-    ds.attrs["companion_n_cells"] = raw_c.grid.n_cells
-    ds.attrs["companion_stop_reason"] = raw_c.stop_reason
-    return ds
+    attrs = {
+        f"err_est_{var}": float(rel.max()) if rel.size else math.nan,
+        f"err_est_{var}_description": (
+            f"max over t of the estimated relative error of {var} (companion run at "
+            f"{_COMPANION_FACTOR:g} x rtol, difference / {_COMPANION_DIVISOR:g}): mesh and time error"),
+        "companion_rtol": raw_c.rtol,
+        "companion_n_cells": raw_c.grid.n_cells,
+        "companion_stop_reason": raw_c.stop_reason,
+    }
+    return data, attrs
 
 
 # ----------------------------------------------------------------------------- protocols
@@ -265,6 +287,18 @@ def _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme):
     if scheme not in _SCHEMES:
         raise ValueError(f"scheme must be one of {_SCHEMES}, got {scheme!r}")
     return model, t_end, rtol
+
+
+def _check_mesh_scale(mesh_scale, rtol, scheme="fv"):
+    """The main run's mesh scale: ``mesh_scale`` if given, else the tolerance's."""
+    if mesh_scale is not None and scheme != "fv":
+        raise ValueError("mesh_scale applies to scheme='fv' only (the paper scheme takes N, dt)")
+    if mesh_scale is None:
+        return _solver.mesh_scale(rtol)
+    v = check_finite("mesh_scale", mesh_scale, positive=True)
+    if not 0.01 <= v <= 10.0:
+        raise ValueError(f"mesh_scale must be in [0.01, 10], got {mesh_scale!r}")
+    return v
 
 
 #: the layer outside |s| = sigma_c must be resolved by this many cells of width h_min
@@ -323,7 +357,7 @@ def _run_fv(model, make_grid, P_of_grid, *, creep, g_imposed, reinject, t_end, t
 def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None, times=None,
           scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0,
           stop_on_steady=True, stop_on_arrest=True, per_decade=50, estimate_error=True,
-          **options):
+          mesh_scale=None, **options):
     """Creep: a step stress sigma_ext applied at t = 0 to P0_int shifted by sigma_ext.
 
     Solves paper Eq. (1) with the stress-control closure Eq. (3), which keeps
@@ -345,11 +379,19 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
     looser steps, ~1/3 of the cost) and stores ``gdot_err_est`` and
     ``attrs["err_est_gdot"]``: an estimate of the total (mesh + time) error,
     which the step controller's ``err_est`` does not see.
+
+    ``mesh_scale`` sets the mesh apart from the time tolerance: all cell widths
+    (and the grading ratio - 1) are this multiple of those at the default rtol.
+    By default it follows rtol, ``sqrt(rtol / 1e-5)`` clipped to [0.05, 3]
+    (:func:`hlcreep.solver.mesh_scale`).  The mesh error usually dominates, so a
+    fine mesh with a loose rtol is often the cheapest way to a given accuracy;
+    the error estimate covers both.
     """
     import time as _time
 
     wall0 = _time.perf_counter()
     model, t_end, rtol = _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme)
+    scale = _check_mesh_scale(mesh_scale, rtol, scheme)
     sigma_ext, dsigma, sigma_y = _resolve_stress(model, dsigma, sigma_ext)
     density, s_d = _initial_density(s_d, P0)
     times = _check_times(times, t_end)
@@ -376,7 +418,7 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
         P, discrete_mean["sigma"] = _creep_initial(grid, density, sigma_ext, model.sigma_c)
         return P
 
-    def solve(r, snaps, scale=None):
+    def solve(r, snaps, scale):
         return _run_fv(
             model, lambda mesh: _solver.default_grid(a, r, s_d=s_scale, center=sig, scale=scale,
                                                      **hints, **mesh),
@@ -385,27 +427,27 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
             steady_g=g_steady if stop_on_steady else 0.0,
             gamma_floor=None if stop_on_arrest else 0.0, refine=callable(density))[0]
 
-    raw = solve(rtol, snapshots)
+    raw = solve(rtol, snapshots, scale)
     if not callable(density):
         attrs["sigma_ext"] = discrete_mean["sigma"]
+    attrs["mesh_scale"] = scale
     if estimate_error:
-        raw_c = solve(*_companion(rtol))
-    ds = _dataset(raw, model, "creep", attrs, math.nan)
-    if estimate_error:
-        _attach_error_estimate(ds, raw_c, model, "gdot", fv.DIAG_GDOT, model.rate_unit)
+        raw_c = solve(*_companion(rtol, scale))
+    extra = _error_estimate(raw, raw_c, model, "gdot", fv.DIAG_GDOT) if estimate_error else None
+    ds = _dataset(raw, model, "creep", attrs, math.nan, extra)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return ds
 
 
 def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=None, times=None,
             scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0, n_out=1000,
-            estimate_error=True, **options):
+            estimate_error=True, mesh_scale=None, **options):
     """Start-up: constant strain rate ``gdot`` from P0_int (centred at 0); output sigma(t).
 
     Solves paper Eq. (1) at imposed gdot.  Runs to ``strain_end`` (default 5)
     or ``t_end``; default output: ``n_out`` times uniform in strain.  The
     Dataset holds sigma, gamma (= gdot t), Gamma, D, mass, s2, K, p_min over t;
-    with ``estimate_error`` also ``sigma_err_est`` (see :func:`creep`).
+    with ``estimate_error`` also ``sigma_err_est``; ``mesh_scale`` as in :func:`creep`.
     """
     import time as _time
 
@@ -418,6 +460,7 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
                                   positive=True)
         t_end = strain_end / gdot
     model, t_end, rtol = _common(alpha, sigma_c, G0, tau, t_end, rtol, scheme)
+    scale = _check_mesh_scale(mesh_scale, rtol, scheme)
     density, s_d = _initial_density(s_d, P0)
     times = _check_times(times, t_end)
     if times is None:
@@ -443,9 +486,8 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
     # creep to stay positive (measured: P_min -2e-4 -> -6e-5 -> 0 as h_in 0.02 -> 0.005).
     user_mesh = mesh_opts
 
-    def solve(r, snaps, scale=None):
-        sc = _solver.mesh_scale(r) if scale is None else scale
-        mesh = {"h_in": 0.005 * sc, "ratio": 1.0 + min(0.3, 0.05 * sc)} | user_mesh
+    def solve(r, snaps, scale):
+        mesh = {"h_in": 0.005 * scale, "ratio": 1.0 + min(0.3, 0.05 * scale)} | user_mesh
         return _run_fv(
             model, lambda m: _solver.default_grid(a, r, s_d=s_scale, center=0.0, scale=scale,
                                                   **hints, **m),
@@ -453,19 +495,20 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
             g_imposed=g, reinject=True, t_end=t_end, times=times, snapshots=snaps, rtol=r,
             run_opts=run_opts, mesh_opts=mesh, gamma_floor=0.0, refine=callable(density))[0]
 
-    raw = solve(rtol, snapshots)
-    ds = _dataset(raw, model, "startup", attrs, math.nan)
-    ds["gdot"] = ("t", np.full(ds.sizes["t"], gdot))
+    raw = solve(rtol, snapshots, scale)
+    attrs["mesh_scale"] = scale
+    extra = ({}, {})
     if estimate_error:
-        raw_c = solve(*_companion(rtol))
-        _attach_error_estimate(ds, raw_c, model, "sigma", fv.DIAG_MEAN, model.sigma_c)
+        extra = _error_estimate(raw, solve(*_companion(rtol, scale)), model, "sigma", fv.DIAG_MEAN)
+    extra[0]["gdot"] = ("t", np.full(raw.t.size, gdot))
+    ds = _dataset(raw, model, "startup", attrs, math.nan, extra)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return annotate(ds)
 
 
 def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None,
                      times=None, P0=None, sigma_c=1.0, G0=1.0, tau=1.0, per_decade=50,
-                     **options):
+                     mesh_scale=None, **options):
     """First-activation split (paper Eqs. 4-5) beside the full creep solution.
 
     P_q (sites never activated) obeys Eq. (4): advection with gdot_q and
@@ -480,8 +523,9 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
     wall0 = _time.perf_counter()
     full = creep(alpha, s_d, dsigma=dsigma, sigma_ext=sigma_ext, t_end=t_end, rtol=rtol,
                  times=times, P0=P0, sigma_c=sigma_c, G0=G0, tau=tau, per_decade=per_decade,
-                 stop_on_steady=False, estimate_error=False, **options)
+                 stop_on_steady=False, estimate_error=False, mesh_scale=mesh_scale, **options)
     model, t_end, rtol = _common(alpha, sigma_c, G0, tau, t_end, rtol, "fv")
+    scale = full.attrs["mesh_scale"]
     sig = full.attrs["sigma_ext"] / model.sigma_c
     mesh_opts, run_opts = _split_options(options, "fv")
     density, s_d_ = _initial_density(s_d, P0)
@@ -494,7 +538,8 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
     hints = _domain_hints(model, density, sig, s_scale, g_steady, Gamma_steady)
     # P_q always dies out (gdot_q -> 0); the run stops once its activity is negligible
     raw_q, _, _ = _run_fv(
-        model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=sig, **hints, **mesh),
+        model, lambda mesh: _solver.default_grid(a, rtol, s_d=s_scale, center=sig, scale=scale,
+                                                 **hints, **mesh),
         lambda grid: _creep_initial(grid, density, full.attrs["sigma_ext"], model.sigma_c)[0], creep=True,
         g_imposed=0.0, reinject=False, t_end=t_end, times=full.t.values, snapshots=(), rtol=rtol,
         run_opts=run_opts, mesh_opts=mesh_opts, refine=callable(density))

@@ -34,7 +34,7 @@ VARIABLES = {
     "mass_q": ("1", "fraction of sites never activated, int P_q ds"),
     "s2": ("sigma_c^2", "second moment of the local stress, <s^2>"),
     "K": ("sigma_c^2", "int_{|s|>sigma_c} P (s^2 - 2 alpha) ds (supplement Eq. S2)"),
-    "p_min": ("1/sigma_c", "minimum over cells of the probability density"),
+    "p_min": ("1/sigma_c", "minimum over cells of the probability density at the solver steps around t"),
     "P": ("1/sigma_c", "probability density of local stress (cell average)"),
     "s": ("sigma_c", "local stress (cell centre)"),
     "t_snap": ("tau", "snapshot time"),
@@ -58,10 +58,11 @@ def netcdf_safe(value):
 
 def annotate(ds):
     """Attach CF units/long_name to every known variable and coordinate (in place)."""
-    for name in list(ds.variables):
-        if name in VARIABLES and "units" not in ds[name].attrs:
+    # ds.variables[name] is the Variable itself; ds[name] would build a DataArray each time
+    for name, var in ds.variables.items():
+        if name in VARIABLES and "units" not in var.attrs:
             units, long_name = VARIABLES[name]
-            ds[name].attrs.update(units=units, long_name=long_name)
+            var.attrs.update(units=units, long_name=long_name)
     ds.attrs = {k: netcdf_safe(v) for k, v in ds.attrs.items()}
     ds.attrs.setdefault("hlcreep_version", __version__)
     ds.attrs.setdefault("Conventions", "CF-1.10")

@@ -93,6 +93,7 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from .kernels import stationary as _nb
 from .model import check_finite
 
 __all__ = [
@@ -318,9 +319,8 @@ def _solve_gamma(a, g, hint=None):
     narrows the bracket to a factor e^(+-1/2) around it when it brackets the root.
     """
 
-    def f(y):
-        G = math.exp(y)
-        return math.log(G * _mass(_coeffs(g, a * G, 1.0)))
+    def f(y):  # log(Gamma m(g, a Gamma)), compiled: this is the hot loop of every root find
+        return _nb.log_normalisation(y, a, g)
 
     if hint is not None and hint > 0.0:
         lo, hi = math.log(hint) - 0.5, min(0.0, math.log(hint) + 0.5)
@@ -564,9 +564,10 @@ def gdot_of_sigma(alpha, sigma, **units):
     last = {}  # Gamma of the previous evaluation: warm-starts the inner root find
 
     def f(y):
-        c, m, sig = _solve_nd(a, math.exp(y), last.get("Gamma"))
-        last["Gamma"] = c["Gamma"]
-        return sig - s_nd
+        g = math.exp(y)
+        G = _solve_gamma(a, g, last.get("Gamma"))
+        last["Gamma"] = G
+        return _nb.stress_of(a, g, G) - s_nd
 
     lo, hi = math.log(1e-12), math.log(10.0)
     flo = f(lo)

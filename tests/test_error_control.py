@@ -74,3 +74,37 @@ def test_default_tolerance_tau_f_within_1e_3(alpha, s_d, dsigma, t_end):
     f = features(run_case(case))
     assert np.isfinite(ref["tau_m"]) and ref["tau_m"] > 1.0  # a creep regime
     assert abs(f["tau_f"] / ref["tau_f"] - 1.0) < 1e-3, (f["tau_f"], ref["tau_f"])
+
+
+def test_mesh_scale_sets_the_mesh_apart_from_the_time_tolerance():
+    """``mesh_scale`` refines the mesh at a fixed rtol: more cells, same step
+    control, a smaller tau_f error (at rtol 1e-6 the mesh error dominates: 5e-4
+    at mesh_scale 1), and the companion estimate follows the main run's mesh."""
+    import hlcreep
+
+    kw = dict(dsigma=0.2, t_end=25.0, stop_on_steady=False, rtol=1e-6)
+    coarse = hlcreep.creep(0.3, 0.28, mesh_scale=1.0, **kw)
+    fine = hlcreep.creep(0.3, 0.28, mesh_scale=0.3, **kw)
+    ref = hlcreep.creep(0.3, 0.28, mesh_scale=0.1, **dict(kw, rtol=1e-8), estimate_error=False)
+    assert fine.attrs["n_cells"] > 2 * coarse.attrs["n_cells"]
+    assert fine.attrs["mesh_scale"] == 0.3 and coarse.attrs["mesh_scale"] == 1.0
+    assert fine.attrs["companion_n_cells"] > coarse.attrs["companion_n_cells"]
+    tf = {k: hlcreep.features(d)["tau_f"] for k, d in
+          dict(coarse=coarse, fine=fine, ref=ref).items()}
+    err = {k: abs(tf[k] / tf["ref"] - 1) for k in ("coarse", "fine")}
+    assert err["fine"] < 0.3 * err["coarse"], err
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), 100.0])
+def test_mesh_scale_rejects_bad_values(bad):
+    import hlcreep
+
+    with pytest.raises(ValueError, match="mesh_scale"):
+        hlcreep.creep(0.3, 0.28, dsigma=0.2, t_end=1.0, mesh_scale=bad)
+
+
+def test_mesh_scale_is_refused_by_the_paper_scheme():
+    import hlcreep
+
+    with pytest.raises(ValueError, match="mesh_scale"):
+        hlcreep.startup(0.3, 0.28, 1e-2, strain_end=0.1, scheme="paper", mesh_scale=1.0)

@@ -274,13 +274,43 @@ def observable_weights(x, h, b, c, theta, alpha, wm, wp, ih, idx, W):
 
 @njit(cache=True, fastmath=_FM)
 def apply_weights(W, v, out):
-    """out[k] = W[k, :] . v for every observable row k (one pass over the mesh)."""
+    """out[k] = W[k, :] . v for every observable row k."""
     for k in range(_N_W):
-        out[k] = 0.0
-    for i in range(v.shape[0]):
-        vi = v[i]
-        for k in range(_N_W):
-            out[k] += W[k, i] * vi
+        out[k] = dot(W[k], v)
+
+
+@njit(cache=True, fastmath=_FM)
+def apply_weights3(W, v1, v2, v3, o1, o2, o3):
+    """W.v1, W.v2, W.v3 row by row: each row is one vectorised pass with three
+    accumulators (6x faster than accumulating all rows cell by cell)."""
+    n = v1.shape[0]
+    for k in range(_N_W):
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for i in range(n):
+            w = W[k, i]
+            a1 += w * v1[i]
+            a2 += w * v2[i]
+            a3 += w * v3[i]
+        o1[k] = a1
+        o2[k] = a2
+        o3[k] = a3
+
+
+@njit(cache=True, fastmath=_FM)
+def capacitance(b, c, z1, z2):
+    """C = I - V^T Z for V = [b, c], Z = [z1, z2], in one pass."""
+    s11 = 0.0
+    s12 = 0.0
+    s21 = 0.0
+    s22 = 0.0
+    for i in range(b.shape[0]):
+        s11 += b[i] * z1[i]
+        s12 += b[i] * z2[i]
+        s21 += c[i] * z1[i]
+        s22 += c[i] * z2[i]
+    return 1.0 - s11, -s12, -s21, 1.0 - s22
 
 
 @njit(cache=True, fastmath=_FM)
@@ -397,7 +427,6 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     u2 = np.empty(n)
     z1 = np.empty(n)
     z2 = np.empty(n)
-    tmp = np.empty(n)
     r = np.empty(n)
 
     t = 0.0
@@ -418,6 +447,9 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         dt = 0.01 / nrm if nrm > 0.0 else 1e-6
         dt = min(max(dt, 1e-12), 1e-3, t_end)
 
+    pmin_cur = P[0]
+    for i in range(n):
+        pmin_cur = min(pmin_cur, P[i])
     k_out = 0
     n_steps = 0
     n_rej = 0
@@ -429,10 +461,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     # output times at t = 0 (if any)
     while k_out < n_out and t_out[k_out] <= 0.0:
         apply_weights(W, P, oP)
-        pmin = P[0]
-        for i in range(n):
-            pmin = min(pmin, P[i])
-        write_diagnostics(oP, 0.0, pmin, g_imposed, creep, alpha, d_extra, 0.0, diag_out[k_out])
+        write_diagnostics(oP, 0.0, pmin_cur, g_imposed, creep, alpha, d_extra, 0.0, diag_out[k_out])
         if snap_idx[k_out] >= 0:
             snaps[snap_idx[k_out], :] = P
         k_out += 1
@@ -466,10 +495,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         # Z = M^{-1} U and the stage-1 sweep M^{-1} F0 share one pass
         solve_tridiag3(lo, cp, inv, u1, z1, u2, z2, F0, k1)
         # capacitance C = I - V^T Z, V = [b, c]
-        C11 = 1.0 - dot(b, z1)
-        C12 = -dot(b, z2)
-        C21 = -dot(c, z1)
-        C22 = 1.0 - dot(c, z2)
+        C11, C12, C21, C22 = capacitance(b, c, z1, z2)
         det = C11 * C22 - C12 * C21
 
         # stage 1: W k1 = F0 (Woodbury correction of the sweep above)
@@ -478,10 +504,14 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         k1g = F0g + hd * dot(c, k1)
 
         # stage 2
+        GamY = 0.0
+        gY = 0.0
         for i in range(n):
             Y[i] = P[i] + 0.5 * dt * k1[i]
-        GamY = dot(b, Y)
-        gY = dot(c, Y) if creep else g_imposed
+            GamY += b[i] * Y[i]
+            gY += c[i] * Y[i]
+        if not creep:
+            gY = g_imposed
         rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F1, d_extra)
         F1g = gY
         for i in range(n):
@@ -492,11 +522,15 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             k2[i] += k1[i]
 
         # new solution
+        Gamn = 0.0
+        gn = 0.0
         for i in range(n):
             Pn[i] = P[i] + dt * k2[i]
+            Gamn += b[i] * Pn[i]
+            gn += c[i] * Pn[i]
+        if not creep:
+            gn = g_imposed
         gamn = gam_strain + dt * k2g
-        Gamn = dot(b, Pn)
-        gn = dot(c, Pn) if creep else g_imposed
         rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F2, d_extra)
         F2g = gn
 
@@ -507,17 +541,20 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
 
         # error: cell-width weighted RMS of P, and the relative errors of Gamma and g
         eP = 0.0
+        bE = 0.0
+        cE = 0.0
         for i in range(n):
             e = dt / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i])
-            tmp[i] = e
+            bE += b[i] * e
+            cE += c[i] * e
             sc = atol + rtol * max(abs(P[i]), abs(Pn[i]))
             eP += h[i] * (e / sc) ** 2
         err = np.sqrt(eP / hsum)
-        eG = abs(dot(b, tmp)) / (rtol * max(abs(Gam), abs(Gamn)) + 1e-300)
+        eG = abs(bE) / (rtol * max(abs(Gam), abs(Gamn)) + 1e-300)
         if eG > err:
             err = eG
         if creep:
-            eg = abs(dot(c, tmp)) / (rtol * max(abs(g), abs(gn)) + 1e-300)
+            eg = abs(cE) / (rtol * max(abs(g), abs(gn)) + 1e-300)
             if eg > err:
                 err = eg
         if not np.isfinite(err):
@@ -528,10 +565,21 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         if err <= 1.0:
             # ---- accepted: dense output for output times in (t, t+dt]
             t_new = t_end if last else t + dt
+            # the new state's minimum and finiteness in one pass
+            pmin_new = Pn[0]
+            nonfinite = False
+            for i in range(n):
+                v = Pn[i]
+                if v < pmin_new:
+                    pmin_new = v
+                if not np.isfinite(v):
+                    nonfinite = True
+            # p_min of an output: the smaller of the two step-end states around it
+            # (the computed solution; an O(n) sweep of the interpolant per output
+            # cost as much as the rest of the output)
+            pmin = min(pmin_cur, pmin_new)
             if k_out < n_out and t_out[k_out] <= t_new:
-                apply_weights(W, P, oP)
-                apply_weights(W, k1, o1)
-                apply_weights(W, k2, o2)
+                apply_weights3(W, P, k1, k2, oP, o1, o2)
             while k_out < n_out and t_out[k_out] <= t_new:
                 th = (t_out[k_out] - t) / dt
                 if th > 1.0:
@@ -542,9 +590,6 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
                 a2 = dt * w2
                 for k in range(_N_W):
                     oY[k] = oP[k] + a1 * o1[k] + a2 * o2[k]
-                pmin = P[0] + a1 * k1[0] + a2 * k2[0]
-                for i in range(n):
-                    pmin = min(pmin, P[i] + a1 * k1[i] + a2 * k2[i])
                 gY = gam_strain + dt * (w1 * k1g + w2 * k2g)
                 write_diagnostics(oY, gY, pmin, g_imposed, creep, alpha, d_extra, t_out[k_out],
                                   diag_out[k_out])
@@ -566,11 +611,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             if err > err_max:
                 err_max = err
             # ---- monitors and stopping rules
-            nonfinite = False
-            for i in range(n):
-                if not np.isfinite(P[i]):
-                    nonfinite = True
-                    break
+            pmin_cur = pmin_new
             if nonfinite or not np.isfinite(gam_strain):
                 status = STATUS_NONFINITE
                 break
