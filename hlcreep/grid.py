@@ -7,6 +7,7 @@ cells have equal widths and the re-injection is stress-neutral.
 """
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -68,15 +69,15 @@ class Grid:
     near: float
     h_far: float
 
-    @property
+    @cached_property
     def x(self):
         return 0.5 * (self.faces[1:] + self.faces[:-1])
 
-    @property
+    @cached_property
     def h(self):
         return np.diff(self.faces)
 
-    @property
+    @cached_property
     def theta(self):
         return (np.abs(self.x) > 1.0).astype(np.float64)
 

@@ -10,14 +10,35 @@ import numpy as np
 
 
 def gaussian(s_d, center=0.0):
-    """The density exp(-(s - center)^2 / (2 s_d^2)) / (s_d sqrt(2 pi))."""
+    """The density exp(-(s - center)^2 / (2 s_d^2)) / (s_d sqrt(2 pi)).
+
+    The callable carries ``s_d`` and ``center`` so that its tail integrals can
+    be taken in closed form (:func:`gaussian_tails`)."""
     norm = 1.0 / (s_d * np.sqrt(2.0 * np.pi))
 
     def density(s):
         z = (np.asarray(s, dtype=np.float64) - center) / s_d
         return norm * np.exp(-0.5 * z * z)
 
+    density.s_d = float(s_d)
+    density.center = float(center)
     return density
+
+
+def gaussian_tails(mu, sd, cut=1.0):
+    """(int_{|s|>cut} s P, int_{|s|>cut} P) for the normal density N(mu, sd^2).
+
+    With a = (cut - mu)/sd and b = (cut + mu)/sd: mass beyond +cut is erfc(a/sqrt2)/2,
+    below -cut erfc(b/sqrt2)/2, and the first moments add mu times those plus
+    sd phi(a) and minus sd phi(b) (phi the standard normal density)."""
+    from math import erfc, exp, pi, sqrt
+
+    a = (cut - mu) / sd
+    b = (cut + mu) / sd
+    ma = 0.5 * erfc(a / sqrt(2.0))
+    mb = 0.5 * erfc(b / sqrt(2.0))
+    phi = lambda z: exp(-0.5 * z * z) / sqrt(2.0 * pi)  # noqa: E731
+    return mu * (ma + mb) + sd * (phi(a) - phi(b)), ma + mb
 
 
 def cell_averages(grid, density, shift=0.0, sigma_c=1.0):

@@ -13,7 +13,7 @@ import numpy as np
 import xarray as xr
 
 from . import solver as _solver
-from .initial import cell_averages, gaussian
+from .initial import cell_averages, gaussian, gaussian_tails
 from .kernels import fv
 from .model import HLModel, check_finite
 from .results import annotate
@@ -82,6 +82,8 @@ def _initial_rates(density, shift, s_scale, sigma_c=1.0):
     Used only to size the domain (the largest rate and diffusion to expect)."""
     if not callable(density):
         return 0.0, 1.0
+    if hasattr(density, "s_d") and hasattr(density, "center"):  # the default Gaussian
+        return gaussian_tails(shift + density.center / sigma_c, density.s_d / sigma_c)
     lo, hi = min(-1.0, shift) - 14 * s_scale - 1.0, max(1.0, shift) + 14 * s_scale + 1.0
     s = np.linspace(lo, hi, 8001)
     p = np.asarray(density((s - shift) * sigma_c), dtype=np.float64)
@@ -120,15 +122,24 @@ def _creep_initial(grid, density, sigma_ext, sigma_c=1.0):
         return P, float(np.sum(h * x * P))
 
     s0 = sigma_ext
-    P, m0 = mean_for(s0)
+    P0, m0 = mean_for(s0)
     if abs(m0 - target) < 1e-15:
-        return P, m0 * sigma_c
+        return P0, m0 * sigma_c
     s1 = s0 + (target - m0) * sigma_c
+    P, m1 = mean_for(s1)
     for _ in range(6):
-        P, m1 = mean_for(s1)
         if abs(m1 - target) < 1e-15 or m1 == m0:
             break
-        s0, s1, m0 = s1, s1 + (target - m1) * (s1 - s0) / (m1 - m0), m1
+        # The mean is linear in P: the secant step taken on the cell averages
+        # themselves, P + (target - m1) (P - P0) / (m1 - m0), has the target mean
+        # exactly and unit mass; it is accepted when it keeps P >= 0 (it moves P
+        # by ~1e-8 relative), else the shift is updated and P re-evaluated.
+        P2 = P + ((target - m1) / (m1 - m0)) * (P - P0)
+        if np.all(P2 >= 0.0):
+            P = P2
+            break
+        s0, s1, m0, P0 = s1, s1 + (target - m1) * (s1 - s0) / (m1 - m0), m1, P
+        P, m1 = mean_for(s1)
     return P, float(np.sum(h * x * P)) * sigma_c
 
 

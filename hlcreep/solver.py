@@ -141,7 +141,7 @@ def integrate(P0, grid, alpha, *, creep, g_imposed=0.0, reinject=True, t_end, ti
     """
     times = np.asarray(times, dtype=np.float64)
     snapshot_times = np.asarray(sorted(snapshot_times), dtype=np.float64)
-    all_t = np.union1d(times, snapshot_times)
+    all_t = np.union1d(times, snapshot_times) if snapshot_times.size else np.unique(times)
     all_t = all_t[(all_t >= 0) & (all_t <= t_end)]
     snap_idx = np.full(all_t.size, -1, dtype=np.int64)
     for k, ts in enumerate(snapshot_times):
@@ -175,7 +175,7 @@ def integrate(P0, grid, alpha, *, creep, g_imposed=0.0, reinject=True, t_end, ti
     keep = slice(0, n_written)
     written_t = all_t[keep]
     # only the requested output times go into the time series
-    is_out = np.isin(written_t, times)
+    is_out = np.isin(written_t, times) if snapshot_times.size else slice(None)
     snap_written = snap_idx[keep]
     snap_written = snap_written[snap_written >= 0]
     return RawSolution(
