@@ -12,6 +12,10 @@ error with respect to the converged reference (``reference.py``):
 * ``paper (published)``: the paper's own settings N = 8192, dt = 1e-5;
 * ``fv``: the default solver (``scheme="fv"``, default mesh tied to rtol) at
   rtol = 1e-2 ... 1e-8;
+* ``fv, mesh_scale=s``: the same solver with the mesh set apart from rtol
+  (``mesh_scale`` in {2, 1.4, 1, 0.7, 0.5, 0.25}) at rtol = 1e-2 ... 1e-4: the
+  mesh error dominates, so a finer mesh with a looser rtol is often cheaper for
+  the same accuracy (all fv rows include the companion error estimate);
 * ``fv mesh``: the default solver on the reference's coarser mesh levels 0 and
   1 at rtol = 1e-9 (pure mesh error).
 
@@ -43,6 +47,8 @@ from _common import CASES, OUTDIR, case_times, features, run_case, timed
 import reference as R
 
 RTOLS = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
+MESH_SCALES = (2.0, 1.4, 1.0, 0.7, 0.5, 0.25)
+MESH_RTOLS = (1e-2, 1e-3, 1e-4)
 PAPER_N = (1024, 2048, 4096, 8192)
 
 
@@ -147,12 +153,15 @@ def solver_estimates(ds, case):
     return series, feat
 
 
-def run_fv(case, ref, name, repeats, rtol, **mesh):
-    ds, wall, walls = timed(lambda: run_case(case, rtol=rtol, **mesh), repeats)
+def run_fv(case, ref, name, repeats, rtol, mesh_scale=None, **mesh):
+    kw = dict(mesh) if mesh_scale is None else dict(mesh, mesh_scale=mesh_scale)
+    ds, wall, walls = timed(lambda: run_case(case, rtol=rtol, **kw), repeats)
     e = errors(ds, ref, name, case)
     est_series, est_feature = solver_estimates(ds, case)
-    return dict(e, method="fv mesh" if mesh else "fv", N=int(ds.attrs["n_cells"]), dt=np.nan,
-                rtol=rtol, n_cells=int(ds.attrs["n_cells"]), n_steps=int(ds.attrs["n_steps"]),
+    method = "fv mesh" if mesh else ("fv" if mesh_scale is None else f"fv, mesh_scale={mesh_scale:g}")
+    return dict(e, method=method, N=int(ds.attrs["n_cells"]), dt=np.nan,
+                mesh_scale=float(ds.attrs["mesh_scale"]), rtol=rtol,
+                n_cells=int(ds.attrs["n_cells"]), n_steps=int(ds.attrs["n_steps"]),
                 fraction=1.0, wall=wall, repeats=len(walls), wall_full=wall,
                 kernel_time=float(ds.attrs["kernel_time"]),
                 est=est_series, est_feature=est_feature, est_local=float(ds.attrs["err_est"]) * rtol,
@@ -174,24 +183,34 @@ def compile_overheads(case):
 
 
 def speedups(rows):
-    """At the tau_f (sigma_o) error of the paper's published settings: cheapest fv run
-    reaching that error, and the ratio of times."""
+    """At the tau_f (sigma_o) error of the paper's published settings: the cheapest fv
+    run (any rtol, any mesh scale; its companion estimate included in the time) whose
+    true error is at most that error, and the ratio of times.  ``by_estimate``: the
+    cheapest fv run whose *own* error estimate is at most that error (what a user
+    without a reference would pick), with its true error."""
     res = {}
     for name in CASES:
         key = "err_tau_f" if CASES[name]["protocol"] == "creep" else "err_sigma_o"
         pub = [r for r in rows if r["case"] == name and r["method"] == "paper (published)"]
-        fv = [r for r in rows if r["case"] == name and r["method"] == "fv"]
+        fv = [r for r in rows if r["case"] == name and r["method"].startswith("fv")
+              and r["method"] != "fv mesh"]
         if not pub or not np.isfinite(pub[0].get(key, np.nan)):
             continue
         target = pub[0][key]
-        good = [r for r in fv if np.isfinite(r.get(key, np.nan)) and r[key] <= target]
-        if not good:
-            continue
-        best = min(good, key=lambda r: r["wall"])
-        res[name] = dict(target=target, paper_wall=pub[0]["wall_full"],
-                         paper_fraction=pub[0]["fraction"], fv_rtol=best["rtol"],
-                         fv_err=best[key], fv_wall=best["wall"],
-                         speedup=pub[0]["wall_full"] / best["wall"])
+        entry = dict(target=target, paper_wall=pub[0]["wall_full"], paper_fraction=pub[0]["fraction"])
+        for label, ok in (("", lambda r: np.isfinite(r.get(key, np.nan)) and r[key] <= target),
+                          ("est_", lambda r: np.isfinite(r["est_feature"]) and r["est_feature"] <= target
+                           and np.isfinite(r.get(key, np.nan)))):
+            good = [r for r in fv if ok(r)]
+            if not good:
+                continue
+            best = min(good, key=lambda r: r["wall"])
+            entry.update({label + "fv_method": best["method"], label + "fv_rtol": best["rtol"],
+                          label + "fv_cells": best["n_cells"], label + "fv_err": best[key],
+                          label + "fv_est": best["est_feature"], label + "fv_wall": best["wall"],
+                          label + "speedup": pub[0]["wall_full"] / best["wall"]})
+        if "speedup" in entry:
+            res[name] = entry
     return res
 
 
@@ -233,12 +252,22 @@ def markdown(rows, spd, comp, args):
                 f"{fmt(r['err_gamma_end'])} | {fmt(r['est'])} | {fmt(ratio, '.2g')} |")
         lines.append("")
     lines += ["### speed-up at the error of the paper's settings (N=8192, dt=1e-5)", "",
-              "| case | paper's error (tau_f / sigma_o) | paper time, full horizon [s] | cheapest fv run "
-              "at <= that error | its error | its time [s] | speed-up |", "|---|---|---|---|---|---|---|"]
+              "Cheapest fv run (time includes its companion error estimate) whose true error is "
+              "at most the paper's; second block: cheapest whose *own estimate* is at most the "
+              "paper's error (what a user without a reference would pick).", "",
+              "| case | paper's error (tau_f / sigma_o) | paper time, full horizon [s] | selected by | "
+              "fv run | cells | its true error | its estimate | its time [s] | speed-up |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in spd.items():
-        lines.append(f"| {name} | {s['target']:.2e} | {s['paper_wall']:.3g}"
-                     f"{' (extrapolated)' if s['paper_fraction'] < 1 else ''} | rtol={s['fv_rtol']:.0e} | "
-                     f"{s['fv_err']:.2e} | {s['fv_wall']:.3g} | {s['speedup']:.3g} |")
+        for label, by in (("", "true error"), ("est_", "own estimate")):
+            if label + "speedup" not in s:
+                continue
+            lines.append(
+                f"| {name} | {s['target']:.2e} | {s['paper_wall']:.3g}"
+                f"{' (extrapolated)' if s['paper_fraction'] < 1 else ''} | {by} | "
+                f"{s[label + 'fv_method']}, rtol={s[label + 'fv_rtol']:.0e} | {s[label + 'fv_cells']} | "
+                f"{s[label + 'fv_err']:.2e} | {fmt(s[label + 'fv_est'], '.2e')} | "
+                f"{s[label + 'fv_wall']:.3g} | {s[label + 'speedup']:.3g} |")
     lines += ["", "Compilation / cache-load overhead of the first call (excluded above): " +
               ", ".join(f"{k}: {v:.2f} s" for k, v in comp.items()), ""]
     return "\n".join(lines)
@@ -254,6 +283,9 @@ def plot(rows, path_base):
     fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 7.5), squeeze=False)
     styles = {"paper": ("C3", "o-"), "paper (published)": ("k", "*"), "fv": ("C0", "s-"),
               "fv mesh": ("C2", "^-")}
+    cmap = plt.get_cmap("viridis")
+    for i, sc in enumerate(MESH_SCALES):  # rtol sweeps at a fixed mesh: thin lines
+        styles[f"fv, mesh_scale={sc:g}"] = (cmap(i / max(1, len(MESH_SCALES) - 1)), ".--")
     for j, name in enumerate(names):
         creep = CASES[name]["protocol"] == "creep"
         for i, (key, lab) in enumerate(((("err_tau_f", "rel. error of tau_f") if creep else
@@ -267,7 +299,8 @@ def plot(rows, path_base):
                     continue
                 x = [r[key] for r in rs]
                 y = [r["wall_full"] for r in rs]
-                ax.loglog(x, y, st, color=col, label=m, ms=10 if m == "paper (published)" else 5)
+                ax.loglog(x, y, st, color=col, label=m, ms=10 if m == "paper (published)" else 5,
+                          lw=0.8 if "mesh_scale" in m else 1.5)
                 for r in rs:
                     if r["fraction"] < 1:
                         ax.loglog(r[key], r["wall_full"], "o", mfc="none", mec="k", ms=10)
@@ -276,7 +309,7 @@ def plot(rows, path_base):
             ax.set_title(f"case {name}", fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
             if i == 0 and j == 0:
-                ax.legend(fontsize=8)
+                ax.legend(fontsize=6)
     fig.suptitle("hlcreep work-precision (open circles: cost extrapolated from a partial run)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path_base + ".png", dpi=120)
@@ -311,6 +344,13 @@ def main():
             log(f"  fv rtol={rtol:.0e}: {r['n_cells']} cells {r['n_steps']} steps {r['wall']:.4f} s "
                 f"err_series={r['err_series']:.2e} " + " ".join(
                     f"{k}={r[k]:.2e}" for k in ("err_tau_f", "err_sigma_o") if k in r))
+        for sc in (() if args.quick else MESH_SCALES):
+            for rtol in MESH_RTOLS:
+                r = run_fv(case, ref, name, repeats, rtol, mesh_scale=sc)
+                rows.append(dict(r, case=name))
+                log(f"  fv mesh_scale={sc:g} rtol={rtol:.0e}: {r['n_cells']} cells {r['n_steps']} steps "
+                    f"{r['wall']:.4f} s err_series={r['err_series']:.2e} " + " ".join(
+                        f"{k}={r[k]:.2e}" for k in ("err_tau_f", "err_sigma_o") if k in r))
         if not args.quick:
             for k in (0, 1):
                 r = run_fv(case, ref, name, 1, R.REF_RTOL, **R.mesh_level(k))
