@@ -27,7 +27,7 @@ _H_OUT_AT_DEFAULT = 0.05
 _RATIO_M1_AT_DEFAULT = 0.2
 _H_FAR = 0.5
 # Solver version: bump when the numerics change so the pipeline reruns the runs.
-SOLVER_VERSION = "fv-ros23-1"
+SOLVER_VERSION = "fv-ros23-2"
 
 _STATUS_TEXT = {
     fv.STATUS_OK: "t_end",
