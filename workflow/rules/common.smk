@@ -166,6 +166,7 @@ CORE_SOURCES = sorted(
         "hlcreep/kernels/*.py",
         "hlcreep/protocols.py",
         "hlcreep/grid.py",
+        "hlcreep/initial.py",
         "hlcreep/solver.py",
         "hlcreep/model.py",
         "hlcreep/stationary.py",
