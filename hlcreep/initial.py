@@ -41,6 +41,20 @@ def gaussian_tails(mu, sd, cut=1.0):
     return mu * (ma + mb) + sd * (phi(a) - phi(b)), ma + mb
 
 
+def gaussian_cell_averages(faces, mu, sd):
+    """Exact cell averages (Phi(z_r) - Phi(z_l)) / h of N(mu, sd^2) on cells with ``faces``.
+
+    Right of mu the difference is taken of upper tails, Q(z_l) - Q(z_r), left of
+    it of lower tails, so that neither tail loses digits to cancellation."""
+    from scipy.special import ndtr
+
+    z = (np.asarray(faces, dtype=np.float64) - mu) / sd
+    zl, zr = z[:-1], z[1:]
+    right = zl + zr > 0.0
+    mass = np.where(right, ndtr(-zl) - ndtr(-zr), ndtr(zr) - ndtr(zl))
+    return mass / np.diff(faces)
+
+
 def cell_averages(grid, density, shift=0.0, sigma_c=1.0):
     """Normalised cell averages of an initial density on ``grid``.
 
@@ -49,7 +63,11 @@ def cell_averages(grid, density, shift=0.0, sigma_c=1.0):
     grid.  Negative values, NaN/inf and zero mass are refused with a ValueError;
     the result is normalised to unit mass.
     """
-    if callable(density):
+    if callable(density) and hasattr(density, "s_d") and hasattr(density, "center"):
+        # the default Gaussian: exact cell averages from the normal CDF
+        P = gaussian_cell_averages(grid.faces, (shift + density.center) / sigma_c,
+                                   density.s_d / sigma_c)
+    elif callable(density):
         P = grid.cell_average(lambda s: density(s * sigma_c - shift) * sigma_c)
     else:
         P = np.array(density, dtype=np.float64)

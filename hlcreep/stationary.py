@@ -543,7 +543,8 @@ def gdot_of_sigma(alpha, sigma, **units):
     """Steady shear rate at imposed stress ``sigma`` (inverse flow curve).
 
     Returns 0.0 for ``sigma <= sigma_y`` (and for sigma <= 0 when alpha >= 1/2);
-    root-finds in log(gdot) with brentq to rtol 1e-12.
+    root-finds sigma(gdot) = sigma in log(gdot) to 1e-13
+    (:func:`hlcreep.kernels.stationary.rate_of_stress`).
     """
     sigma_c = float(units.get("sigma_c", 1.0))
     G0 = float(units.get("G0", 1.0))
@@ -561,26 +562,8 @@ def gdot_of_sigma(alpha, sigma, **units):
     if s_nd <= sy:
         return 0.0
 
-    last = {}  # Gamma of the previous evaluation: warm-starts the inner root find
-
-    def f(y):
-        g = math.exp(y)
-        G = _solve_gamma(a, g, last.get("Gamma"))
-        last["Gamma"] = G
-        return _nb.stress_of(a, g, G) - s_nd
-
-    lo, hi = math.log(1e-12), math.log(10.0)
-    flo = f(lo)
-    while flo > 0.0 and lo > -690.0:
-        lo -= 5.0
-        flo = f(lo)
-    if flo > 0.0:
-        return float(math.exp(lo)) * sigma_c / (G0 * tau)
-    fhi = f(hi)
-    while fhi < 0.0:
-        hi += 2.0
-        fhi = f(hi)
-        if hi > 700:
-            raise RuntimeError("could not bracket gdot")
-    y = brentq(f, lo, hi, xtol=1e-14, rtol=1e-13, maxiter=500)
-    return math.exp(y) * sigma_c / (G0 * tau)
+    # compiled root find in log gdot (Illinois), Gamma(gdot) warm-started inside
+    g, status = _nb.rate_of_stress(a, s_nd)
+    if status == 2:
+        raise RuntimeError("could not bracket gdot")
+    return float(g) * sigma_c / (G0 * tau)

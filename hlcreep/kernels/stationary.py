@@ -124,3 +124,108 @@ def stress_of(a, g, Gamma):
     stationary equation), so only the inner part is integrated."""
     m, s_in = mass_and_inner_moment(g, a * Gamma)
     return g + s_in / m
+
+
+@njit(cache=True)
+def _gamma_residual_bracket(a, g, hint):
+    """A bracket [lo, hi] of log Gamma with residual signs (-, +), as in
+    ``hlcreep.stationary._solve_gamma``: e^(+-1/2) around ``hint`` when that
+    brackets, else from log(1e-3 min(g, 1)) (stepping down) to 0 (Gamma = 1)."""
+    if hint > 0.0:
+        lo = math.log(hint) - 0.5
+        hi = min(0.0, math.log(hint) + 0.5)
+        if lo < hi:
+            flo = log_normalisation(lo, a, g)
+            fhi = log_normalisation(hi, a, g)
+            if flo < 0.0 < fhi:
+                return lo, hi, flo, fhi
+    hi = 0.0
+    fhi = log_normalisation(hi, a, g)
+    lo = math.log(1e-3 * min(g, 1.0))
+    flo = log_normalisation(lo, a, g)
+    while flo >= 0.0 and lo > -700.0:
+        lo -= 7.0
+        flo = log_normalisation(lo, a, g)
+    return lo, hi, flo, fhi
+
+
+@njit(cache=True)
+def gamma_of_rate(a, g, hint):
+    """Gamma(g) from the normalisation Gamma m(g, a Gamma) = 1 (root in log Gamma by
+    the Illinois variant of regula falsi, |d log Gamma| < 1e-15).  Returns NaN if
+    no bracket is found (cannot happen analytically)."""
+    lo, hi, flo, fhi = _gamma_residual_bracket(a, g, hint)
+    if not (flo < 0.0 and fhi >= 0.0):
+        return 1.0 if fhi <= 0.0 and flo < 0.0 else math.nan
+    if fhi == 0.0:
+        return math.exp(hi)
+    y = hi
+    side = 0
+    for _ in range(200):
+        y = (lo * fhi - hi * flo) / (fhi - flo)
+        fy = log_normalisation(y, a, g)
+        if fy == 0.0:
+            break
+        if fy < 0.0:
+            lo, flo = y, fy
+            if side == -1:
+                fhi *= 0.5
+            side = -1
+        else:
+            hi, fhi = y, fy
+            if side == 1:
+                flo *= 0.5
+            side = 1
+        if hi - lo < 1e-15 * max(1.0, abs(y)):
+            break
+    return math.exp(y)
+
+
+@njit(cache=True)
+def rate_of_stress(a, s):
+    """Steady rate g > 0 with sigma(g) = s on the flowing branch (s above the yield
+    stress): root in log g on [log 1e-12, log 10] (widened as needed) by the
+    Illinois method to |d log g| < 1e-13, each step warm-starting Gamma(g) from the
+    previous one.  Returns (g, status): status 0 converged, 1 below the bracket
+    (s too close to the yield stress: the lower end is returned), 2 no bracket."""
+    G = 0.0
+    lo = math.log(1e-12)
+    G = gamma_of_rate(a, math.exp(lo), G)
+    flo = stress_of(a, math.exp(lo), G) - s
+    while flo > 0.0 and lo > -690.0:
+        lo -= 5.0
+        G = gamma_of_rate(a, math.exp(lo), G)
+        flo = stress_of(a, math.exp(lo), G) - s
+    if flo > 0.0:
+        return math.exp(lo), 1
+    hi = math.log(10.0)
+    G_hi = gamma_of_rate(a, math.exp(hi), 0.0)
+    fhi = stress_of(a, math.exp(hi), G_hi) - s
+    while fhi < 0.0:
+        hi += 2.0
+        if hi > 700.0:
+            return math.nan, 2
+        G_hi = gamma_of_rate(a, math.exp(hi), G_hi)
+        fhi = stress_of(a, math.exp(hi), G_hi) - s
+    side = 0
+    y = hi
+    for _ in range(300):
+        y = (lo * fhi - hi * flo) / (fhi - flo)
+        g = math.exp(y)
+        G = gamma_of_rate(a, g, G)
+        fy = stress_of(a, g, G) - s
+        if fy == 0.0:
+            break
+        if fy < 0.0:
+            lo, flo = y, fy
+            if side == -1:
+                fhi *= 0.5
+            side = -1
+        else:
+            hi, fhi = y, fy
+            if side == 1:
+                flo *= 0.5
+            side = 1
+        if hi - lo < 1e-13 * max(1.0, abs(y)):
+            break
+    return math.exp(y), 0
