@@ -249,3 +249,23 @@ def test_cube_per_run_vars_broadcast_over_t():
     bad = ds.assign(gdot_steady=ds.gdot.fillna(1.0))  # varies along t: refused
     with pytest.raises(ValueError, match="varies along"):
         features(bad)
+
+
+def test_no_tau_f_from_slope_wiggles_on_a_plateau():
+    """A run relaxing monotonically onto its plateau has no fluidisation time, even
+    though round-off makes d ln gdot/d ln t wiggle around 0 (|m| ~ 1e-7) there."""
+    t = grid(50, 1e4)
+    x = np.log(t)
+    rng = np.random.default_rng(0)
+    lg = np.log(2e-3) + 2.8 * np.exp(-t / 50.0)  # decays onto a plateau, never rises
+    m = -2.8 * t / 50.0 * np.exp(-t / 50.0) + 1e-7 * rng.standard_normal(t.size)
+    ds = xr.Dataset({"gdot": ("t", np.exp(lg + 1e-12 * rng.standard_normal(t.size))),
+                     "dlngdot_dlnt": ("t", m)}, coords={"t": t},
+                    attrs=dict(stop_reason="steady"))
+    f = features(ds)
+    assert decode_flag(f.outcome).item() == "fluidised"
+    assert np.isnan(float(f.tau_f)), float(f.tau_f)
+    assert decode_flag(f.tau_f_flag).item() == "no_rising_inflection"
+    assert np.isnan(float(f.tau_m))
+    # a genuine re-acceleration (rise >> min_rise) is still found
+    assert np.isfinite(float(features(run(stop_reason="steady")).tau_f))

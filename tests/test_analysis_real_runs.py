@@ -122,3 +122,19 @@ def test_real_cube_with_padding_and_beta():
     b = fit_beta(f.tau_f)
     assert decode_flag(b.beta_reason).item() == "ok"
     assert float(b.beta) > 0 and float(b.beta_eff) >= float(b.beta) * 0.5
+
+
+def test_no_tau_f_when_gdot_only_relaxes_onto_its_plateau():
+    """Stress-test reproducer: at alpha=0.445, s_d=0.484 the initial state flows faster
+    than the steady state, gdot falls monotonically from 0.035 to gdot_steady = 2.06e-3
+    and never rises; tau_f was taken from the slope's round-off maximum (1.1e-7) on the
+    plateau (tau_f = 1222).  The same run at negative stress (dsigma = -0.2349,
+    sigma_ext = -0.1347: |sigma_ext| > sigma_y, mirror flow) has gdot < 0: no tau_f either."""
+    ds = protocols.creep(0.445, 0.484, sigma_ext=0.1346615497, t_end=1e4, estimate_error=False)
+    f = features(ds)
+    assert decode_flag(f.outcome).item() == "fluidised"
+    assert np.isnan(float(f.tau_f)) and np.isnan(float(f.tau_m))
+    assert decode_flag(f.tau_f_flag).item() == "no_rising_inflection"
+    neg = protocols.creep(0.445, 0.484, dsigma=-0.2349, t_end=1e4, estimate_error=False)
+    assert neg.attrs["sigma_ext"] < -neg.attrs["sigma_y"] < 0
+    assert np.isnan(float(features(neg).tau_f))

@@ -19,8 +19,20 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
   axes.  The discrete maximum is refined by the maximum of the sextic
   interpolating ``m`` at the 7 samples around it (the 3-point parabola misses
   the 1e-4 grid-refinement budget at 50 points per decade by 10x on real
-  runs, whose slope peak is sharp and asymmetric; see ``_numerics``).  The maximum must be interior (not the last sample: the run
-  was still accelerating) and positive (gdot rising).  Refinement beyond the
+  runs, whose slope peak is sharp and asymmetric; see ``_numerics``).  The
+  maximum (sample ``k_f``, search window starting at sample ``k_lo``) must be
+  interior (not the last sample: the run was still accelerating), positive
+  (gdot rising), and gdot must really rise through it::
+
+      max_{k >= k_f} ln gdot_k  -  min_{k_lo <= k <= k_f} ln gdot_k  >=  min_rise
+
+  (the same ``min_rise`` as for tau_m).  Without the last condition a run that
+  relaxes monotonically onto its steady plateau gets a "tau_f" from round-off
+  wiggles of ``m`` (|m| ~ 1e-7) on the plateau: measured on
+  ``creep(0.445, 0.484, sigma_ext=0.1347)`` (gdot falls from 0.035 to its
+  steady 2.06e-3 and never rises), which gave tau_f = 1222 from a slope
+  maximum of 1.1e-7; such runs now give NaN with ``no_rising_inflection``.
+  Refinement beyond the
   DESIGN wording: when there is no minimum after ``t_min`` and the largest
   slope after ``t_min`` is on its left edge (the run was already
   accelerating at ``t = 1``, large s_d or dsigma), the search is extended back
@@ -95,7 +107,8 @@ _META = {
     "tau_f": m("tau", "fluidisation time",
                "inflection of gdot(t) on log-log axes before the steady plateau: time of "
                "the maximum of d ln gdot/d ln t after tau_m (after t_min if no minimum), "
-               "refined by a local sextic; +inf for arrested runs; NaN if not found"),
+               "refined by a local sextic; only if ln gdot rises by >= min_rise through it; "
+               "+inf for arrested runs; NaN if not found"),
     "gdot_f": m("1/tau", "strain rate at the fluidisation time", "gdot at tau_f"),
     "gamma_f": m("1", "strain at the fluidisation time", "gamma(tau_f) = int_0^tau_f gdot dt"),
     "slope_f": m("1", "maximum log-slope of the strain rate",
@@ -203,13 +216,17 @@ def _creep_kernel(gdot, slope, gamma, stop_reason, gdot_steady, *, t, has_slope,
         kmax = start + int(np.argmax(mm[start:]))
         flag = TAU_F_FLAG.index("inflection_after_minimum" if kmin is not None
                                 else "inflection_after_t_min")
+        lo = start
         if kmin is None and kmax == start and start > 0 and mm[start] > 0:
             # already accelerating at t_min: look back to the last minimum before it
             prev = np.flatnonzero((mm[: start - 1] < 0) & (mm[1:start] >= 0)) if start > 1 else []
             back = int(prev[-1]) + 1 if len(prev) else 0
             kmax = back + int(np.argmax(mm[back:]))
+            lo = back
             flag = TAU_F_FLAG.index("inflection_before_t_min")
-        if 0 < kmax < n - 1 and mm[kmax] > 0:
+        # a genuine rise of gdot through the maximum, not round-off wiggles of m on a plateau
+        rise = y[kmax:].max() - y[lo:kmax + 1].min()
+        if 0 < kmax < n - 1 and mm[kmax] > 0 and rise >= min_rise:
             xf, mf = local_extremum(x, mm, kmax, "max")
             out["tau_f"] = np.exp(xf)
             out["slope_f"] = mf
@@ -255,7 +272,8 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, arrest_slope
         Data-based arrest test: final log-slope below -arrest_slope and
         decreasing over the last n_tail samples.
     min_rise : float
-        Minimum rise of ln gdot after a candidate minimum.
+        Minimum rise of ln gdot after a candidate minimum (tau_m) and through the
+        slope maximum (tau_f); see the module docstring.
     use_exact_slope : bool
         Use the solver's ``dlngdot_dlnt`` when present (default).
 
