@@ -2,10 +2,19 @@
 
 Feature definitions (DESIGN §3, as measured here):
 
-* ``tau_m``: first local minimum of gdot(t) for t >= 1, refined by the vertex of
-  the parabola in ln t through ln gdot at the three samples around it;
+* ``tau_m``: first local minimum of gdot(t) for t >= 1 after which ln gdot
+  rises by at least ``MIN_RISE`` (1e-3), refined by the vertex of the parabola
+  in ln t through ln gdot at the three samples around it;
 * ``tau_f``: maximum of ``d ln gdot / d ln t`` over t > tau_m (t > 1 without a
-  minimum), refined the same way (parabola in ln t through the three samples).
+  minimum), refined the same way (parabola in ln t through the three samples),
+  only if the slope there is positive and ln gdot really rises through it:
+  ``max ln gdot after it - min ln gdot between the window start and it >=
+  MIN_RISE``.  The rise conditions are those of ``hlcreep.features`` (same
+  threshold): without them a run that relaxes monotonically onto its steady
+  plateau got a "minimum" and a "tau_f" from round-off wiggles of gdot on the
+  plateau (slope ~ 4e-7), which differed between a run and its tighter
+  reference by up to 80% (stress test: creep(0.4363, 0.3464, dsigma=0.4058),
+  creep(0.445, 0.484, dsigma=-0.2349)).
   The default solver outputs the exact log-slope (``dlngdot_dlnt``, from the
   ODE right-hand side); for the paper's scheme, which does not, the slope is a
   centred difference of ln gdot on the (dense) output grid;
@@ -78,16 +87,35 @@ def log_slope_fd(t, g):
     return s
 
 
+#: ln gdot must rise by this much after tau_m and through tau_f (as in hlcreep.features)
+MIN_RISE = 1e-3
+
+
+def _fmax(a):
+    """Largest finite value (-inf if none), without the all-NaN warning of nanmax."""
+    a = a[np.isfinite(a)]
+    return float(a.max()) if a.size else -np.inf
+
+
+def _fmin(a):
+    a = a[np.isfinite(a)]
+    return float(a.min()) if a.size else np.inf
+
+
 def creep_features(t, gdot, slope):
-    """tau_m, tau_f, and the slope at tau_f (NaN when not bracketed in the run)."""
+    """tau_m, tau_f, and the slope at tau_f (NaN when not bracketed in the run, or
+    when gdot does not rise by MIN_RISE in ln: see the module docstring)."""
     t = np.asarray(t, float)
     g = np.asarray(gdot, float)
     y = np.asarray(slope, float)
     lt = np.log(t)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lg = np.log(np.where(g > 0, g, np.nan))
     tau_m = np.nan
     for i in range(1, len(t) - 1):
-        if t[i] >= 1.0 and g[i] <= g[i - 1] and g[i] < g[i + 1]:
-            tau_m = float(np.exp(_vertex(lt, np.log(g), i)[0]))
+        if t[i] >= 1.0 and g[i] <= g[i - 1] and g[i] < g[i + 1] and \
+                _fmax(lg[i:]) - lg[i] > MIN_RISE:
+            tau_m = float(np.exp(_vertex(lt, lg, i)[0]))
             break
     t0 = tau_m if np.isfinite(tau_m) else 1.0
     ok = (t > t0) & np.isfinite(y)
@@ -96,6 +124,9 @@ def creep_features(t, gdot, slope):
     idx = np.where(ok)[0]
     i = idx[np.argmax(y[idx])]
     if i == len(t) - 1 or i == idx[0] or not np.isfinite(y[i + 1]):
+        return tau_m, np.nan, np.nan
+    rise = _fmax(lg[i:]) - _fmin(lg[idx[0]:i + 1])
+    if not (y[i] > 0 and rise >= MIN_RISE):
         return tau_m, np.nan, np.nan
     x, v = _vertex(lt, y, i)
     return tau_m, float(np.exp(x)), float(v)

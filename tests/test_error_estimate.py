@@ -38,3 +38,18 @@ def test_startup_estimate_covers_true_error():
 def test_estimate_can_be_switched_off():
     ds = hlcreep.creep(0.3, 0.28, dsigma=0.2, t_end=10.0, estimate_error=False)
     assert "gdot_err_est" not in ds and "err_est_gdot" not in ds.attrs
+
+
+def test_tau_f_estimate_covers_stress_point():
+    """Stress-test point creep(0.4363, 0.3464, dsigma=0.4058): tau_f error 1.5e-3 against
+    a run at rtol 1e-7, estimate 1.09e-3 (the reported 7.3e-3 'silent failure' came from
+    a plateau-noise tau_f of the benchmark's feature extractor, not from this estimate)."""
+    kw = dict(dsigma=0.4058, t_end=1e4)
+    run = hlcreep.creep(0.4363, 0.3464, **kw)
+    ref = hlcreep.creep(0.4363, 0.3464, rtol=1e-7, estimate_error=False, **kw)
+    f, fr = hlcreep.features(run), hlcreep.features(ref)
+    assert 1.0 < float(f.tau_f) < 2.0  # the inflection before the plateau, not plateau noise
+    true = abs(float(f.tau_f) - float(fr.tau_f))
+    est = float(f.tau_f_err_est)
+    assert true <= 3.0 * est, (true, est)
+    assert est <= 30.0 * true

@@ -82,3 +82,25 @@ def test_startup_keeps_P_nonnegative():
 def test_paper_guard_triggers_exactly_at_the_limit():
     rows = S.paper_guard_check(log=lambda *a: None)
     assert all(g["ok"] for g in rows), rows
+
+
+@pytest.mark.parametrize("p", [
+    # tau_f "error" 7.3e-3 came from a noise minimum/maximum of gdot on the steady plateau
+    dict(protocol="creep", alpha=0.4363, s_d=0.3464, dsigma=0.4058, kind="random"),
+    # sigma_ext = -0.135 (|sigma_ext| > sigma_y: backward flow, gdot < 0): no tau_f at all
+    dict(protocol="creep", alpha=0.445, s_d=0.484, dsigma=-0.2349, kind="random"),
+])
+def test_former_silent_failures_are_not_silent(p):
+    """The two silent failures of the full stress run (seed 2018, creep points 61 and 291):
+    the benchmark extractor took tau_m/tau_f from round-off wiggles on the plateau."""
+    import hlcreep
+
+    r = S.run_point(p, 1e-5)
+    assert not r["outcome"].startswith("silent"), r
+    ds = S._call(p, 1e-5)
+    ref = S._call(p, 1e-7)
+    _, e_feat, _ = S.true_error(ds, ref, p)
+    if p["dsigma"] < 0:
+        assert np.isnan(e_feat) and np.isnan(float(hlcreep.features(ds).tau_f))
+    else:
+        assert e_feat <= 3.0 * S.own_estimate(ds, p), (e_feat, S.own_estimate(ds, p))
