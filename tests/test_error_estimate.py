@@ -38,3 +38,32 @@ def test_startup_estimate_covers_true_error():
 def test_estimate_can_be_switched_off():
     ds = hlcreep.creep(0.3, 0.28, dsigma=0.2, t_end=10.0, estimate_error=False)
     assert "gdot_err_est" not in ds and "err_est_gdot" not in ds.attrs
+
+
+def test_tau_f_estimate_covers_stress_point():
+    """Stress-test point creep(0.4363, 0.3464, dsigma=0.4058): tau_f error 1.5e-3 against
+    a run at rtol 1e-7, estimate 1.09e-3 (the reported 7.3e-3 'silent failure' came from
+    a plateau-noise tau_f of the benchmark's feature extractor, not from this estimate)."""
+    kw = dict(dsigma=0.4058, t_end=1e4)
+    run = hlcreep.creep(0.4363, 0.3464, **kw)
+    ref = hlcreep.creep(0.4363, 0.3464, rtol=1e-7, estimate_error=False, **kw)
+    f, fr = hlcreep.features(run), hlcreep.features(ref)
+    assert 1.0 < float(f.tau_f) < 2.0  # the inflection before the plateau, not plateau noise
+    true = abs(float(f.tau_f) - float(fr.tau_f))
+    est = float(f.tau_f_err_est)
+    assert true <= 3.0 * est, (true, est)
+    assert est <= 30.0 * true
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "known: the companion mesh is not uniformly coarser -- solver.default_grid clips "
+    "h_in at s_d/6 (0.021 in both runs here), h_out at max(s_d/6, ell/4) and ratio-1 at "
+    "0.3 whatever the scale, so the interior mesh error is invisible to |X - X_c|; "
+    "measured tau_f error 1.9e-3, estimate 3.7e-4 (5x); with all widths x sqrt(10) the "
+    "ratio is 0.7"))
+def test_tau_f_estimate_small_s_d():
+    kw = dict(dsigma=0.5981, t_end=1e4)
+    run = hlcreep.creep(0.3413, 0.1263, **kw)
+    ref = hlcreep.creep(0.3413, 0.1263, rtol=1e-7, estimate_error=False, **kw)
+    true = abs(float(hlcreep.features(run).tau_f) - float(hlcreep.features(ref).tau_f))
+    assert true <= 3.0 * float(hlcreep.features(run).tau_f_err_est)
