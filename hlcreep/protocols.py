@@ -99,7 +99,7 @@ def _initial_rates(density, shift, s_scale, sigma_c=1.0):
 def _domain_hints(model, density, shift, s_scale, g_steady, Gamma_steady):
     """g_max and D_max (dimensionless) for :func:`hlcreep.solver.default_grid`."""
     g0, G0_ = _initial_rates(density, shift, s_scale, model.sigma_c)
-    return dict(g_max=max(abs(g0), g_steady), D_max=model.alpha_reduced * max(G0_, Gamma_steady))
+    return dict(g_max=max(abs(g0), abs(g_steady)), D_max=model.alpha_reduced * max(G0_, Gamma_steady))
 
 
 def _creep_initial(grid, density, sigma_ext, sigma_c=1.0):
@@ -233,12 +233,12 @@ _COMPANION_DIVISOR = 3.0
 
 
 def _companion(rtol, scale):
-    """(rtol, snapshots, mesh scale) of the error-estimate companion run: 10x the
-    tolerance and a mesh coarser by sqrt(10) than the main run's ``scale``, even where
-    the main mesh is already at its coarsest (rtol >= 1e-4), so that the mesh error
-    shows in the difference."""
-    return (min(0.1, _COMPANION_FACTOR * rtol), (),
-            min(10.0, math.sqrt(_COMPANION_FACTOR) * scale))
+    """(rtol, snapshots, mesh scale, coarsening) of the error-estimate companion run:
+    10x the tolerance and the main run's mesh (``scale``) with every width and
+    ratio - 1 multiplied by sqrt(10) (:func:`hlcreep.solver.default_grid`,
+    ``coarsen``), also the widths capped to resolve the initial Gaussian, so that
+    all of the mesh error shows in the difference."""
+    return min(0.1, _COMPANION_FACTOR * rtol), (), scale, math.sqrt(_COMPANION_FACTOR)
 
 
 def _error_estimate(raw, raw_c, model, var, col):
@@ -413,7 +413,8 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
     a = model.alpha_reduced
     from .stationary import gdot_of_sigma, stationary_state
 
-    g_steady = gdot_of_sigma(a, sig) if sig > 0 else 0.0  # dimensionless
+    # dimensionless; the flow curve is odd, so a negative stress flows backward
+    g_steady = math.copysign(gdot_of_sigma(a, abs(sig)), sig) if sig != 0 else 0.0
     attrs = dict(s_d=s_d, sigma_ext=sigma_ext, dsigma=dsigma, sigma_y=sigma_y,
                  gdot_steady=g_steady * model.rate_unit,
                  initial_condition="gaussian" if P0 is None else "user")
@@ -421,7 +422,7 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
         return _paper(model, density, "creep", 0.0, t_end, times, sig, attrs, run_opts | mesh_opts,
                       wall0)
     s_scale = (s_d if P0 is None else 0.3) / model.sigma_c
-    Gamma_steady = stationary_state(a, g_steady)["Gamma"] if g_steady > 0 else 0.0
+    Gamma_steady = stationary_state(a, abs(g_steady))["Gamma"] if g_steady != 0 else 0.0
     hints = _domain_hints(model, density, sig, s_scale, g_steady, Gamma_steady)
     discrete_mean = {}
 
@@ -429,10 +430,10 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
         P, discrete_mean["sigma"] = _creep_initial(grid, density, sigma_ext, model.sigma_c)
         return P
 
-    def solve(r, snaps, scale):
+    def solve(r, snaps, scale, coarsen=1.0):
         return _run_fv(
             model, lambda mesh: _solver.default_grid(a, r, s_d=s_scale, center=sig, scale=scale,
-                                                     **hints, **mesh),
+                                                     coarsen=coarsen, **hints, **mesh),
             P_of_grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end, times=times,
             snapshots=snaps, rtol=r, run_opts=run_opts, mesh_opts=mesh_opts,
             steady_g=g_steady if stop_on_steady else 0.0,
@@ -497,10 +498,11 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
     # creep to stay positive (measured: P_min -2e-4 -> -6e-5 -> 0 as h_in 0.02 -> 0.005).
     user_mesh = mesh_opts
 
-    def solve(r, snaps, scale):
+    def solve(r, snaps, scale, coarsen=1.0):
         mesh = {"h_in": 0.005 * scale, "ratio": 1.0 + min(0.3, 0.05 * scale)} | user_mesh
         return _run_fv(
             model, lambda m: _solver.default_grid(a, r, s_d=s_scale, center=0.0, scale=scale,
+                                                  coarsen=coarsen,
                                                   **hints, **m),
             lambda grid: cell_averages(grid, density, sigma_c=model.sigma_c), creep=False,
             g_imposed=g, reinject=True, t_end=t_end, times=times, snapshots=snaps, rtol=r,
@@ -545,7 +547,7 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
     g_steady = full.attrs["gdot_steady"] / model.rate_unit
     from .stationary import stationary_state
 
-    Gamma_steady = stationary_state(a, g_steady)["Gamma"] if g_steady > 0 else 0.0
+    Gamma_steady = stationary_state(a, abs(g_steady))["Gamma"] if g_steady != 0 else 0.0
     hints = _domain_hints(model, density, sig, s_scale, g_steady, Gamma_steady)
     # P_q always dies out (gdot_q -> 0); the run stops once its activity is negligible
     raw_q, _, _ = _run_fv(

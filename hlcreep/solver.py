@@ -80,7 +80,7 @@ def mesh_scale(rtol):
 
 def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=None,
                  h_min=None, ratio=None, h_in=None, h_out=None, h_zero=None, near=None,
-                 h_far=None, scale=None):
+                 h_far=None, scale=None, coarsen=1.0):
     """Mesh and domain chosen from the tolerance and the parameters (dimensionless).
 
     * widths and ratio - 1 scale like sqrt(rtol / DEFAULT_RTOL) (second order in h);
@@ -91,8 +91,11 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
       cells grow to ``h_far``;
     * L holds 40 decay lengths and the initial distribution (|center| + 12 s_d).
 
-    ``scale`` overrides the mesh scale (the error-estimate companion uses a
-    coarser mesh than :func:`mesh_scale` allows).
+    ``scale`` overrides the mesh scale; ``coarsen`` then multiplies every width
+    (h_in, h_out, and h_min unless given) and ratio - 1, after the caps that
+    resolve the initial Gaussian and the tail: the error-estimate companion uses
+    it, since a coarser *scale* alone leaves the capped widths unchanged and
+    hides their error from the difference of the two runs.
     """
     if scale is None:
         scale = mesh_scale(rtol)
@@ -101,6 +104,7 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
         L = max(15.0, 1.0 + 40.0 * ell, abs(center) + 12.0 * s_d + 1.0)
     if near is None:
         near = min(L - 1.0, max(2.0, 12.0 * ell, abs(center) + 8.0 * s_d - 1.0))
+    h_min_given = h_min is not None  # by the user or by the layer refinement: kept
     if h_min is None:
         h_min = _H_MIN_AT_DEFAULT * scale
     if h_in is None:
@@ -111,6 +115,12 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
         ratio = 1.0 + min(0.3, _RATIO_M1_AT_DEFAULT * scale)
     if h_far is None:
         h_far = max(_H_FAR, h_out)
+    if coarsen != 1.0:
+        h_in, h_out = coarsen * h_in, coarsen * h_out
+        if not h_min_given:
+            h_min = coarsen * h_min
+        ratio = 1.0 + min(0.5, (ratio - 1.0) * coarsen)
+        h_far = max(h_far, h_out)
     h_min = min(h_min, h_in, h_out)
     return Grid.graded(L=L, h_min=h_min, ratio=ratio, h_in=h_in, h_out=h_out, h_zero=h_zero,
                        near=near, h_far=h_far)

@@ -55,13 +55,10 @@ def test_tau_f_estimate_covers_stress_point():
     assert est <= 30.0 * true
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known: the companion mesh is not uniformly coarser -- solver.default_grid clips "
-    "h_in at s_d/6 (0.021 in both runs here), h_out at max(s_d/6, ell/4) and ratio-1 at "
-    "0.3 whatever the scale, so the interior mesh error is invisible to |X - X_c|; "
-    "measured tau_f error 1.9e-3, estimate 3.7e-4 (5x); with all widths x sqrt(10) the "
-    "ratio is 0.7"))
 def test_tau_f_estimate_small_s_d():
+    """The companion mesh must be coarser everywhere, also where the widths are
+    capped to resolve a narrow initial Gaussian or the tail (stress point: the
+    capped companion understated the tau_f error 5x; uniformly coarsened, 0.7x)."""
     kw = dict(dsigma=0.5981, t_end=1e4)
     run = hlcreep.creep(0.3413, 0.1263, **kw)
     ref = hlcreep.creep(0.3413, 0.1263, rtol=1e-7, estimate_error=False, **kw)

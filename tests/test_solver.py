@@ -239,3 +239,15 @@ def test_netcdf_roundtrip_keeps_units_and_provenance(tmp_path):
         assert key in back.attrs, key
     np.testing.assert_array_equal(back.gdot.values, ds.gdot.values)
     assert not list(tmp_path.glob(".*.part"))
+
+
+def test_negative_stress_flows_backward_and_stops_steady():
+    """The flow curve is odd: sigma_ext < -sigma_y flows at -gdot(|sigma_ext|), and the
+    steady-stop rule applies to it as to the forward run (it ran to t_end before)."""
+    import hlcreep
+
+    fwd = hlcreep.creep(0.3, 0.28, dsigma=0.3)
+    bwd = hlcreep.creep(0.3, 0.28, sigma_ext=-fwd.attrs["sigma_ext"])
+    assert bwd.attrs["gdot_steady"] == -fwd.attrs["gdot_steady"] < 0
+    assert bwd.attrs["stop_reason"] == "steady"
+    assert abs(float(bwd.gdot[-1]) / bwd.attrs["gdot_steady"] - 1) < 1e-2

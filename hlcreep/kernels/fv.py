@@ -354,7 +354,8 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         (paper Eq. 4: no delta source, g and D from P_q alone).
     t_out : sorted output times; diagnostics rows go into diag_out[k, :].
     snap_idx : for each output time the snapshot slot (-1: none); snaps[slot, :] = P.
-    steady_g : exact stationary rate for the stopping rule (<= 0 disables it): steady
+    steady_g : exact stationary rate for the stopping rule (0 disables it; negative
+        for a negative stress, which flows backward): steady
         when |g/steady_g - 1| < steady_tol (the flowing branch; the mesh's own
         error in the steady rate is ~1e-3) and |d ln g / d ln t| < steady_slope,
         held until t >= steady_hold * (first time both held).
@@ -618,7 +619,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             if h[0] * abs(P[0]) + h[n - 1] * abs(P[n - 1]) > wall_tol:
                 status = STATUS_WALL
                 break
-            if steady_g > 0.0 and t > 1.0:
+            if steady_g != 0.0 and t > 1.0:
                 dlng = t * dot(c, F0) / g if (creep and g != 0.0) else 0.0
                 if abs(g / steady_g - 1.0) < steady_tol and abs(dlng) < steady_slope:
                     if t_steady < 0.0:
