@@ -21,7 +21,7 @@ from .results import annotate
 _SCHEMES = ("fv", "paper")
 _MESH_KEYS = ("L", "h_min", "ratio", "h_in", "h_out", "h_zero", "near", "h_far")
 _FV_KEYS = ("atol", "h0", "max_steps", "steady_tol", "steady_slope", "steady_hold", "gamma_floor",
-            "wall_tol", "upwind_pe")
+            "wall_tol", "upwind_pe", "limiter", "gamma_atol", "pos_tol")
 _PAPER_KEYS = ("N", "dt", "L", "xi1", "xi2")
 
 
@@ -149,6 +149,8 @@ _DIAG_VARS = {
 #: relative negativity min(P)/max(P) beyond which a run warns (under-resolved fronts);
 #: the stress test asks P >= -1e-12, so anything it would count as negative is reported
 NEGATIVITY_WARN = 1.0e-12
+#: advective-face limiter of start-up runs (imposed rate; creep keeps its central faces)
+STARTUP_LIMITER = "vanleer"
 
 
 def _dataset(raw, model, protocol, attrs, wall_time):
@@ -182,7 +184,10 @@ def _dataset(raw, model, protocol, attrs, wall_time):
     ds.attrs.update(
         protocol=protocol, scheme="fv", solver_version=_solver.SOLVER_VERSION,
         method="finite volumes (graded mesh, volume-weighted faces, exact theta and delta) + "
-               "Rosenbrock23 (ode23s) with exact tridiagonal+rank-2 Jacobian, PI step control",
+               "Rosenbrock23 (ode23s) with exact tridiagonal+rank-2 Jacobian, PI step control"
+               + (f"; start-up: {attrs['limiter']}-limited advective faces where the cell Peclet "
+                  "number exceeds ~1, frozen-weight Jacobian" if attrs.get("limiter", "none") != "none"
+                  else ""),
         rtol=raw.rtol, atol=raw.atol, n_cells=g.n_cells, L=g.L * m.sigma_c,
         h_min=float(g.h.min()) * m.sigma_c, grid_ratio=g.ratio, h_in=g.h_in * m.sigma_c,
         h_out=g.h_out * m.sigma_c, stop_reason=raw.stop_reason, t_stop=raw.t_stop * m.tau,
@@ -438,20 +443,30 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
     from .stationary import stationary_state
 
     hints = _domain_hints(model, density, 0.0, s_scale, g, stationary_state(a, g)["Gamma"])
-    # Start-up carries sharp fronts away from |s| = 1 while D is still tiny (cell Péclet
-    # number >> 1): the central scheme needs a finer, more gently graded interior than
-    # creep to stay positive (measured: P_min -2e-4 -> -6e-5 -> 0 as h_in 0.02 -> 0.005).
+    limiter = str(run_opts.get("limiter", "none" if "upwind_pe" in run_opts else STARTUP_LIMITER))
+    _solver.limiter_code(limiter)  # validate
+    attrs["limiter"] = limiter
+    # Start-up carries sharp fronts (the initial Gaussian, the trailing edge leaving
+    # s = -1, the jump Gamma/gdot at the re-injection s = 0) while D = alpha Gamma is
+    # tiny: cell Péclet numbers >> 2, where central faces oscillate and P goes negative.
+    # Those faces are van Leer limited (positive, second order where smooth), steps
+    # that still dip below zero are rejected, and Gamma is error-controlled down to an
+    # absolute level atol (the mass it stands for) instead of relatively at any size.
+    # The finer, gently graded interior (h_in 0.005) stays for accuracy.
     user_mesh = mesh_opts
+    user_run = {"limiter": limiter} | run_opts
 
     def solve(r, snaps, scale=None):
         sc = _solver.mesh_scale(r) if scale is None else scale
         mesh = {"h_in": 0.005 * sc, "ratio": 1.0 + min(0.3, 0.05 * sc)} | user_mesh
+        atol = user_run.get("atol") or _solver.ATOL_FACTOR * r
+        run = {"pos_tol": NEGATIVITY_WARN, "gamma_atol": atol} | user_run
         return _run_fv(
             model, lambda m: _solver.default_grid(a, r, s_d=s_scale, center=0.0, scale=scale,
                                                   **hints, **m),
             lambda grid: cell_averages(grid, density, sigma_c=model.sigma_c), creep=False,
             g_imposed=g, reinject=True, t_end=t_end, times=times, snapshots=snaps, rtol=r,
-            run_opts=run_opts, mesh_opts=mesh, gamma_floor=0.0, refine=callable(density))[0]
+            run_opts=run, mesh_opts=mesh, gamma_floor=0.0, refine=callable(density))[0]
 
     raw = solve(rtol, snapshots)
     ds = _dataset(raw, model, "startup", attrs, math.nan)

@@ -17,6 +17,8 @@ from .kernels import fv
 from .model import check_finite
 
 DEFAULT_RTOL = 1.0e-5
+#: default absolute tolerance of P, per unit of rtol
+ATOL_FACTOR = 1.0e-4
 # The mesh is tied to the time tolerance: the scheme is second order in h on a
 # *smoothly* graded mesh (ratio - 1 ~ h), so all widths and ratio - 1 scale with
 # sqrt(rtol).  Values at the default tolerance (measured: tau_f within ~5e-4 of
@@ -27,7 +29,7 @@ _H_OUT_AT_DEFAULT = 0.05
 _RATIO_M1_AT_DEFAULT = 0.2
 _H_FAR = 0.5
 # Solver version: bump when the numerics change so the pipeline reruns the runs.
-SOLVER_VERSION = "fv-ros23-1"
+SOLVER_VERSION = "fv-ros23-2"  # 2: limited start-up faces, Gamma atol, positivity guard
 
 _STATUS_TEXT = {
     fv.STATUS_OK: "t_end",
@@ -64,6 +66,20 @@ def check_rtol(rtol):
     if not 1e-12 <= r <= 0.1:
         raise ValueError(f"rtol must be in [1e-12, 0.1], got {rtol!r}")
     return r
+
+
+LIMITERS = {"none": fv.LIMITER_NONE, "vanleer": fv.LIMITER_VANLEER, "koren": fv.LIMITER_KOREN,
+            "minmod": fv.LIMITER_MINMOD}
+
+
+def limiter_code(limiter):
+    """Kernel code of an advective-face limiter name (see :func:`hlcreep.kernels.fv.limited_weights`)."""
+    if limiter is None:
+        return fv.LIMITER_NONE
+    try:
+        return LIMITERS[str(limiter).lower()]
+    except KeyError:
+        raise ValueError(f"limiter must be one of {sorted(LIMITERS)}, got {limiter!r}") from None
 
 
 def decay_length(g, D):
@@ -132,12 +148,20 @@ def output_times(t_end, per_decade=50, t_min=1.0e-2):
 def integrate(P0, grid, alpha, *, creep, g_imposed=0.0, reinject=True, t_end, times,
               snapshot_times=(), rtol=DEFAULT_RTOL, atol=None, h0=0.0, max_steps=1_000_000,
               steady_g=0.0, steady_tol=1.0e-2, steady_slope=1.0e-4, steady_hold=3.0, gamma_floor=1.0e-12,
-              wall_tol=1.0e-10, upwind_pe=0.0, d_extra=0.0, fixed_dt=0.0, theta=None):
+              wall_tol=1.0e-10, upwind_pe=0.0, d_extra=0.0, fixed_dt=0.0, theta=None,
+              limiter="none", gamma_atol=0.0, pos_tol=0.0):
     """Run the kernel on dimensionless inputs; raise RuntimeError on a failed run.
 
     ``theta`` overrides the yield indicator of the grid and ``d_extra`` adds a
     constant diffusion (both only for tests: theta = 0, g = 0 and d_extra > 0 is
     the pure diffusion equation); ``fixed_dt`` > 0 takes constant steps.
+
+    Imposed rate only (ignored in creep): ``limiter`` ("none", "vanleer", "koren",
+    "minmod") limits the advective faces whose central value could make P negative
+    (:func:`hlcreep.kernels.fv.limited_weights`); ``gamma_atol`` is an absolute
+    tolerance of Gamma in the step control (0: relative only); ``pos_tol`` > 0 rejects
+    steps that take P below -pos_tol min(1, max P) (an error names the cause if that
+    drives the step to the floor).
     """
     times = np.asarray(times, dtype=np.float64)
     snapshot_times = np.asarray(sorted(snapshot_times), dtype=np.float64)
@@ -151,14 +175,15 @@ def integrate(P0, grid, alpha, *, creep, g_imposed=0.0, reinject=True, t_end, ti
     stats = np.zeros(8)
     P = np.array(P0, dtype=np.float64, copy=True)
     if atol is None:
-        atol = 1.0e-4 * rtol
+        atol = ATOL_FACTOR * rtol
     t0 = _time.perf_counter()
     status = fv.integrate(
         P, grid.x, grid.h, grid.theta if theta is None else np.asarray(theta, dtype=np.float64),
         float(alpha), int(creep), float(g_imposed), int(reinject),
         float(t_end), all_t, snap_idx, snaps, float(rtol), float(atol), float(h0), int(max_steps),
         float(steady_g), float(steady_tol), float(steady_slope), float(steady_hold), float(gamma_floor), float(wall_tol),
-        float(upwind_pe), float(d_extra), float(fixed_dt), diag, stats)
+        float(upwind_pe), float(d_extra), float(fixed_dt), diag, stats, limiter_code(limiter),
+        float(gamma_atol), float(pos_tol))
     wall = _time.perf_counter() - t0
     t_reached = float(stats[2])
     if status not in _STATUS_TEXT:
@@ -169,6 +194,9 @@ def integrate(P0, grid, alpha, *, creep, g_imposed=0.0, reinject=True, t_end, ti
             fv.STATUS_STEP_UNDERFLOW: (f"time step underflow at t = {t_reached:.4g}: the problem "
                                        "is too stiff or the tolerance too tight for this mesh"),
             fv.STATUS_NONFINITE: f"the solution became non-finite at t = {t_reached:.4g}",
+            fv.STATUS_NEGATIVE: (f"negative density at t = {t_reached:.4g}: steps went below "
+                                 f"-{pos_tol:g} max P down to the step-size floor (time step "
+                                 "underflow); the mesh under-resolves a front, refine h_in/h_min"),
         }
         raise RuntimeError(reasons.get(status, f"kernel failed with status {status}"))
     n_written = int(stats[6])

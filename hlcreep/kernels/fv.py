@@ -21,6 +21,13 @@ discrete invariants.  The nonlocal scalars are linear functionals of P:
 so the Jacobian is ``J = T0 + u1 b^T + u2 c^T``: tridiagonal plus rank 2, with
 ``u1 = alpha Diff P + e0`` and ``u2 = Adv P``.
 
+Imposed rate (start-up) only, with ``limiter`` on: faces whose cell Péclet number
+is too high for the central face to keep P >= 0 take limited weights
+(:func:`limited_weights`, :func:`rhs_limited`); T0 then freezes those weights
+(:func:`build_M_limited`), Gamma gets an absolute tolerance ``gamma_atol`` in the
+step control and steps that dip below ``-pos_tol`` are rejected
+(:func:`step_goes_negative`).  Creep never uses these paths (bit-for-bit unchanged).
+
 Time.  Rosenbrock23 of Shampine & Reichelt (MATLAB ode23s): L-stable, second
 order, one factorisation of ``W = I - d h J`` per step, an embedded third-order
 error estimate and a second-order continuous extension (dense output).  Each
@@ -53,6 +60,7 @@ STATUS_WALL = 3  # mass reached the wall cells: domain too small
 STATUS_MAX_STEPS = 4
 STATUS_STEP_UNDERFLOW = 5
 STATUS_NONFINITE = 6
+STATUS_NEGATIVE = 7  # steps kept going negative down to the step-size floor
 
 # indices into the per-output diagnostics row
 DIAG_GDOT = 0
@@ -109,6 +117,88 @@ def face_weights(g, D, dxc, wm, wp, pe_max, j):
     return wm[j], wp[j]
 
 
+# advective face limiters (imposed rate only; see limited_weights)
+LIMITER_NONE = 0
+LIMITER_VANLEER = 1
+LIMITER_KOREN = 2
+LIMITER_MINMOD = 3
+#: fraction of the diffusive coupling the downwind weight may use up (< 1 keeps a margin)
+PE_MARGIN = 0.5
+
+
+@njit(cache=True, fastmath=_FM, inline="always")
+def limiter_psi(num, den, limiter):
+    """Flux limiter psi(r), r = num / den, capped at 1 (never more downwind than the
+    central face), without data-dependent branches: psi = 0 for r <= 0 or den = 0;
+    van Leer min(1, (r + |r|)/(1 + |r|)), Koren min(1, 2r, (1 + 2r)/3), minmod min(1, r)."""
+    r = num / (den if den != 0.0 else 1.0)
+    r = max(0.0, r if den != 0.0 else 0.0)
+    if limiter == LIMITER_VANLEER:
+        return min(1.0, 2.0 * r / (1.0 + r))
+    if limiter == LIMITER_KOREN:
+        return min(1.0, 2.0 * r, (1.0 + 2.0 * r) / 3.0)
+    return min(1.0, r)  # minmod
+
+
+@njit(cache=True, fastmath=_FM, inline="always")
+def limited_weights(P, g, D, dxc, wm, wp, theta, limiter, j):
+    """Face weights (am, ap) of the positivity-limited advective flux at face j+1/2.
+
+    The face value is written from the upwind cell u toward the downwind cell d
+    (u = j, d = j+1 for g > 0; mirrored for g < 0):
+
+        P_f = P_u + lam (P_d - P_u),
+        lam = max(w_d psi(r), min(w_d, m D / (|g| (x_{j+1} - x_j)))),   m = PE_MARGIN,
+        r = [(P_u - P_uu) / (x_u - x_uu)] / [(P_d - P_u) / (x_d - x_u)],
+
+    with w_d the volume weight of the downwind cell (wp_j for g > 0, wm_j for
+    g < 0; lam = w_d is the volume-weighted central face of :func:`face_weights`)
+    and psi <= 1 a limiter (:func:`limiter_psi`).  So the face is central where
+    the diffusion alone keeps it positive with a margin (cell Péclet number
+    |g| dx / D <= m / w_d, about 1), limited where it cannot, and lam is
+    continuous in D in between (a discontinuous switch cost step rejections).
+    The margin m = 1/2 leaves a net coupling (1 - m) D / dx > 0 to the downwind
+    cell, which pulls round-off-level negative values back up; with m = 1 it is
+    exactly zero and the step guard rejected ~2/3 of the steps (measured).
+    Where P is smooth r = 1 + O(h) and psi = 1 + O(h): the face value is the
+    central one up to O(h^2) (second order); at extrema and jumps (r <= 0) it
+    falls back to upwind plus whatever diffusion allows.  Faces touching a sink
+    cell (|s| > 1) and the wall faces take psi = 0.
+
+    Positivity: in the semi-discrete equation for cell i, the flux difference
+    of the advective parts is g [(1 - lam_{i-1/2}) (P_i - P_{i-1}) + lam_{i+1/2}
+    (P_{i+1} - P_i)]; with 0 <= lam <= 1 each face either has
+    lam <= m D / (|g| dx) (the diffusion outweighs the downwind weight) or
+    lam = w_d psi(r) = (w_d psi(r) / r) x (upwind gradient ratio) with
+    psi(r)/r >= 0, so dP_i/dt = sum_k a_ik (P_k - P_i) - theta_i P_i + source
+    with a_ik >= 0: local-extremum diminishing, P >= 0 under the exact flow.
+    Mass stays exact (flux form); the mean stress is not an invariant here
+    (imposed rate only).
+    """
+    n1 = dxc.shape[0]  # number of faces
+    if g >= 0.0:
+        wd = wp[j]
+        lam_d = min(wd, PE_MARGIN * D / (g * dxc[j])) if g > 0.0 else wd
+        if lam_d >= wd:
+            return wm[j], wp[j]
+        psi = 0.0
+        if j > 0:
+            psi = limiter_psi((P[j] - P[j - 1]) * dxc[j], (P[j + 1] - P[j]) * dxc[j - 1], limiter)
+        psi = 0.0 if theta[j] + theta[j + 1] > 0.0 else psi
+        lam = max(wd * psi, lam_d)
+        return 1.0 - lam, lam
+    wd = wm[j]
+    lam_d = min(wd, PE_MARGIN * D / (-g * dxc[j]))
+    if lam_d >= wd:
+        return wm[j], wp[j]
+    psi = 0.0
+    if j < n1 - 1:
+        psi = limiter_psi((P[j + 1] - P[j + 2]) * dxc[j], (P[j] - P[j + 1]) * dxc[j + 1], limiter)
+    psi = 0.0 if theta[j] + theta[j + 1] > 0.0 else psi
+    lam = max(wd * psi, lam_d)
+    return lam, 1.0 - lam
+
+
 @njit(cache=True, fastmath=_FM)
 def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, out, d_extra=0.0):
     """out = f(P) for given g and Gamma (paper Eq. 1, finite-volume form)."""
@@ -124,6 +214,64 @@ def rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_ma
     if reinject:
         out[i0m] += 0.5 * Gam * ih[i0m]
         out[i0p] += 0.5 * Gam * ih[i0p]
+
+
+@njit(cache=True, fastmath=_FM)
+def rhs_limited(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, limiter, out):
+    """out = f(P) as :func:`rhs`, with the advective face values of :func:`limited_weights`."""
+    n = P.shape[0]
+    D = alpha * Gam
+    for i in range(n):
+        out[i] = -theta[i] * P[i]
+    for j in range(n - 1):
+        am, ap = limited_weights(P, g, D, dxc, wm, wp, theta, limiter, j)
+        F = g * (am * P[j] + ap * P[j + 1]) - D * (P[j + 1] - P[j]) * idx[j]
+        out[j] -= F * ih[j]
+        out[j + 1] += F * ih[j + 1]
+    if reinject:
+        out[i0m] += 0.5 * Gam * ih[i0m]
+        out[i0p] += 0.5 * Gam * ih[i0p]
+
+
+@njit(cache=True, fastmath=_FM)
+def rhs_step(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, out, d_extra,
+             limiter):
+    """The right-hand side used by the time stepper: :func:`rhs`, or :func:`rhs_limited`
+    when a limiter is on (imposed rate; d_extra is a test-only term and must be 0 then)."""
+    if limiter != LIMITER_NONE:
+        rhs_limited(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, limiter, out)
+    else:
+        rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, out, d_extra)
+
+
+@njit(cache=True, fastmath=_FM)
+def step_goes_negative(P, Pn, k1, k2, dt, pos_tol):
+    """True if the step P -> Pn = P + dt k2 dips below -pos_tol min(1, max Pn) anywhere,
+    at the end or inside the step (the dense output
+    Y(th) = P + dt (th (k1 - 2d k2) + th^2 (k2 - k1)) / (1 - 2d), a parabola per cell).
+
+    A safety net for imposed-rate runs: the L-stable Rosenbrock23 is not
+    positivity-preserving (its stability function R(z) = (1 + (1 - 2d) z) /
+    (1 - d z)^2 is negative for z < -1/(1 - 2d) = -2.41), and the width-weighted
+    RMS error norm lets a thin cell carry a local error far above atol.  With
+    the limited faces it rarely fires (measured: 0-3 rejections per run).
+    """
+    pmax = 0.0
+    for i in range(Pn.shape[0]):
+        if Pn[i] > pmax:
+            pmax = Pn[i]
+    floor = -pos_tol * min(1.0, pmax)
+    c = dt / (1.0 - 2.0 * _D)
+    for i in range(Pn.shape[0]):
+        if Pn[i] < floor:
+            return True
+        qa = k2[i] - k1[i]
+        qb = k1[i] - 2.0 * _D * k2[i]
+        if qa > 0.0 and qb < 0.0 and -qb < 2.0 * qa:
+            th = -qb / (2.0 * qa)
+            if P[i] + c * th * (qb + qa * th) < floor:
+                return True
+    return False
 
 
 @njit(cache=True, fastmath=_FM)
@@ -222,6 +370,29 @@ def build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up):
 
 
 @njit(cache=True, fastmath=_FM)
+def build_M_limited(g, D, hd, wm, wp, dxc, ih, idx, theta, limiter, P, lo, di, up):
+    """M = I - hd * T0 as :func:`build_M`, T0 with the limited face weights frozen at P.
+
+    The limited flux is nonlinear in P; T0 is its Picard (frozen-weight)
+    linearisation, tridiagonal.  Rosenbrock23 is a W-method: it keeps order 2
+    with this approximate Jacobian (its error estimate is then less sharp).
+    """
+    n = ih.shape[0]
+    for i in range(n):
+        lo[i] = 0.0
+        up[i] = 0.0
+        di[i] = 1.0 + hd * theta[i]
+    for j in range(n - 1):
+        am, ap = limited_weights(P, g, D, dxc, wm, wp, theta, limiter, j)
+        a = g * am + D * idx[j]
+        c = g * ap - D * idx[j]
+        di[j] += hd * a * ih[j]
+        up[j] += hd * c * ih[j]
+        lo[j + 1] -= hd * a * ih[j + 1]
+        di[j + 1] -= hd * c * ih[j + 1]
+
+
+@njit(cache=True, fastmath=_FM)
 def diagnostics(P, gam_strain, g_imposed, creep, alpha, reinject, x, h, b, c, theta,
                 wm, wp, dxc, ih, idx, i0m, i0p, pe_max, d_extra, work, t, row):
     """Observables of a state: the scalar functionals written to the output."""
@@ -262,7 +433,8 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
               t_end, t_out, snap_idx, snaps,
               rtol, atol, h0, max_steps,
               steady_g, steady_tol, steady_slope, steady_hold,
-              gamma_floor, wall_tol, upwind_pe, d_extra, fixed_dt, diag_out, stats):
+              gamma_floor, wall_tol, upwind_pe, d_extra, fixed_dt, diag_out, stats,
+              limiter=LIMITER_NONE, gamma_atol=0.0, pos_tol=0.0):
     """Integrate the HL equation from t = 0 to t_end (or a stopping rule).
 
     Parameters
@@ -286,6 +458,13 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         upwind values (0 disables; see face_weights).
     stats : float64[8] filled with n_steps, n_rejected, t_reached, err_sum,
         err_max, h_last, n_out_written, t_steady.
+    limiter : imposed rate only: LIMITER_* of the limited advective faces used where the
+        central face is not positive (see limited_weights; 0 disables, creep ignores it).
+    gamma_atol : absolute tolerance of Gamma in the step control (0: Gamma is
+        controlled to rtol relative at any size, as creep needs).
+    pos_tol : > 0 rejects a step whose new state or dense output has
+        min P < -pos_tol min(1, max P) (see step_goes_negative; 0 disables); a run
+        whose steps keep failing it down to the step floor returns STATUS_NEGATIVE.
 
     Returns the status code (STATUS_*).
     """
@@ -293,6 +472,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     n_out = t_out.shape[0]
     # upwind switch at high cell Péclet number: imposed rate only (see face_weights)
     pe_max = 0.0 if creep else upwind_pe
+    lim = LIMITER_NONE if creep else limiter
     # geometry
     dxc = np.empty(n - 1)
     wm = np.empty(n - 1)
@@ -349,7 +529,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
     gam_strain = 0.0
     Gam = dot(b, P)
     g = dot(c, P) if creep else g_imposed
-    rhs(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F0, d_extra)
+    rhs_step(P, g, Gam, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F0, d_extra, lim)
     F0g = g  # d gamma / dt
 
     dt = fixed_dt if fixed_dt > 0.0 else h0
@@ -363,6 +543,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         dt = 0.01 / nrm if nrm > 0.0 else 1e-6
         dt = min(max(dt, 1e-12), 1e-3, t_end)
 
+    neg_step = False
     k_out = 0
     n_steps = 0
     n_rej = 0
@@ -384,7 +565,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             status = STATUS_MAX_STEPS
             break
         if dt < 1e-14 * max(t, 1e-2):
-            status = STATUS_STEP_UNDERFLOW
+            status = STATUS_NEGATIVE if neg_step else STATUS_STEP_UNDERFLOW
             break
         last = False
         if t + dt >= t_end:
@@ -393,7 +574,10 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         hd = _D * dt
         D = alpha * Gam + d_extra
         # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
-        build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up)
+        if lim != LIMITER_NONE:
+            build_M_limited(g, D, hd, wm, wp, dxc, ih, idx, theta, lim, P, lo, di, up)
+        else:
+            build_M(g, D, hd, wm, wp, dxc, ih, idx, theta, pe_max, lo, di, up)
         factor_tridiag(lo, di, up, cp, inv)
         apply_diff(P, idx, ih, u1)
         for i in range(n):
@@ -424,7 +608,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             Y[i] = P[i] + 0.5 * dt * k1[i]
         GamY = dot(b, Y)
         gY = dot(c, Y) if creep else g_imposed
-        rhs(Y, gY, GamY, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F1, d_extra)
+        rhs_step(Y, gY, GamY, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F1, d_extra, lim)
         F1g = gY
         for i in range(n):
             r[i] = F1[i] - k1[i]
@@ -439,7 +623,7 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
         gamn = gam_strain + dt * k2g
         Gamn = dot(b, Pn)
         gn = dot(c, Pn) if creep else g_imposed
-        rhs(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F2, d_extra)
+        rhs_step(Pn, gn, Gamn, alpha, reinject, wm, wp, dxc, ih, idx, theta, i0m, i0p, pe_max, F2, d_extra, lim)
         F2g = gn
 
         # stage 3 (error estimate only)
@@ -455,13 +639,18 @@ def integrate(P, x, h, theta, alpha, creep, g_imposed, reinject,
             sc = atol + rtol * max(abs(P[i]), abs(Pn[i]))
             eP += h[i] * (e / sc) ** 2
         err = np.sqrt(eP / hsum)
-        eG = abs(dot(b, tmp)) / (rtol * max(abs(Gam), abs(Gamn)) + 1e-300)
+        eG = abs(dot(b, tmp)) / (rtol * max(abs(Gam), abs(Gamn)) + gamma_atol + 1e-300)
         if eG > err:
             err = eG
         if creep:
             eg = abs(dot(c, tmp)) / (rtol * max(abs(g), abs(gn)) + 1e-300)
             if eg > err:
                 err = eg
+        neg_step = False
+        if pos_tol > 0.0 and err <= 1.0:
+            neg_step = step_goes_negative(P, Pn, k1, k2, dt, pos_tol)
+            if neg_step:
+                err = 4.0  # reject: shrink the step (fac ~ 0.57) and retry
         if not np.isfinite(err):
             err = 1e10  # treat as a rejected step: shrink and retry
         if fixed_dt > 0.0:
