@@ -239,3 +239,46 @@ def test_netcdf_roundtrip_keeps_units_and_provenance(tmp_path):
         assert key in back.attrs, key
     np.testing.assert_array_equal(back.gdot.values, ds.gdot.values)
     assert not list(tmp_path.glob(".*.part"))
+
+
+# Start-up cases that went negative with central faces (p_min / max P before the limiter):
+# the trailing wiggles of an advected narrow Gaussian while D ~ 0 (-0.29), the jump
+# Gamma/gdot at the re-injection s = 0 (-4e-5), the trailing edge leaving s = -1 (-1.5e-5).
+@pytest.mark.parametrize("alpha, s_d, gdot", [(0.2, 0.02, 0.1), (0.3, 0.05, 1e-2), (0.2, 0.26, 1e-4)])
+def test_startup_stays_nonnegative_at_high_peclet_number(alpha, s_d, gdot):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # the negativity warning would raise
+        ds = hlcreep.startup(alpha, s_d, gdot, estimate_error=False)
+    assert ds.attrs["limiter"] == "vanleer"
+    assert float(ds.p_min.min()) >= -1e-12
+    assert ds.attrs["negativity"] >= -1e-12
+    assert float(np.max(np.abs(ds.mass.values - 1.0))) < 1e-9
+
+
+def test_startup_central_faces_are_still_available_and_go_negative():
+    # the old scheme (central faces, Gamma relative-error control at any size) on the
+    # re-injection case: reproduces the negativity the limiter removes
+    with pytest.warns(RuntimeWarning, match="went negative"):
+        ds = hlcreep.startup(0.3, 0.05, 1e-2, estimate_error=False, limiter="none",
+                             gamma_atol=0.0, pos_tol=0.0)
+    assert ds.attrs["negativity"] < -1e-6
+
+
+def test_negative_steps_fail_with_a_named_cause():
+    # a state the scheme cannot keep >= 0 (here a negative initial cell) must not run on
+    # silently: the positivity guard rejects every step and the run fails naming it
+    from hlcreep.initial import cell_averages, gaussian
+
+    g = solver.default_grid(0.3, 1e-5, s_d=0.2)
+    P0 = cell_averages(g, gaussian(0.2))
+    P0[np.argmin(np.abs(g.x - 0.5))] = -1e-6
+    with pytest.raises(RuntimeError, match="negative density"):
+        solver.integrate(P0, g, 0.3, creep=False, g_imposed=1e-2, t_end=10.0, times=[10.0],
+                         limiter="vanleer", pos_tol=1e-12)
+
+
+def test_limiter_names_are_validated():
+    with pytest.raises(ValueError, match="limiter"):
+        hlcreep.startup(0.3, 0.2, 1e-2, estimate_error=False, limiter="superbee")

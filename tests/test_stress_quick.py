@@ -70,10 +70,9 @@ def test_fast_creep_from_narrow_start_runs():
     assert r["outcome"] == "ok", r
 
 
-@pytest.mark.xfail(strict=True, reason="known: P < 0 in start-up from a narrow Gaussian while D = alpha Gamma ~ 0 "
-                   "(infinite cell Peclet number); measured p_min = -0.65 before, -0.55 after the "
-                   "upwind switch of main 8b5f1be")
 def test_startup_keeps_P_nonnegative():
+    # was a strict xfail: p_min = -0.65 (central faces), -0.55 (upwind switch of main 8b5f1be);
+    # the limited start-up faces keep P >= 0 (and cut the steps from 15668 to ~1800)
     r = S.run_point(dict(protocol="startup", alpha=0.1822, s_d=0.03112, gdot=1.077e-5, kind="repro"),
                     1e-5, accuracy=False)
     assert r["outcome"] == "ok", r
