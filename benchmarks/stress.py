@@ -22,7 +22,7 @@ can hang: every run has a step guard (``max_steps``), and its wall time is
 recorded (``slow`` if above ``SLOW_S``).
 
 Usage: python benchmarks/stress.py [--n 300] [--n-startup 60] [--seed 2018]
-       [--no-accuracy] [--quick]
+       [--no-accuracy] [--quick] [--jobs 2]
 Outputs results/benchmarks/stress.{nc,md}.
 """
 
@@ -254,19 +254,34 @@ def run_point(p, rtol, accuracy=True):
     return rec
 
 
-def run_all(points, rtol=None, accuracy=True, log=print):
+def _run_point_star(args):
+    return run_point(*args)
+
+
+def run_all(points, rtol=None, accuracy=True, log=print, jobs=1):
+    """Run every point (in ``jobs`` worker processes; results in the order of ``points``)."""
     import hlcreep.solver as S
 
     rtol = S.DEFAULT_RTOL if rtol is None else rtol
     recs = []
     t0 = time.perf_counter()
-    for k, p in enumerate(points):
-        r = run_point(p, rtol, accuracy)
+    if jobs > 1:
+        import multiprocessing as mp
+
+        pool = mp.get_context("spawn").Pool(jobs)
+        results = pool.imap(_run_point_star, [(p, rtol, accuracy) for p in points])
+    else:
+        pool = None
+        results = (run_point(p, rtol, accuracy) for p in points)
+    for k, (p, r) in enumerate(zip(points, results)):
         recs.append(r)
         if log and (k % 25 == 0 or r["outcome"] != "ok"):
             par = ", ".join(f"{q}={p[q]:.4g}" for q in ("alpha", "s_d", "dsigma", "gdot") if q in p)
             log(f"[{k + 1}/{len(points)} {time.perf_counter() - t0:.0f}s] {p['protocol']} {par}: "
                 f"{r['outcome']} {r['detail'][:160]}")
+    if pool is not None:
+        pool.close()
+        pool.join()
     return recs
 
 
@@ -403,6 +418,8 @@ def main():
     ap.add_argument("--seed", type=int, default=2018)
     ap.add_argument("--no-accuracy", action="store_true")
     ap.add_argument("--quick", action="store_true", help="30 creep + 10 start-up points, no edges")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes (wall times per run "
+                    "then share the machine)")
     args = ap.parse_args()
     if args.quick:
         args.n, args.n_startup = 30, 10
@@ -410,7 +427,7 @@ def main():
     if not args.quick:
         pts += edge_points()
     t0 = time.perf_counter()
-    recs = run_all(pts, accuracy=not args.no_accuracy)
+    recs = run_all(pts, accuracy=not args.no_accuracy, jobs=args.jobs)
     guard = paper_guard_check()
     wall = time.perf_counter() - t0
     md = summary(recs, guard, args, wall)

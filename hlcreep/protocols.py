@@ -140,7 +140,15 @@ def _creep_initial(grid, density, sigma_ext, sigma_c=1.0):
             break
         s0, s1, m0, P0 = s1, s1 + (target - m1) * (s1 - s0) / (m1 - m0), m1, P
         P, m1 = mean_for(s1)
-    return P, float(np.sum(h * x * P)) * sigma_c
+    mean = float(np.sum(h * x * P))
+    if abs(mean - target) > 1e-9 * max(1.0, abs(target)):
+        i = int(np.argmax(P))
+        raise ValueError(
+            f"the initial density cannot carry the mean stress {sigma_ext:g} on this mesh "
+            f"(best {mean * sigma_c:.6g}): it is narrower than the cells where it sits "
+            f"(h = {h[i] * sigma_c:.3g} at s = {x[i] * sigma_c:.3g}); pass a wider s_d or "
+            "smaller h_in / h_out")
+    return P, mean * sigma_c
 
 
 # ----------------------------------------------------------------------------- datasets
@@ -324,6 +332,18 @@ _ELL_FLOOR = 1.0e-6
 _MAX_REFINEMENTS = 3
 
 
+#: creep runs that went negative are repeated on meshes halved this many times at most
+_MAX_NEGATIVE_REFINEMENTS = 2
+
+
+def _negativity(raw):
+    """min P / max P over a run (0 if never negative): relative, and at most 1e-12 absolute
+    for max P < 1, as the negativity warning of :func:`_dataset` measures it."""
+    p_min = float(np.nanmin(raw.diag[:, fv.DIAG_PMIN])) if raw.diag.shape[0] else 0.0
+    p_max = float(np.nanmax(np.abs(raw.P_final))) if raw.P_final is not None else 1.0
+    return min(0.0, p_min) / min(1.0, p_max) if p_max > 0 else 0.0
+
+
 def _thinnest_layer(raw, alpha, g_imposed):
     """Smallest width of the absorbing layer beyond |s| = 1 over the relevant part of a run.
 
@@ -339,12 +359,16 @@ def _thinnest_layer(raw, alpha, g_imposed):
 
 
 def _run_fv(model, make_grid, P_of_grid, *, creep, g_imposed, reinject, t_end, times, snapshots,
-            rtol, run_opts, mesh_opts, steady_g=0.0, gamma_floor=None, refine=True):
+            rtol, run_opts, mesh_opts, steady_g=0.0, gamma_floor=None, refine=True,
+            keep_negative=False):
     """Run the kernel; refine the mesh near |s| = 1 until the thinnest layer is resolved.
 
     The layer width is only known after the run (it follows Gamma(t)), so a run
     whose layer got thinner than ``_CELLS_PER_LAYER`` cells of width h_min is
     repeated once more on a mesh with a smaller h_min (at most a few times).
+    A creep run that went negative is repeated with every width halved (at most
+    twice), then fails naming the cause unless ``keep_negative`` (the error-estimate
+    companion, whose own positivity nobody sees).
     Returns (raw, grid, refinements).
     """
     opts = dict(run_opts)
@@ -352,6 +376,7 @@ def _run_fv(model, make_grid, P_of_grid, *, creep, g_imposed, reinject, t_end, t
         opts.setdefault("gamma_floor", gamma_floor)
     mesh = dict(mesh_opts)
     refinements = 0
+    negative_refinements = 0
     while True:
         grid = make_grid(mesh)
         raw = _solver.integrate(
@@ -363,9 +388,23 @@ def _run_fv(model, make_grid, P_of_grid, *, creep, g_imposed, reinject, t_end, t
         h_min = float(grid.h.min())
         if (not refine or "h_min" in mesh_opts or h_min <= ell / _CELLS_PER_LAYER
                 or refinements >= _MAX_REFINEMENTS):
+            negativity = _negativity(raw)
+            if creep and negativity < -NEGATIVITY_WARN:
+                # Creep keeps central (stress-conserving) faces; a fast front on a
+                # coarse interior makes them oscillate.  Halving every width removes it
+                # (measured: alpha 0.05, s_d 0.02, dsigma 1.5: -7.9e-3 -> 0, faster).
+                if negative_refinements >= _MAX_NEGATIVE_REFINEMENTS and not keep_negative:
+                    raise RuntimeError(
+                        f"negative density in creep (min P / max P = {negativity:.2e}) after "
+                        f"{negative_refinements} mesh refinements: a front is under-resolved; "
+                        "pass a smaller mesh_scale (or h_in / h_out)")
+                if negative_refinements < _MAX_NEGATIVE_REFINEMENTS:
+                    mesh["refine"] = 0.5 * mesh.get("refine", 1.0)
+                    negative_refinements += 1
+                    continue
             raw.ell_min = ell
-            raw.refinements = refinements
-            return raw, grid, refinements
+            raw.refinements = refinements + negative_refinements
+            return raw, grid, refinements + negative_refinements
         mesh["h_min"] = ell / (1.5 * _CELLS_PER_LAYER)
         refinements += 1
 
@@ -442,7 +481,8 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
             P_of_grid, creep=True, g_imposed=0.0, reinject=True, t_end=t_end, times=times,
             snapshots=snaps, rtol=r, run_opts=run_opts, mesh_opts=mesh_opts,
             steady_g=g_steady if stop_on_steady else 0.0,
-            gamma_floor=None if stop_on_arrest else 0.0, refine=callable(density))[0]
+            gamma_floor=None if stop_on_arrest else 0.0, refine=callable(density),
+            keep_negative=coarsen != 1.0)[0]
 
     raw = solve(rtol, snapshots, scale)
     if not callable(density):

@@ -96,7 +96,7 @@ def mesh_scale(rtol):
 
 def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=None,
                  h_min=None, ratio=None, h_in=None, h_out=None, h_zero=None, near=None,
-                 h_far=None, scale=None, coarsen=1.0):
+                 h_far=None, scale=None, coarsen=1.0, refine=1.0):
     """Mesh and domain chosen from the tolerance and the parameters (dimensionless).
 
     * widths and ratio - 1 scale like sqrt(rtol / DEFAULT_RTOL) (second order in h);
@@ -111,7 +111,8 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
     (h_in, h_out, and h_min unless given) and ratio - 1, after the caps that
     resolve the initial Gaussian and the tail: the error-estimate companion uses
     it, since a coarser *scale* alone leaves the capped widths unchanged and
-    hides their error from the difference of the two runs.
+    hides their error from the difference of the two runs.  ``refine`` multiplies
+    the same way (creep runs that went negative are repeated with refine = 1/2).
     """
     if scale is None:
         scale = mesh_scale(rtol)
@@ -131,6 +132,7 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
         ratio = 1.0 + min(0.3, _RATIO_M1_AT_DEFAULT * scale)
     if h_far is None:
         h_far = max(_H_FAR, h_out)
+    coarsen = coarsen * refine
     if coarsen != 1.0:
         h_in, h_out = coarsen * h_in, coarsen * h_out
         if not h_min_given:
