@@ -294,3 +294,24 @@ def test_negative_steps_fail_with_a_named_cause():
 def test_limiter_names_are_validated():
     with pytest.raises(ValueError, match="limiter"):
         hlcreep.startup(0.3, 0.2, 1e-2, estimate_error=False, limiter="superbee")
+
+
+def test_creep_that_goes_negative_is_repeated_on_a_finer_mesh():
+    """Stress edge: a fast front from a narrow Gaussian at small alpha made the central
+    creep faces go to min P / max P = -7.9e-3 on the default interior; the run is
+    repeated with halved widths and ends positive, stress-conserving, without a warning."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        ds = hlcreep.creep(0.05, 0.02, dsigma=1.5, t_end=20.0, estimate_error=False)
+    assert ds.attrs["mesh_refinements"] >= 1
+    assert ds.attrs["negativity"] >= -1e-12
+    assert float(np.max(np.abs(ds.sigma.values - ds.attrs["sigma_ext"]))) < 1e-9
+
+
+def test_initial_gaussian_narrower_than_its_cells_is_refused():
+    # s_d = 0.001 centred at 1.22, inside a 0.04-wide cell beyond sigma_c: no shift of
+    # the cell averages reaches the imposed mean (it ran 5e-3 off before)
+    with pytest.raises(ValueError, match="cannot carry the mean stress"):
+        hlcreep.creep(0.3, 0.001, dsigma=1.0, t_end=1.0)
