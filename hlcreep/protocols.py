@@ -179,10 +179,9 @@ def _dataset(raw, model, protocol, attrs, wall_time, extra=None):
     is built in one go, since every later ``ds[name] = ...`` re-aligns it.
     """
     m = model
-    p_min = np.nanmin(raw.diag[:, fv.DIAG_PMIN]) if raw.diag.shape[0] else 0.0
-    p_max = np.nanmax(np.abs(raw.P_final)) if raw.P_final is not None else 1.0
-    negativity = min(0.0, float(p_min)) / p_max
-    if p_min < -NEGATIVITY_WARN * min(1.0, p_max):  # relative, and at most 1e-12 absolute
+    p_min, p_max = _density_extremes(raw)
+    negativity = min(0.0, p_min) / p_max
+    if _negativity(raw) < -NEGATIVITY_WARN:  # relative, and at most 1e-12 absolute
         warnings.warn(
             f"{protocol} run: the density went negative (min P / max P = {negativity:.2e}); "
             "a front is under-resolved; refine the mesh (smaller rtol or h_in/h_min)",
@@ -336,11 +335,18 @@ _MAX_REFINEMENTS = 3
 _MAX_NEGATIVE_REFINEMENTS = 2
 
 
-def _negativity(raw):
-    """min P / max P over a run (0 if never negative): relative, and at most 1e-12 absolute
-    for max P < 1, as the negativity warning of :func:`_dataset` measures it."""
+def _density_extremes(raw):
+    """(min P over the outputs, max |P| of the final state) of a run."""
     p_min = float(np.nanmin(raw.diag[:, fv.DIAG_PMIN])) if raw.diag.shape[0] else 0.0
     p_max = float(np.nanmax(np.abs(raw.P_final))) if raw.P_final is not None else 1.0
+    return p_min, p_max
+
+
+def _negativity(raw):
+    """min P / min(1, max P) over a run (0 if never negative): relative, and at most
+    1e-12 absolute for max P < 1 -- what the negativity warning and the creep
+    refinement compare with -NEGATIVITY_WARN."""
+    p_min, p_max = _density_extremes(raw)
     return min(0.0, p_min) / min(1.0, p_max) if p_max > 0 else 0.0
 
 

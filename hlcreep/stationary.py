@@ -39,7 +39,7 @@ ds`` with the manifestly positive odd part ``P(s) - P(-s) = (1 - e^{-lam s})
 [A e^{-lam (1-s)} + b (1 - e^{-lam (1-s)})]`` (0 < s < 1), which stays accurate
 when P is almost even.  The only equation left is the normalisation: since P is linear in
 Gamma, ``Gamma * m(g, alpha Gamma) = 1`` with m the mass at unit Gamma.  It is
-solved for ``log Gamma`` with ``brentq``.  All region integrals are written with
+solved for ``log Gamma`` by a compiled Illinois root find (:mod:`hlcreep.kernels.stationary`).  All region integrals are written with
 positive, cancellation-free special functions (series for small arguments).
 
 Dynamic yield stress (g -> 0, 0 < alpha < 1/2)
@@ -110,27 +110,9 @@ __all__ = [
 # --------------------------------------------------------------------------
 _NSER = 30
 _FACT = [math.factorial(k) for k in range(_NSER + 3)]
-
-
-def _psi(z):
-    """(1 - exp(-z)) / z, psi(0) = 1."""
-    if z == 0.0:
-        return 1.0
-    return -math.expm1(-z) / z
-
-
-def _chi(z):
-    """(z - 1 + exp(-z)) / z^2 = int_0^1 t psi(z t) dt,  chi(0) = 1/2."""
-    if z < 1.0:
-        return sum((-z) ** k / _FACT[k + 2] for k in range(_NSER))
-    return (z - 1.0 + math.exp(-z)) / (z * z)
-
-
-def _I1(z):
-    """int_0^1 t exp(-z t) dt,  I1(0) = 1/2."""
-    if z < 1.0:
-        return sum((-z) ** k / (_FACT[k] * (k + 2)) for k in range(_NSER))
-    return (1.0 - math.exp(-z) * (1.0 + z)) / (z * z)
+# psi, chi, I1, T1, T2 are the compiled scalar functions (one implementation for the
+# Python paths here and the compiled root finds)
+_psi, _chi, _I1, _T1, _T2 = _nb._psi, _nb._chi, _nb._I1, _nb._T1, _nb._T2
 
 
 def _K1(z):
@@ -151,28 +133,6 @@ def _M(z):
             for k in range(1, _NSER)
         )
     return (0.5 - _chi(z)) / z
-
-
-_T1C = [(-1.0) ** k * (1.0 / _FACT[k + 2] - 0.5 / _FACT[k]) for k in range(1, _NSER + 1)]
-_FACT += [math.factorial(k) for k in range(_NSER + 3, _NSER + 5)]
-_T2C = [
-    (-1.0) ** k * (0.5 / _FACT[k] - 1.0 / (_FACT[k] * (k + 2)) - 1.0 / _FACT[k + 2])
-    for k in range(2, _NSER + 2)
-]
-
-
-def _T1(z):
-    """int_0^1 s (1 - e^{-z s}) e^{-z (1-s)} ds / z = (chi(z) - e^{-z}/2)/z,  T1(0) = 1/3."""
-    if z < 2.0:
-        return sum(c * z**j for j, c in enumerate(_T1C))
-    return (_chi(z) - 0.5 * math.exp(-z)) / z
-
-
-def _T2(z):
-    """int_0^1 s (1 - e^{-z s}) (1 - e^{-z (1-s)}) ds / z^2,  T2(0) = 1/12."""
-    if z < 2.0:
-        return sum(c * z**j for j, c in enumerate(_T2C))
-    return (0.5 - _I1(z) - _chi(z) + 0.5 * math.exp(-z)) / (z * z)
 
 
 def _psi_arr(z):
@@ -307,41 +267,17 @@ def _moments(c):
     )
 
 
-def _mass(c):
-    m = _moments(c)
-    return m["m_L"] + m["m_Li"] + m["m_Ri"] + m["m_R"]
-
-
 def _solve_gamma(a, g, hint=None):
     """Gamma(g) from the normalisation Gamma * m(g, a Gamma) = 1.
 
     ``hint`` (a nearby Gamma, e.g. from the previous step of an outer root find)
-    narrows the bracket to a factor e^(+-1/2) around it when it brackets the root.
+    narrows the bracket to a factor e^(+-1/2) around it when it brackets the root
+    (compiled: :func:`hlcreep.kernels.stationary.gamma_of_rate`).
     """
-
-    def f(y):  # log(Gamma m(g, a Gamma)), compiled: this is the hot loop of every root find
-        return _nb.log_normalisation(y, a, g)
-
-    if hint is not None and hint > 0.0:
-        lo, hi = math.log(hint) - 0.5, min(0.0, math.log(hint) + 0.5)
-        if lo < hi:
-            flo, fhi = f(lo), f(hi)
-            if flo < 0.0 < fhi:
-                return math.exp(brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps,
-                                       maxiter=500))
-    hi = 0.0  # Gamma = 1: mass >= Gamma_out = 1, f >= 0
-    lo = math.log(1e-3 * min(g, 1.0))
-    flo = f(lo)
-    while flo >= 0.0:
-        lo -= 7.0
-        flo = f(lo)
-        if lo < -700:
-            raise RuntimeError("could not bracket Gamma")
-    fhi = f(hi)
-    if fhi <= 0.0:  # cannot happen analytically; guard
-        return 1.0
-    y = brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=500)
-    return math.exp(y)
+    G = _nb.gamma_of_rate(a, g, hint if hint is not None and hint > 0.0 else 0.0)
+    if not math.isfinite(G):
+        raise RuntimeError("could not bracket Gamma")
+    return float(G)
 
 
 def _solve_nd(a, g, hint=None):

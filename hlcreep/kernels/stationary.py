@@ -5,9 +5,10 @@ is piecewise exponential; its mass and its first moment inside |s| < 1 need
 cancellation-free special functions of z = g / D >= 0.  Root finds for
 Gamma(g) and for the inverse flow curve evaluate them a few hundred times per
 call, which in pure Python costs milliseconds; here each evaluation costs
-about a microsecond.  The formulas are those of :mod:`hlcreep.stationary`
-(``_chi``, ``_I1``, ``_K1``, ``_T1``, ``_T2``, ``_coeffs``, ``_moments``), whose
-tests pin them against the density integrated numerically.
+about a microsecond.  The special functions here are the only implementation
+(:mod:`hlcreep.stationary` imports them); ``mass_and_inner_moment`` is the
+compiled form of its ``_coeffs``/``_moments``, whose tests pin them against the
+density integrated numerically.
 """
 
 import math
@@ -127,6 +128,21 @@ def stress_of(a, g, Gamma):
 
 
 @njit(cache=True)
+def _illinois_update(lo, hi, flo, fhi, y, fy, side):
+    """One bracket update of the Illinois method (regula falsi for an increasing
+    residual, flo < 0 < fhi): y replaces the end of its sign; when the same end is
+    replaced twice running, the other end's residual is halved so that it moves too.
+    Returns (lo, hi, flo, fhi, side) with side -1 (lo moved) or +1 (hi moved)."""
+    if fy < 0.0:
+        if side == -1:
+            fhi *= 0.5
+        return y, hi, fy, fhi, -1
+    if side == 1:
+        flo *= 0.5
+    return lo, y, flo, fy, 1
+
+
+@njit(cache=True)
 def _gamma_residual_bracket(a, g, hint):
     """A bracket [lo, hi] of log Gamma with residual signs (-, +), as in
     ``hlcreep.stationary._solve_gamma``: e^(+-1/2) around ``hint`` when that
@@ -166,16 +182,7 @@ def gamma_of_rate(a, g, hint):
         fy = log_normalisation(y, a, g)
         if fy == 0.0:
             break
-        if fy < 0.0:
-            lo, flo = y, fy
-            if side == -1:
-                fhi *= 0.5
-            side = -1
-        else:
-            hi, fhi = y, fy
-            if side == 1:
-                flo *= 0.5
-            side = 1
+        lo, hi, flo, fhi, side = _illinois_update(lo, hi, flo, fhi, y, fy, side)
         if hi - lo < 1e-15 * max(1.0, abs(y)):
             break
     return math.exp(y)
@@ -216,16 +223,7 @@ def rate_of_stress(a, s):
         fy = stress_of(a, g, G) - s
         if fy == 0.0:
             break
-        if fy < 0.0:
-            lo, flo = y, fy
-            if side == -1:
-                fhi *= 0.5
-            side = -1
-        else:
-            hi, fhi = y, fy
-            if side == 1:
-                flo *= 0.5
-            side = 1
+        lo, hi, flo, fhi, side = _illinois_update(lo, hi, flo, fhi, y, fy, side)
         if hi - lo < 1e-13 * max(1.0, abs(y)):
             break
     return math.exp(y), 0
