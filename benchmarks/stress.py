@@ -288,13 +288,13 @@ def run_all(points, rtol=None, accuracy=True, log=print, jobs=1):
 def paper_guard_check(log=print):
     """The explicit scheme refuses dt > ds^2/(2 D0) and accepts dt just below, at several
     (alpha, s_d, sigma_ext, N); and the mid-run guard stops exactly when D(t) exceeds it."""
-    from hlcreep.initial import gaussian
+    from hlcreep.initial import Gaussian
     from hlcreep.paper_scheme import PaperSchemeError, paper_grid, run_paper_scheme
 
     rows = []
     for alpha, s_d, sig, N in ((0.3, 0.28, 0.42, 512), (0.1, 0.3, 0.5, 1024), (0.45, 1.0, 1.2, 256),
                                (0.49, 0.2, 0.3, 2048), (0.2, 0.5, 0.0, 8192)):
-        dens = gaussian(s_d)
+        dens = Gaussian(s_d).density
         P0 = (lambda s, dens=dens, sig=sig: dens(s - sig))
         s, ds_, theta, _ = paper_grid(N, 5.0, 2 * 10.0 / N, N / 20.0, 1.0)
         P = P0(s)
@@ -318,7 +318,7 @@ def paper_guard_check(log=print):
             f"1-1e-9: {res['below']}, 1+1e-9: {res['above']} -> {'OK' if ok else 'WRONG'}")
     # mid-run: a fluidising creep run whose D grows past the limit of the chosen dt
     alpha, s_d, sig, N = 0.3, 0.28, 0.42, 1024
-    dens = gaussian(s_d)
+    dens = Gaussian(s_d).density
     P0 = (lambda s: dens(s - sig))
     s, ds_, theta, _ = paper_grid(N, 5.0, 2 * 10.0 / N, N / 20.0, 1.0)
     P = P0(s)

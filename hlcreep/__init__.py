@@ -21,10 +21,24 @@ _LAZY = {
     "stationary_state": "hlcreep.stationary",
     "stationary_density": "hlcreep.stationary",
     "gdot_of_sigma": "hlcreep.stationary",
-    # protocols (time-dependent solutions)
+    # loading programs: any history from any initial state
+    "run": "hlcreep.runner",
+    "Gaussian": "hlcreep.initial",
+    "Stationary": "hlcreep.initial",
+    "Density": "hlcreep.initial",
+    "Stress": "hlcreep.program",
+    "Rate": "hlcreep.program",
+    "Rest": "hlcreep.program",
+    "OscillatoryStrain": "hlcreep.program",
+    "OscillatoryStress": "hlcreep.program",
+    # protocols (presets of loading programs)
     "creep": "hlcreep.protocols",
     "startup": "hlcreep.protocols",
     "first_activation": "hlcreep.protocols",
+    "relaxation": "hlcreep.protocols",
+    "recovery": "hlcreep.protocols",
+    "aged_creep": "hlcreep.protocols",
+    "oscillatory": "hlcreep.protocols",
     # analysis
     "features": "hlcreep.analysis",
     "fit_beta": "hlcreep.analysis",
@@ -33,6 +47,7 @@ _LAZY = {
     "fit_overshoot": "hlcreep.analysis",
     "first_activation_features": "hlcreep.analysis",
     "lambda_mapping": "hlcreep.analysis",
+    "cycle_moduli": "hlcreep.analysis.oscillation",
     # results I/O
     "write_netcdf": "hlcreep.results",
     "open_results": "hlcreep.results",

@@ -121,6 +121,19 @@ class Grid:
                    near=float(near) if near is not None else float(L - 1.0),
                    h_far=float(h_far) if near is not None else float(h_out))
 
+    @classmethod
+    def from_faces(cls, faces):
+        """The mesh with these faces (a stored run's mesh, to continue it exactly)."""
+        f = np.asarray(faces, dtype=np.float64)
+        if f.ndim != 1 or f.size < 3 or not np.all(np.diff(f) > 0):
+            raise ValueError("faces must be a strictly increasing array of at least 3 values")
+        h = np.diff(f)
+        L = float(max(-f[0], f[-1]))
+        ratios = h[1:] / h[:-1]
+        return cls(faces=f, L=L, h_min=float(h.min()), ratio=float(np.max(np.maximum(ratios, 1 / ratios))),
+                   h_in=float(h[np.abs(0.5 * (f[1:] + f[:-1])) < 1.0].max(initial=h.min())),
+                   h_out=float(h.max()), h_zero=float("nan"), near=L - 1.0, h_far=float(h.max()))
+
     def cell_average(self, density):
         """Cell averages of a density given as a callable P(s) (Gauss-Legendre, 4 points per cell)."""
         nodes, weights = _GAUSS4

@@ -254,3 +254,48 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
             f"(dt={dt:.6g}, ds={ds:.6g})",
             status, t_reached, res)
     return res
+
+
+PAPER_OPTIONS = ("N", "dt", "L", "xi1", "xi2")
+
+PAPER_METHOD = ("explicit Euler, uniform periodic grid, central differences, tanh theta, "
+                "normalised Gaussian delta (paper supplement)")
+
+
+def paper_dataset(model, density, protocol, *, gdot=None, shift=0.0, t_end, times, attrs,
+                  options, wall0):
+    """Run the paper's scheme for a creep (density shifted by ``shift``, user units) or a
+    start-up (imposed ``gdot``, kernel units) and return it as a Dataset like the
+    default solver's (user units, CF attributes)."""
+    import xarray as xr
+
+    from .results import annotate
+
+    unknown = set(options) - set(PAPER_OPTIONS)
+    if unknown:
+        raise ValueError(f"unknown option(s) for scheme='paper': {sorted(unknown)}; "
+                         f"allowed: {sorted(PAPER_OPTIONS)}")
+    m = model
+
+    def P0(s):  # dimensionless stress -> density in the same units
+        return density(s * m.sigma_c - shift) * m.sigma_c
+
+    r = run_paper_scheme(m.alpha_reduced, P0, protocol=protocol, gdot=gdot,
+                         t_end=t_end / m.tau, times=np.asarray(times) / m.tau, **options)
+    ds = xr.Dataset(
+        {"gdot": ("t", np.asarray(r["gdot"]) * m.rate_unit),
+         "gamma": ("t", np.asarray(r["gamma"]) * m.strain_unit),
+         "Gamma": ("t", np.asarray(r["Gamma"]) / m.tau),
+         "D": ("t", np.asarray(r["D"]) * m.sigma_c**2 / m.tau),
+         "sigma": ("t", np.asarray(r["sigma"]) * m.sigma_c),
+         "mass": ("t", np.asarray(r["mass"]))},
+        coords={"t": np.asarray(r["t"]) * m.tau})
+    ds.attrs.update(m.attrs())
+    ds.attrs.update(attrs)
+    ds.attrs.update(
+        protocol=protocol, scheme="paper", method=PAPER_METHOD,
+        N=int(r["N"]), dt=float(r["dt"]) * m.tau, L=float(r["L"]) * m.sigma_c,
+        xi1=float(r["xi1"]) * m.sigma_c, xi2=float(r["xi2"]) / m.sigma_c,
+        n_steps=int(r["n_steps"]), stop_reason="t_end", t_stop=t_end,
+        kernel_time=float(r["wall_time"]), wall_time=time.perf_counter() - wall0)
+    return annotate(ds)

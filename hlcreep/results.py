@@ -38,6 +38,15 @@ VARIABLES = {
     "P": ("1/sigma_c", "probability density of local stress (cell average)"),
     "s": ("sigma_c", "local stress (cell centre)"),
     "t_snap": ("tau", "snapshot time"),
+    "stage": ("1", "index of the program stage the output belongs to"),
+    "P_final": ("1/sigma_c", "probability density of local stress at the end of the run (cell "
+                "average; with s_face the state a run continues from)"),
+    "s_face": ("sigma_c", "cell faces of the final state's mesh"),
+    "gdot_companion": ("1/tau", "strain rate of the companion run (error estimate)"),
+    "gdot_err_est": ("1/tau", "estimated absolute error of gdot: |gdot - gdot_companion| / 3"),
+    "dlngdot_dlnt_companion": ("1", "d ln gdot / d ln t of the companion run (error estimate)"),
+    "sigma_companion": ("sigma_c", "stress of the companion run (error estimate)"),
+    "sigma_err_est": ("sigma_c", "estimated absolute error of sigma: |sigma - sigma_companion| / 3"),
 }
 
 

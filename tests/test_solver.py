@@ -1,4 +1,4 @@
-"""Correctness of the default finite-volume Rosenbrock23 solver (issue 2)."""
+"""Correctness of the default finite-volume Rosenbrock23 solver."""
 
 import math
 
@@ -8,7 +8,8 @@ import pytest
 import hlcreep
 from hlcreep import solver
 from hlcreep.grid import Grid
-from hlcreep.kernels import fv
+from hlcreep.initial import Gaussian
+from hlcreep.solver import KernelStage, StageOutputs
 
 
 # ----------------------------------------------------------------------------- invariants
@@ -45,9 +46,10 @@ def _diffusion_error(n_scale, fixed_dt=0.0, rtol=1e-9):
                        h_out=0.04 / n_scale)
     gauss = lambda s, var: np.exp(-0.5 * (s - 0.3) ** 2 / var) / np.sqrt(2 * np.pi * var)
     P0 = grid.cell_average(lambda s: gauss(s, s0**2))
-    raw = solver.integrate(P0, grid, 0.3, creep=False, g_imposed=0.0, reinject=False,
-                           t_end=t_end, times=[t_end], rtol=rtol, d_extra=D, fixed_dt=fixed_dt,
-                           theta=np.zeros(grid.n_cells), gamma_floor=0.0, wall_tol=1.0)
+    raw = solver.integrate(P0, grid, 0.3, [KernelStage("rate", 0.0, t_end)],
+                           [StageOutputs([t_end], [False])], reinject=False, rtol=rtol, d_extra=D,
+                           fixed_dt=fixed_dt, theta=np.zeros(grid.n_cells), gamma_floor=0.0,
+                           wall_tol=1.0)
     exact = grid.cell_average(lambda s: gauss(s, s0**2 + 2 * D * t_end))
     return np.sqrt(np.sum(grid.h * (raw.P_final - exact) ** 2)), raw
 
@@ -71,16 +73,13 @@ def test_pure_diffusion_second_order_in_time():
 def test_creep_second_order_in_time_fixed_steps():
     # the full nonlinear creep problem on one mesh, constant steps against a tiny-step reference
     grid = solver.default_grid(0.3, 1e-5, s_d=0.28, center=0.42, g_max=0.2)
-    from hlcreep.protocols import _creep_initial
-    from hlcreep.initial import gaussian
-
     sig = hlcreep.yield_stress(0.3) + 0.2
-    P0, _ = _creep_initial(grid, gaussian(0.28), sig)
+    P0 = Gaussian(0.28, sig).cell_averages(grid)
 
     def g_at(dt):
-        raw = solver.integrate(P0, grid, 0.3, creep=True, t_end=4.0, times=[4.0], rtol=1.0,
-                               fixed_dt=dt)
-        return raw.diag[0, fv.DIAG_GDOT]
+        raw = solver.integrate(P0, grid, 0.3, [KernelStage("stress", sig, 4.0)],
+                               [StageOutputs([4.0], [False])], rtol=1.0, fixed_dt=dt)
+        return raw.column("gdot")[0]
 
     ref = g_at(0.4 / 64)
     errs = np.array([abs(g_at(dt) - ref) for dt in (0.4, 0.2, 0.1)])
@@ -281,14 +280,13 @@ def test_startup_central_faces_are_still_available_and_go_negative():
 def test_negative_steps_fail_with_a_named_cause():
     # a state the scheme cannot keep >= 0 (here a negative initial cell) must not run on
     # silently: the positivity guard rejects every step and the run fails naming it
-    from hlcreep.initial import cell_averages, gaussian
-
     g = solver.default_grid(0.3, 1e-5, s_d=0.2)
-    P0 = cell_averages(g, gaussian(0.2))
+    P0 = Gaussian(0.2).cell_averages(g)
     P0[np.argmin(np.abs(g.x - 0.5))] = -1e-6
     with pytest.raises(RuntimeError, match="negative density"):
-        solver.integrate(P0, g, 0.3, creep=False, g_imposed=1e-2, t_end=10.0, times=[10.0],
-                         limiter="vanleer", pos_tol=1e-12)
+        solver.integrate(P0, g, 0.3, [KernelStage("rate", 1e-2, 10.0, limiter="vanleer",
+                                                  pos_tol=1e-12)],
+                         [StageOutputs([10.0], [False])])
 
 
 def test_limiter_names_are_validated():

@@ -1,0 +1,100 @@
+"""Oscillatory shear: moduli per cycle, higher harmonics, and the energy balance.
+
+For an oscillation of angular frequency omega, write the strain and stress of
+one cycle through their complex first-harmonic amplitudes,
+gamma(t) = Im(g1 e^{i omega t}) + ..., sigma(t) = Im(s1 e^{i omega t}) + ...,
+with (x sampled uniformly at N points per cycle, theta_j = 2 pi j / N)
+
+    Re x1 = (2/N) sum_j x_j sin theta_j,     Im x1 = (2/N) sum_j x_j cos theta_j,
+
+the trapezoidal rule, exact for a periodic signal band-limited below N/2.  Then
+G* = G' + i G'' = s1 / g1.  A strain that drifts over a cycle (stress control
+with creep flow, or a transient) is detrended by the straight line through the
+cycle's end values before its harmonics are taken.  I3/I1 = |x3| / |x1| of the
+response (the stress under strain control, the strain under stress control)
+measures the nonlinearity (LAOS).
+
+Energy balance (from the second moment of paper Eq. 1): with the stored
+elastic energy E = <s^2> / (2 G0) and K = int_{|s|>sigma_c} (s^2 - 2 alpha) P ds,
+
+    sigma gdot = dE/dt + K / (2 G0 tau),
+
+so over any interval the work int sigma dgamma equals the change of E plus the
+dissipated energy int K / (2 G0 tau) dt; over a periodic cycle dE = 0.
+"""
+
+import math
+
+import numpy as np
+import xarray as xr
+
+
+def _harmonic(x, n):
+    N = x.size
+    th = 2.0 * np.pi * np.arange(N) / N
+    return (2.0 / N) * (np.sum(x * np.sin(n * th)) + 1j * np.sum(x * np.cos(n * th)))
+
+
+def cycle_moduli(ds, *, control, omega, stage=None):
+    """G', G'', |G*|, I3/I1, work and dissipation of every complete cycle.
+
+    ``ds``: a run whose oscillatory stage (``stage``, default the last) has outputs
+    uniform in time with an integer number per cycle (the default of
+    :func:`hlcreep.run`); ``control``: "strain" or "stress"; ``omega`` in 1/tau
+    units of the run.  Returns a Dataset over ``cycle``.
+    """
+    if control not in ("strain", "stress"):
+        raise ValueError(f"control must be 'strain' or 'stress', got {control!r}")
+    k = int(ds.stage.max()) if stage is None else int(stage)
+    on = (ds.stage == k).values
+    t0 = float(np.asarray(ds.attrs["stage_start_times"]).ravel()[k])
+    t = ds.t.values[on] - t0
+    period = 2.0 * math.pi / float(omega)
+    if t.size < 3:
+        raise ValueError("the oscillatory stage has fewer than 3 outputs")
+    dt = float(np.median(np.diff(t)))
+    ppc = int(round(period / dt))
+    if ppc < 8 or abs(ppc * dt - period) > 1e-6 * period:
+        raise ValueError("the oscillatory stage's outputs are not uniform with an integer number "
+                         "per cycle (>= 8); run it with its default output times")
+    n_cycles = (t.size - 1) // ppc
+    sig = ds.sigma.values[on]
+    gam = ds.gamma.values[on]
+    gd = ds.gdot.values[on]
+    K = ds.K.values[on]
+    s2 = ds.s2.values[on]
+    G0 = float(ds.attrs.get("G0", 1.0))
+    tau = float(ds.attrs.get("tau", 1.0))
+    cols = {name: np.full(n_cycles, np.nan) for name in
+            ("G_storage", "G_loss", "G_abs", "I3_I1", "work", "dissipated", "elastic_change")}
+    for n in range(n_cycles):
+        a, b = n * ppc, (n + 1) * ppc
+        g = gam[a:b + 1]
+        g = g - g[0] - (g[-1] - g[0]) * np.arange(ppc + 1) / ppc  # detrend over the cycle
+        s = sig[a:b + 1] - np.mean(sig[a:b])
+        s1, g1 = _harmonic(s[:-1], 1), _harmonic(g[:-1], 1)
+        G = s1 / g1
+        resp = s if control == "strain" else g
+        r1, r3 = _harmonic(resp[:-1], 1), _harmonic(resp[:-1], 3)
+        cols["G_storage"][n] = G.real
+        cols["G_loss"][n] = G.imag
+        cols["G_abs"][n] = abs(G)
+        cols["I3_I1"][n] = abs(r3) / abs(r1)
+        tt = t[a:b + 1]
+        cols["work"][n] = np.trapezoid(sig[a:b + 1] * gd[a:b + 1], tt)
+        cols["dissipated"][n] = np.trapezoid(K[a:b + 1], tt) / (2.0 * G0 * tau)
+        cols["elastic_change"][n] = (s2[b] - s2[a]) / (2.0 * G0)
+    meta = {
+        "G_storage": ("sigma_c", "storage modulus G' of the cycle (first harmonic)"),
+        "G_loss": ("sigma_c", "loss modulus G'' of the cycle (first harmonic)"),
+        "G_abs": ("sigma_c", "magnitude of the complex modulus |G*| of the cycle"),
+        "I3_I1": ("1", "third- to first-harmonic amplitude ratio of the response"),
+        "work": ("sigma_c", "work per unit volume over the cycle, int sigma dgamma"),
+        "dissipated": ("sigma_c", "dissipated energy over the cycle, int K / (2 G0 tau) dt"),
+        "elastic_change": ("sigma_c", "change of the stored elastic energy <s^2>/(2 G0) over the cycle"),
+    }
+    out = xr.Dataset({name: ("cycle", v, {"units": meta[name][0], "long_name": meta[name][1]})
+                      for name, v in cols.items()},
+                     coords={"cycle": ("cycle", np.arange(n_cycles),
+                                       {"units": "1", "long_name": "cycle index"})})
+    return out

@@ -1,0 +1,428 @@
+"""The time loop over a loading program (numba): stages, forcing, events, outputs.
+
+A program is a sequence of stages.  Each stage has a control mode and a
+forcing evaluated in the stage's own time t' = t - t_start:
+
+    value(t') = offset + amplitude sin(omega t' + phase),
+
+the imposed stress sigma(t') under stress control (MODE_STRESS) or the
+imposed rate under rate control (MODE_RATE).  Under stress control the rate
+follows from the stress balance (first moment of paper Eq. 1; G0 = tau = 1)
+
+    gdot = sigma'(t) + int_{|s|>1} s P ds,
+
+and a stress that differs from the current mean at the start of a stage is an
+instantaneous elastic step: P shifts rigidly by the difference and the strain
+jumps by it (:func:`hlcreep.kernels.remap.elastic_step`).  Within an
+oscillating-stress stage the elastic part of the rate is integrated exactly:
+after each step the residual of the mean against sigma(t) (the quadrature
+error of sigma' in the Rosenbrock stages, O(dt^3)) is moved into the same
+elastic shift, so the mean equals the imposed stress to round-off throughout.
+
+A stage ends after its duration or at an event it asks for (``until``): steady
+flow of its response, or arrest.  The loop writes the requested outputs by
+dense output, stage by stage; outputs of a stage that ended early by an event
+are skipped.
+"""
+
+import numpy as np
+from numba import njit
+
+from .linalg import dot
+from .operators import (
+    FM,
+    N_W,
+    W_CADV,
+    W_CDIFF,
+    W_G,
+    W_GAMMA,
+    W_K,
+    W_MASS,
+    W_MEAN,
+    W_S2,
+    rhs,
+)
+from .operators import make_geometry
+from .remap import elastic_step, subcell_shift
+from .rosenbrock import (
+    dense_weights,
+    goes_negative,
+    initial_dt,
+    make_work,
+    pi_factor,
+    reject_factor,
+    step,
+)
+
+MODE_STRESS = 0
+MODE_RATE = 1
+
+#: event flags of a stage (bits of ``until``)
+UNTIL_STEADY = 1
+UNTIL_ARREST = 2
+
+# return status of integrate_program()
+STATUS_OK = 0  # every stage finished (by its duration or its event)
+STATUS_WALL = 3  # mass reached the wall cells: domain too small
+STATUS_MAX_STEPS = 4
+STATUS_STEP_UNDERFLOW = 5
+STATUS_NONFINITE = 6
+STATUS_NEGATIVE = 7  # steps kept going negative down to the step-size floor
+STATUS_STEP_OUT = 8  # an elastic step moved mass out of the domain
+STATUS_STEP_UNREPRESENTABLE = 9  # the mesh cannot carry the stepped mean
+
+# how a stage ended
+END_DURATION = 0
+END_STEADY = 1
+END_ARRESTED = 2
+END_FAILED = 3
+END_NOT_RUN = 4
+
+#: columns of an output row
+DIAG_FIELDS = ("t", "stage", "gdot", "gamma", "Gamma", "mass", "sigma", "s2", "K", "p_min",
+               "dlngdot_dlnt")
+(DIAG_T, DIAG_STAGE, DIAG_GDOT, DIAG_GAMMA_STRAIN, DIAG_GAMMA, DIAG_MASS, DIAG_MEAN, DIAG_S2,
+ DIAG_K, DIAG_PMIN, DIAG_DLNG) = range(len(DIAG_FIELDS))
+N_DIAG = len(DIAG_FIELDS)
+
+#: statistics of a run (one record)
+RUN_STATS = np.dtype([("n_steps", np.int64), ("n_rejected", np.int64), ("t_reached", np.float64),
+                      ("err_max", np.float64), ("dt_last", np.float64), ("n_out", np.int64),
+                      ("gamma_final", np.float64), ("failed_stage", np.int64)])
+#: statistics of each stage (one record per stage)
+STAGE_STATS = np.dtype([("t_start", np.float64), ("t_end", np.float64), ("n_steps", np.int64),
+                        ("n_rejected", np.int64), ("end", np.int64), ("elastic_step", np.float64),
+                        ("t_steady", np.float64)])
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def forcing(prog, k, tr):
+    """(value, d value/dt', d^2 value/dt'^2) of stage k at stage time tr."""
+    amp = prog.amplitude[k]
+    if amp == 0.0:
+        return prog.offset[k], 0.0, 0.0
+    w = prog.omega[k]
+    ph = w * tr + prog.phase[k]
+    s = np.sin(ph)
+    return prog.offset[k] + amp * s, amp * w * np.cos(ph), -amp * w * w * s
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def explicit_rate(prog, k, tr):
+    """(g_e, dg_e/dt) at stage time tr: sigma' and sigma'' under stress control,
+    the imposed rate and its derivative under rate control."""
+    v, d1, d2 = forcing(prog, k, tr)
+    if prog.mode[k] == MODE_STRESS:
+        return d1, d2
+    return v, d1
+
+
+@njit(cache=True, fastmath=FM)
+def write_row(o, gam, pmin, g, dge, stress, alpha, d_extra, t, tr, stage, row):
+    """One output row from the observables ``o`` (= W.Y) of a state Y.
+
+    d ln g / d ln t' (stress control only; t' the stage time) is t' (c.f(Y) +
+    sigma'') / g with c.f(Y) from the weight rows (see observable_weights):
+    -c.Y + g (Adv^T c).Y + D (Diff^T c).Y, D = alpha Gamma.
+    """
+    Gam = o[W_GAMMA]
+    dlng = np.nan
+    if stress and g != 0.0:
+        D = alpha * Gam + d_extra
+        dlng = tr * (-o[W_G] + g * o[W_CADV] + D * o[W_CDIFF] + dge) / g
+    row[DIAG_T] = t
+    row[DIAG_STAGE] = stage
+    row[DIAG_GDOT] = g
+    row[DIAG_GAMMA_STRAIN] = gam
+    row[DIAG_GAMMA] = Gam
+    row[DIAG_MASS] = o[W_MASS]
+    row[DIAG_MEAN] = o[W_MEAN]
+    row[DIAG_S2] = o[W_S2]
+    row[DIAG_K] = o[W_K]
+    row[DIAG_PMIN] = pmin
+    row[DIAG_DLNG] = dlng
+
+
+@njit(cache=True, fastmath=FM)
+def apply_weights(W, v, out):
+    """out[k] = W[k, :] . v for every observable row k."""
+    for k in range(N_W):
+        out[k] = dot(W[k], v)
+
+
+@njit(cache=True, fastmath=FM)
+def apply_weights3(W, v1, v2, v3, o1, o2, o3):
+    """W.v1, W.v2, W.v3 row by row: each row is one vectorised pass with three
+    accumulators (6x faster than accumulating all rows cell by cell)."""
+    n = v1.shape[0]
+    for k in range(N_W):
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for i in range(n):
+            w = W[k, i]
+            a1 += w * v1[i]
+            a2 += w * v2[i]
+            a3 += w * v3[i]
+        o1[k] = a1
+        o2[k] = a2
+        o3[k] = a3
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def steady_now(y, y_steady, rate_of_y, tr, opts):
+    """The steady-flow test: y within steady_tol of its exact stationary value and
+    |d ln y / d ln t'| below steady_slope."""
+    if y_steady == 0.0 or y == 0.0:
+        return False
+    return abs(y / y_steady - 1.0) < opts.steady_tol and abs(tr * rate_of_y / y) < opts.steady_slope
+
+
+@njit(cache=True, fastmath=FM)
+def min_and_finite(P):
+    pmin = P[0]
+    ok = True
+    for i in range(P.shape[0]):
+        v = P[i]
+        if v < pmin:
+            pmin = v
+        if not np.isfinite(v):
+            ok = False
+    return pmin, ok
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
+                      run_stats, stage_stats):
+    """Integrate the HL equation through every stage of ``prog`` from time t.
+
+    P : (N,) cell averages, overwritten with the final state; gam : initial strain.
+    geo : :class:`~hlcreep.kernels.operators.Geometry`; faces : the N+1 cell faces.
+    prog : :class:`~hlcreep.solver.KernelProgram` (per-stage arrays).
+    outs : output requests (stage, stage time, snapshot slot or -1), sorted by
+        stage then time, with the index range of each stage in prog.out_lo/out_hi;
+        row j of ``diag`` (``DIAG_FIELDS``) belongs to request j.
+    opts : :class:`~hlcreep.solver.KernelOptions`.
+    run_stats, stage_stats : records of ``RUN_STATS`` / ``STAGE_STATS``.
+
+    Returns the status code (STATUS_*).
+    """
+    n = P.shape[0]
+    x, h, b, c = geo.x, geo.h, geo.b, geo.c
+    W = geo.W
+    # namedtuple fields are hoisted into locals: read inside a cell loop, each access
+    # took a reference (atomic incref/decref per cell, measured 15x slower steps)
+    F0, F2, Pn, k1, k2, tmp = wk.F0, wk.F2, wk.Pn, wk.k1, wk.k2, wk.tmp
+    oP, o1, o2, oY = wk.oP, wk.o1, wk.o2, wk.oY
+    out_t, out_snap = outs.t, outs.snap
+    n_stages = prog.mode.shape[0]
+    n_steps = 0
+    n_rej = 0
+    err_max = 0.0
+    dt = 0.0
+    status = STATUS_OK
+    d_extra = opts.d_extra
+    for k in range(n_stages):
+        stage_stats[k].end = END_NOT_RUN
+    for k in range(n_stages):
+        stress = prog.mode[k] == MODE_STRESS
+        closure = 1 if stress else 0
+        lim = prog.limiter[k]
+        duration = prog.duration[k]
+        t_start = t
+        t_stop = t_start + duration
+        stage_stats[k].t_start = t_start
+        stage_stats[k].elastic_step = 0.0
+        stage_stats[k].t_steady = -1.0
+        steps0 = n_steps
+        rej0 = n_rej
+        # ---- stage start: elastic step to the imposed stress
+        if stress:
+            val, _, _ = forcing(prog, k, 0.0)
+            dsig = val - dot(W[W_MEAN], P)
+            if abs(dsig) > 1e-14 * max(1.0, abs(val)):
+                code = elastic_step(P, faces, x, h, dsig, tmp)
+                if code != 0:
+                    status = STATUS_STEP_OUT if code == 1 else STATUS_STEP_UNREPRESENTABLE
+                    stage_stats[k].end = END_FAILED
+                    run_stats[0].failed_stage = k
+                    break
+                gam += dsig
+                stage_stats[k].elastic_step = dsig
+        ge, dge = explicit_rate(prog, k, 0.0)
+        Gam = dot(b, P)
+        g = ge + closure * dot(c, P) if stress else ge
+        rhs(P, g, Gam, alpha, d_extra, geo, lim, F0)
+        F0g = g
+        if opts.fixed_dt > 0.0:
+            dt = opts.fixed_dt
+        elif opts.h0 > 0.0:
+            dt = opts.h0
+        else:
+            dt = initial_dt(P, F0, h, geo.hsum, opts.rtol, opts.atol, duration)
+        pmin_cur, _ = min_and_finite(P)
+        j = prog.out_lo[k]
+        j_end = prog.out_hi[k]
+        # outputs at the start of the stage (after its elastic step)
+        while j < j_end and out_t[j] <= 0.0:
+            apply_weights(W, P, oY)
+            write_row(oY, gam, pmin_cur, g, dge, stress, alpha, d_extra, t, 0.0, k, diag[j])
+            if out_snap[j] >= 0:
+                snaps[out_snap[j], :] = P
+            j += 1
+        neg_step = False
+        err_prev = 1.0
+        t_steady = -1.0
+        end = END_DURATION
+        g_atol = prog.g_atol[k]
+        gamma_atol = prog.gamma_atol[k]
+        pos_tol = prog.pos_tol[k]
+        until = prog.until[k]
+        y_steady = prog.steady_target[k]
+        osc_stress = stress and prog.amplitude[k] != 0.0
+        while t < t_stop:
+            if n_steps + n_rej >= opts.max_steps:
+                status = STATUS_MAX_STEPS
+                break
+            if dt < 1e-14 * max(t, 1e-2):
+                status = STATUS_NEGATIVE if neg_step else STATUS_STEP_UNDERFLOW
+                break
+            last = False
+            if t + dt >= t_stop:
+                dt = t_stop - t
+                last = True
+            tr = t - t_start
+            ge_half, _ = explicit_rate(prog, k, tr + 0.5 * dt)
+            ge_new, _ = explicit_rate(prog, k, tr + dt)
+            err, Gamn, gn, gamn, k1g, k2g = step(
+                P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, ge_half, ge_new, dge,
+                opts.rtol, opts.atol, gamma_atol, g_atol, wk)
+            neg_step = False
+            if pos_tol > 0.0 and err <= 1.0:
+                neg_step = goes_negative(P, Pn, k1, k2, dt, pos_tol)
+                if neg_step:
+                    err = 4.0  # reject: shrink the step (fac ~ 0.57) and retry
+            if not np.isfinite(err):
+                err = 1e10  # treat as a rejected step: shrink and retry
+            if opts.fixed_dt > 0.0:
+                err = 0.0
+            if err > 1.0:
+                n_rej += 1
+                dt = dt * reject_factor(err)
+                continue
+            # ---- accepted: dense output for the outputs in (t, t + dt]
+            t_new = t_stop if last else t + dt
+            pmin_new, finite = min_and_finite(Pn)
+            # p_min of an output: the smaller of the two step-end states around it
+            # (the computed solution; an O(n) sweep of the interpolant per output
+            # cost as much as the rest of the output)
+            pmin = min(pmin_cur, pmin_new)
+            if j < j_end and t_start + out_t[j] <= t_new:
+                apply_weights3(W, P, k1, k2, oP, o1, o2)
+            while j < j_end and t_start + out_t[j] <= t_new:
+                t_out = t_start + out_t[j]
+                th = (t_out - t) / dt
+                if th > 1.0:
+                    th = 1.0
+                w1, w2 = dense_weights(th)
+                a1 = dt * w1
+                a2 = dt * w2
+                for q in range(N_W):
+                    oY[q] = oP[q] + a1 * o1[q] + a2 * o2[q]
+                gam_out = gam + dt * (w1 * k1g + w2 * k2g)
+                ge_out, dge_out = explicit_rate(prog, k, out_t[j])
+                g_out = ge_out + oY[W_G] if stress else ge_out
+                write_row(oY, gam_out, pmin, g_out, dge_out, stress, alpha, d_extra, t_out,
+                          out_t[j], k, diag[j])
+                if out_snap[j] >= 0:
+                    for i in range(n):
+                        snaps[out_snap[j], i] = P[i] + a1 * k1[i] + a2 * k2[i]
+                j += 1
+            dGam = Gamn - Gam
+            t = t_new
+            for i in range(n):
+                P[i] = Pn[i]
+                F0[i] = F2[i]
+            gam = gamn
+            Gam = Gamn
+            g = gn
+            F0g = gn
+            if osc_stress:
+                sig_t, _, _ = forcing(prog, k, t - t_start)
+                resid = sig_t - dot(W[W_MEAN], P)
+                if resid != 0.0 and subcell_shift(P, x, h, resid):
+                    gam += resid
+                    Gam = dot(b, P)
+                    g = ge_new + dot(c, P)
+                    F0g = g
+                    rhs(P, g, Gam, alpha, d_extra, geo, lim, F0)
+            ge, dge = explicit_rate(prog, k, t - t_start)
+            n_steps += 1
+            if err > err_max:
+                err_max = err
+            # ---- monitors and events
+            pmin_cur = pmin_new
+            if not finite or not np.isfinite(gam):
+                status = STATUS_NONFINITE
+                break
+            if h[0] * abs(P[0]) + h[n - 1] * abs(P[n - 1]) > opts.wall_tol:
+                status = STATUS_WALL
+                break
+            tr = t - t_start
+            if (until & UNTIL_STEADY) and tr > 1.0:
+                if stress:
+                    y, dy = g, dot(c, F0)
+                else:
+                    y, dy = dot(W[W_MEAN], P), dot(W[W_MEAN], F0)
+                if steady_now(y, y_steady, dy, tr, opts):
+                    if t_steady < 0.0:
+                        t_steady = tr
+                    elif tr >= opts.steady_hold * t_steady:
+                        end = END_STEADY
+                        break
+                else:
+                    t_steady = -1.0
+            if (until & UNTIL_ARREST) and opts.gamma_floor > 0.0 and Gam < opts.gamma_floor \
+                    and dGam < 0.0 and tr > 1.0:
+                end = END_ARRESTED
+                break
+            if opts.fixed_dt > 0.0:
+                dt = opts.fixed_dt
+            else:
+                e_use = max(err, 1e-10)
+                dt = dt * pi_factor(e_use, err_prev)
+                err_prev = e_use
+        stage_stats[k].t_end = t
+        stage_stats[k].n_steps = n_steps - steps0
+        stage_stats[k].n_rejected = n_rej - rej0
+        stage_stats[k].t_steady = t_steady
+        if status != STATUS_OK:
+            stage_stats[k].end = END_FAILED
+            run_stats[0].failed_stage = k
+            break
+        stage_stats[k].end = end
+    run_stats[0].n_steps = n_steps
+    run_stats[0].n_rejected = n_rej
+    run_stats[0].t_reached = t
+    run_stats[0].err_max = err_max
+    run_stats[0].dt_last = dt
+    run_stats[0].gamma_final = gam
+    written = 0
+    for k in range(n_stages):
+        for q in range(prog.out_lo[k], prog.out_hi[k]):
+            if np.isfinite(diag[q, DIAG_T]):
+                written += 1
+    run_stats[0].n_out = written
+    return status
+
+
+@njit(cache=True, nogil=True)
+def run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, run_stats,
+        stage_stats):
+    """Entry point from Python: builds the geometry and the work arrays in compiled
+    code (boxing their namedtuples into Python objects cost ~0.1 ms a run) and runs
+    :func:`integrate_program`."""
+    geo = make_geometry(x, h, theta, reinject, alpha)
+    wk = make_work(P.shape[0])
+    return integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
+                             run_stats, stage_stats)

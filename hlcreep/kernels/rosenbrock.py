@@ -1,0 +1,231 @@
+"""One Rosenbrock23 step of the HL system, its error norm, dense output and the
+PI step-size controller (numba).
+
+Rosenbrock23 of Shampine & Reichelt (MATLAB ode23s): L-stable, second order, one
+factorisation of ``W = I - d h J`` per step, an embedded third-order error
+estimate and a second-order continuous extension.  For y' = f(t, y) with
+T = df/dt:
+
+    k1 = W^-1 (F0 + d h T),                 F0 = f(t, y)
+    k2 = W^-1 (F1 - k1) + k1,               F1 = f(t + h/2, y + h k1 / 2)
+    y_new = y + h k2,                       F2 = f(t + h, y_new)
+    k3 = W^-1 (F2 - e32 (k2 - F1) - 2 (k1 - F0) + d h T)
+    error = h (k1 - 2 k2 + k3) / 6,         d = 1/(2 + sqrt 2), e32 = 6 + sqrt 2.
+
+The state is (P, gamma): the strain is integrated as one more component so that
+it is as accurate as P.  The rate is g = g_e(t) + closure * c.P: under stress
+control (closure 1) g_e = sigma'(t) and c.P is the plastic rate (paper Eq. 3
+with the elastic term of a time-dependent stress), under rate control
+(closure 0) g_e(t) is the imposed rate.  The explicit time dependence enters
+through T = (dg_e/dt) Adv P (and dg_e/dt in the strain row).
+"""
+
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from .linalg import capacitance, dot, factor_tridiag, solve_tridiag3, solve_W, woodbury
+from .operators import FM, LIMITER_NONE, N_W, apply_adv, apply_diff, build_M, rhs
+
+D_ROS = 1.0 / (2.0 + np.sqrt(2.0))
+E32 = 6.0 + np.sqrt(2.0)
+
+#: work arrays of a run, allocated once
+Work = namedtuple("Work", ["lo", "di", "up", "cp", "inv", "F0", "F1", "F2", "k1", "k2", "k3", "Y",
+                           "Pn", "u1", "u2", "z1", "z2", "r", "adv", "czero", "tmp",
+                           "oP", "o1", "o2", "oY"])
+
+
+@njit(cache=True)
+def make_work(n):
+    e = np.empty
+    return Work(e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n),
+                e(n), e(n), e(n), e(n), e(n), e(n), np.zeros(n), e(n),
+                e(N_W), e(N_W), e(N_W), e(N_W))
+
+
+@njit(cache=True, fastmath=FM)
+def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_half, ge_new, dge,
+         rtol, atol, gamma_atol, g_atol, wk):
+    """One Rosenbrock23 attempt (see :func:`_step`), specialised by control mode and
+    face type: with the mode and the limiter as run-time values inside the cell
+    loops LLVM vectorised none of them (measured: 12x slower steps)."""
+    if closure:
+        return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 1, ge_half,
+                     ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
+    if limiter == LIMITER_NONE:
+        return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 0, ge_half,
+                     ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
+    return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, 0, ge_half, ge_new, dge,
+                 rtol, atol, gamma_atol, g_atol, wk)
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_half, ge_new, dge,
+          rtol, atol, gamma_atol, g_atol, wk):
+    """One Rosenbrock23 attempt of size dt from (P, gam) with F0 = f(t, P) in wk.F0.
+
+    ``Gam``, ``g``: Gamma and the rate at t; ``F0g`` = g (the strain's right-hand
+    side); ``ge_half``, ``ge_new``: the explicit part of the rate at t + dt/2 and
+    t + dt; ``dge`` = dg_e/dt at t.  Fills wk.Pn (new state), wk.k1, wk.k2 (dense
+    output), wk.F2 (= f at the new state).  Returns (err, Gamma_new, g_new,
+    gamma_new, k1g, k2g) with err the error norm in units of the tolerance:
+    the cell-width weighted RMS of P plus the relative errors of Gamma (down to
+    the absolute ``gamma_atol``) and, under stress control, of the rate (down to
+    ``g_atol``).
+    """
+    n = P.shape[0]
+    b, e0, h = geo.b, geo.e0, geo.h
+    c = geo.c if closure else wk.czero
+    lo, di, up, cp, inv = wk.lo, wk.di, wk.up, wk.cp, wk.inv
+    F0, F1, F2, k1, k2, k3 = wk.F0, wk.F1, wk.F2, wk.k1, wk.k2, wk.k3
+    Y, Pn, u1, u2, z1, z2, r, adv = wk.Y, wk.Pn, wk.u1, wk.u2, wk.z1, wk.z2, wk.r, wk.adv
+    hd = D_ROS * dt
+    D = alpha * Gam + d_extra
+    # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
+    build_M(g, D, hd, geo, limiter, P, lo, di, up)
+    factor_tridiag(lo, di, up, cp, inv)
+    apply_diff(P, geo, u1)
+    for i in range(n):
+        u1[i] = hd * (alpha * u1[i] + e0[i])
+    if closure or dge != 0.0:
+        apply_adv(P, geo, adv)
+    if closure:
+        for i in range(n):
+            u2[i] = hd * adv[i]
+    else:
+        for i in range(n):
+            u2[i] = 0.0
+    # stage-1 right-hand side F0 + hd T, T = dge Adv P
+    r1 = F0
+    if dge != 0.0:
+        for i in range(n):
+            r[i] = F0[i] + hd * dge * adv[i]
+        r1 = r
+    # Z = M^{-1} U and the stage-1 sweep share one pass
+    solve_tridiag3(lo, cp, inv, u1, z1, u2, z2, r1, k1)
+    C11, C12, C21, C22 = capacitance(b, c, z1, z2)
+    det = C11 * C22 - C12 * C21
+    woodbury(k1, z1, z2, b, c, C11, C12, C21, C22, det)
+    # the strain row of the augmented system: W_gg = 1, W_gP = -hd c^T, T_g = dge
+    k1g = F0g + hd * dge + hd * dot(c, k1)
+
+    # stage 2
+    GamY = 0.0
+    gY = 0.0
+    for i in range(n):
+        Y[i] = P[i] + 0.5 * dt * k1[i]
+        GamY += b[i] * Y[i]
+        gY += c[i] * Y[i]
+    gY = ge_half + gY
+    rhs(Y, gY, GamY, alpha, d_extra, geo, limiter, F1)
+    F1g = gY
+    for i in range(n):
+        r[i] = F1[i] - k1[i]
+    solve_W(lo, cp, inv, r, k2, z1, z2, b, c, C11, C12, C21, C22, det)
+    k2g = (F1g - k1g) + hd * dot(c, k2) + k1g
+    for i in range(n):
+        k2[i] += k1[i]
+
+    # new solution
+    Gamn = 0.0
+    gn = 0.0
+    for i in range(n):
+        Pn[i] = P[i] + dt * k2[i]
+        Gamn += b[i] * Pn[i]
+        gn += c[i] * Pn[i]
+    gn = ge_new + gn
+    gamn = gam + dt * k2g
+    rhs(Pn, gn, Gamn, alpha, d_extra, geo, limiter, F2)
+
+    # stage 3 (error estimate only)
+    for i in range(n):
+        r[i] = F2[i] - E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i])
+    if dge != 0.0:
+        for i in range(n):
+            r[i] += hd * dge * adv[i]
+    solve_W(lo, cp, inv, r, k3, z1, z2, b, c, C11, C12, C21, C22, det)
+
+    # error: cell-width weighted RMS of P, and the relative errors of Gamma and g
+    eP = 0.0
+    bE = 0.0
+    cE = 0.0
+    for i in range(n):
+        e = dt / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i])
+        bE += b[i] * e
+        cE += c[i] * e
+        sc = atol + rtol * max(abs(P[i]), abs(Pn[i]))
+        eP += h[i] * (e / sc) ** 2
+    err = np.sqrt(eP / geo.hsum)
+    eG = abs(bE) / (rtol * max(abs(Gam), abs(Gamn)) + gamma_atol + 1e-300)
+    if eG > err:
+        err = eG
+    if closure:
+        eg = abs(cE) / (rtol * max(abs(g), abs(gn)) + g_atol + 1e-300)
+        if eg > err:
+            err = eg
+    return err, Gamn, gn, gamn, k1g, k2g
+
+
+@njit(cache=True, fastmath=FM)
+def initial_dt(P, F0, h, hsum, rtol, atol, duration):
+    """First step from the size of the right-hand side (Hairer-Wanner style)."""
+    nrm = 0.0
+    for i in range(P.shape[0]):
+        sc = atol + rtol * abs(P[i])
+        nrm += h[i] * (F0[i] / sc) ** 2
+    nrm = np.sqrt(nrm / hsum)
+    dt = 0.01 / nrm if nrm > 0.0 else 1e-6
+    return min(max(dt, 1e-12), 1e-3, duration)
+
+
+@njit(cache=True, fastmath=FM)
+def goes_negative(P, Pn, k1, k2, dt, pos_tol):
+    """True if the step P -> Pn = P + dt k2 dips below -pos_tol min(1, max Pn) anywhere,
+    at the end or inside the step (the dense output
+    Y(th) = P + dt (th (k1 - 2d k2) + th^2 (k2 - k1)) / (1 - 2d), a parabola per cell).
+
+    A safety net for imposed-rate runs: the L-stable Rosenbrock23 is not
+    positivity-preserving (its stability function R(z) = (1 + (1 - 2d) z) /
+    (1 - d z)^2 is negative for z < -1/(1 - 2d) = -2.41), and the width-weighted
+    RMS error norm lets a thin cell carry a local error far above atol.  With
+    the limited faces it rarely fires (measured: 0-3 rejections per run).
+    """
+    pmax = 0.0
+    for i in range(Pn.shape[0]):
+        if Pn[i] > pmax:
+            pmax = Pn[i]
+    floor = -pos_tol * min(1.0, pmax)
+    cc = dt / (1.0 - 2.0 * D_ROS)
+    for i in range(Pn.shape[0]):
+        if Pn[i] < floor:
+            return True
+        qa = k2[i] - k1[i]
+        qb = k1[i] - 2.0 * D_ROS * k2[i]
+        if qa > 0.0 and qb < 0.0 and -qb < 2.0 * qa:
+            th = -qb / (2.0 * qa)
+            if P[i] + cc * th * (qb + qa * th) < floor:
+                return True
+    return False
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def dense_weights(th):
+    """(w1, w2) of the continuous extension y(t + th dt) = y + dt (w1 k1 + w2 k2)."""
+    w1 = th * (1.0 - th) / (1.0 - 2.0 * D_ROS)
+    w2 = th * (th - 2.0 * D_ROS) / (1.0 - 2.0 * D_ROS)
+    return w1, w2
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def pi_factor(err, err_prev):
+    """Step growth after an accepted step: PI controller (Gustafsson), local error O(dt^3)."""
+    fac = 0.9 * err ** (-0.7 / 3.0) * err_prev ** (0.4 / 3.0)
+    return min(5.0, max(0.2, fac))
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def reject_factor(err):
+    """Step reduction after a rejected step."""
+    return max(0.1, 0.9 * err ** (-1.0 / 3.0))

@@ -1,0 +1,399 @@
+"""Loading programs: a rheological history as a list of stages.
+
+A stage imposes either the stress or the strain rate for a while:
+
+* :class:`Stress` ``(sigma, t, until=None)``: constant stress (creep; sigma = 0 is
+  recovery).  A stress different from the current one is applied as an
+  instantaneous elastic step: P shifts rigidly, the strain jumps by the
+  difference / G0.
+* :class:`Rate` ``(gdot, t=None, strain=None, until=None)``: constant rate
+  (start-up, pre-shear), for a time or a strain increment.
+* :class:`Rest` ``(t)``: zero rate, i.e. stress relaxation at fixed strain.
+* :class:`OscillatoryStrain` ``(gamma0, omega, cycles)``: gamma = gamma_start +
+  gamma0 sin(omega t').
+* :class:`OscillatoryStress` ``(sigma0, omega, cycles, mean=0)``: sigma = mean +
+  sigma0 sin(omega t'), the rate from the stress balance
+  G0 gdot = dsigma/dt + (1/tau) int_{|s|>sigma_c} s P ds.
+
+``until`` ends a stage early at an event: ``"steady"`` (the response reached the
+exact stationary value of its stress or rate and stopped changing), ``"arrest"``
+(the plastic activity Gamma fell below its floor and keeps falling), or both.
+``t`` is then the longest the stage may run.  Times t' are counted from the
+start of each stage; all values are in the user's units (those of sigma_c, G0
+and tau).
+"""
+
+import json
+import math
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from .model import check_finite
+from .solver import KernelStage, StageOutputs, output_times
+
+EVENTS = ("steady", "arrest")
+#: default number of outputs per cycle of an oscillation (uniform, both ends included)
+POINTS_PER_CYCLE = 64
+
+
+def _events(until, index, allowed):
+    if until is None:
+        return frozenset()
+    items = (until,) if isinstance(until, str) else tuple(until)
+    for u in items:
+        if u not in EVENTS:
+            raise ValueError(f"stage {index}: until must be None, 'steady', 'arrest' or a tuple of "
+                             f"them, got {until!r}")
+        if u not in allowed:
+            raise ValueError(f"stage {index}: until={u!r} is not possible for this stage")
+    return frozenset(items)
+
+
+def _num(index, name, value, **kw):
+    if isinstance(value, (bool, np.bool_)) or isinstance(value, str):
+        raise ValueError(f"stage {index}: {name} must be a real number, got {value!r}")
+    try:
+        return check_finite(name, value, **kw)
+    except ValueError as exc:
+        raise ValueError(f"stage {index}: {exc}") from None
+
+
+class Stage:
+    """Base of the stages.  ``control`` is "stress" or "rate"."""
+
+    control = "stress"
+
+    def describe(self):
+        return {"type": type(self).__name__, **{k: v for k, v in asdict(self).items()
+                                                 if v is not None}}
+
+    def checked(self, index):
+        """The stage with validated fields (ValueError naming stage ``index`` and the field)."""
+        raise NotImplementedError
+
+    def default_times(self, tau, per_decade, n_out, points_per_cycle):
+        """Default output times in stage time (user units): log-spaced, ``per_decade``
+        per decade from 1e-2 tau (the grid every run shares, so cubes combine exactly)."""
+        if not self.duration > 0:
+            return np.zeros(1)
+        return output_times(self.duration / tau, per_decade) * tau
+
+
+@dataclass(frozen=True)
+class Stress(Stage):
+    sigma: float
+    t: float
+    until: object = None
+    control = "stress"
+
+    def checked(self, index):
+        sigma = _num(index, "sigma", self.sigma)
+        t = _num(index, "t", self.t, nonnegative=True)
+        until = _events(self.until, index, EVENTS)
+        return Stress(sigma, t, tuple(sorted(until)) or None)
+
+    @property
+    def duration(self):
+        return self.t
+
+    def kernel_stage(self, model, rtol):
+        from .stationary import gdot_of_sigma
+
+        sig = self.sigma / model.sigma_c
+        a = model.alpha_reduced
+        target = 0.0
+        if sig != 0.0 and (a >= 0.5 or abs(sig) > _yield_nd(a)):
+            target = math.copysign(gdot_of_sigma(a, abs(sig)), sig)
+        return KernelStage("stress", sig, self.t / model.tau, until=_until(self.until),
+                           steady_target=target)
+
+
+@dataclass(frozen=True)
+class Rate(Stage):
+    gdot: float
+    t: float = None
+    strain: float = None
+    until: object = None
+    control = "rate"
+
+    def checked(self, index):
+        gdot = _num(index, "gdot", self.gdot)
+        if (self.t is None) == (self.strain is None):
+            raise ValueError(f"stage {index}: give exactly one of t and strain")
+        if self.strain is not None:
+            strain = _num(index, "strain", self.strain, positive=True)
+            if gdot == 0.0:
+                raise ValueError(f"stage {index}: strain = {self.strain!r} asks for a strain end "
+                                 "under zero rate (gdot = 0): give t instead")
+            t = strain / abs(gdot)
+        else:
+            strain = None
+            t = _num(index, "t", self.t, nonnegative=True)
+        allowed = ("steady",) if gdot != 0.0 else ("arrest",)
+        until = _events(self.until, index, allowed)
+        return Rate(gdot, t=t, strain=strain, until=tuple(sorted(until)) or None)
+
+    @property
+    def duration(self):
+        return self.t
+
+    def default_times(self, tau, per_decade, n_out, points_per_cycle):
+        """``n_out`` times uniform in time (and strain) under a nonzero rate."""
+        if self.gdot == 0.0 or not self.t > 0:
+            return Stage.default_times(self, tau, per_decade, n_out, points_per_cycle)
+        return np.linspace(0.0, self.t, n_out + 1)[1:]
+
+    def kernel_stage(self, model, rtol):
+        g = self.gdot / model.rate_unit
+        target = 0.0
+        if g != 0.0:
+            from .stationary import stationary_state
+
+            target = math.copysign(stationary_state(model.alpha_reduced, abs(g))["sigma"], g)
+        return KernelStage("rate", g, self.t / model.tau, until=_until(self.until),
+                           steady_target=target)
+
+    def describe(self):
+        d = {"type": "Rate", "gdot": self.gdot, "t": self.t}
+        if self.strain is not None:
+            d["strain"] = self.strain
+        if self.until:
+            d["until"] = self.until
+        return d
+
+
+@dataclass(frozen=True)
+class Rest(Stage):
+    t: float
+    until: object = None
+    control = "rate"
+    gdot = 0.0
+
+    def checked(self, index):
+        t = _num(index, "t", self.t, nonnegative=True)
+        until = _events(self.until, index, ("arrest",))
+        return Rest(t, tuple(sorted(until)) or None)
+
+    @property
+    def duration(self):
+        return self.t
+
+    def kernel_stage(self, model, rtol):
+        return KernelStage("rate", 0.0, self.t / model.tau, until=_until(self.until))
+
+
+def _cycles_stage(index, omega, cycles):
+    w = _num(index, "omega", omega, positive=True)
+    if isinstance(cycles, (bool, np.bool_)):
+        raise ValueError(f"stage {index}: cycles must be a positive number, got {cycles!r}")
+    c = _num(index, "cycles", cycles, positive=True)
+    return w, c
+
+
+@dataclass(frozen=True)
+class OscillatoryStrain(Stage):
+    gamma0: float
+    omega: float
+    cycles: float
+    control = "rate"
+
+    def checked(self, index):
+        g0 = _num(index, "gamma0", self.gamma0, positive=True)
+        w, c = _cycles_stage(index, self.omega, self.cycles)
+        return OscillatoryStrain(g0, w, c)
+
+    @property
+    def duration(self):
+        return 2.0 * math.pi * self.cycles / self.omega
+
+    def default_times(self, tau, per_decade, n_out, points_per_cycle):
+        """``points_per_cycle`` uniform times per cycle, both ends included (the
+        harmonics of a cycle are then exact trapezoidal sums)."""
+        n = max(1, int(round(self.cycles * points_per_cycle)))
+        return np.arange(n + 1) * (self.duration / n)
+
+    def kernel_stage(self, model, rtol):
+        # gdot = gamma0 omega cos(omega t') = gamma0 omega sin(omega t' + pi/2)
+        w = self.omega * model.tau
+        amp = self.gamma0 / model.strain_unit * w
+        return KernelStage("rate", 0.0, self.duration / model.tau, amplitude=amp, omega=w,
+                           phase=math.pi / 2.0)
+
+
+@dataclass(frozen=True)
+class OscillatoryStress(Stage):
+    sigma0: float
+    omega: float
+    cycles: float
+    mean: float = 0.0
+    control = "stress"
+
+    def checked(self, index):
+        s0 = _num(index, "sigma0", self.sigma0, positive=True)
+        w, c = _cycles_stage(index, self.omega, self.cycles)
+        mean = _num(index, "mean", self.mean)
+        return OscillatoryStress(s0, w, c, mean)
+
+    @property
+    def duration(self):
+        return 2.0 * math.pi * self.cycles / self.omega
+
+    default_times = OscillatoryStrain.default_times
+
+    def kernel_stage(self, model, rtol):
+        w = self.omega * model.tau
+        amp = self.sigma0 / model.sigma_c
+        # the rate's error is controlled relative to its own scale: it crosses zero
+        # twice a cycle, where a purely relative test would demand steps of 0
+        return KernelStage("stress", self.mean / model.sigma_c, self.duration / model.tau,
+                           amplitude=amp, omega=w, g_atol=rtol * amp * w)
+
+
+STAGE_TYPES = {cls.__name__: cls for cls in (Stress, Rate, Rest, OscillatoryStrain,
+                                             OscillatoryStress)}
+
+
+def _until(until):
+    return frozenset((until,) if isinstance(until, str) else (until or ()))
+
+
+def _yield_nd(a):
+    from .stationary import yield_stress
+
+    return yield_stress(a)
+
+
+def stage_from_dict(d, index=0):
+    """A stage from its description, e.g. {"type": "Stress", "sigma": 0.4, "t": 100}."""
+    if not isinstance(d, dict) or "type" not in d:
+        raise ValueError(f"stage {index}: a stage is a mapping with a 'type' "
+                         f"(one of {sorted(STAGE_TYPES)}), got {d!r}")
+    cls = STAGE_TYPES.get(d["type"])
+    if cls is None:
+        raise ValueError(f"stage {index}: unknown stage type {d['type']!r}; "
+                         f"known: {sorted(STAGE_TYPES)}")
+    fields = {k: v for k, v in d.items() if k != "type"}
+    try:
+        return cls(**fields)
+    except TypeError as exc:
+        raise ValueError(f"stage {index}: {exc}") from None
+
+
+class Program:
+    """A validated list of stages and what follows from it: kernel stages, output
+    times, the machine-readable description."""
+
+    def __init__(self, stages):
+        if isinstance(stages, Stage) or isinstance(stages, dict):
+            stages = [stages]
+        try:
+            stages = list(stages)
+        except TypeError:
+            raise ValueError("stages must be a list of stages (Stress, Rate, Rest, "
+                             "OscillatoryStrain, OscillatoryStress)") from None
+        if not stages:
+            raise ValueError("stages must not be empty")
+        checked = []
+        for i, s in enumerate(stages):
+            if isinstance(s, dict):
+                s = stage_from_dict(s, i)
+            if not isinstance(s, Stage):
+                raise ValueError(f"stage {i}: unknown stage type {type(s).__name__}; known: "
+                                 f"{sorted(STAGE_TYPES)}")
+            checked.append(s.checked(i))
+        self.stages = checked
+
+    def __len__(self):
+        return len(self.stages)
+
+    @property
+    def durations(self):
+        return np.array([s.duration for s in self.stages])
+
+    def nominal_starts(self, t0=0.0):
+        """Stage start times if every stage runs its full duration."""
+        return t0 + np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
+
+    def describe(self):
+        return [s.describe() for s in self.stages]
+
+    def to_json(self):
+        return json.dumps(self.describe(), sort_keys=True)
+
+    def imposes_rate(self, k):
+        """True for a stage that imposes a nonzero rate (fronts advected while D ~ 0)."""
+        s = self.stages[k]
+        return s.control == "rate" and not isinstance(s, Rest) and \
+            (isinstance(s, OscillatoryStrain) or s.gdot != 0.0)
+
+    def kernel_stages(self, model, rtol, rate_options):
+        """KernelStages; ``rate_options`` (limiter, gamma_atol, pos_tol) apply to the
+        stages that impose a nonzero rate."""
+        out = []
+        for k, s in enumerate(self.stages):
+            ks = s.kernel_stage(model, rtol)
+            if rate_options and self.imposes_rate(k):
+                ks = replace(ks, **rate_options)
+            out.append(ks)
+        return out
+
+    def outputs(self, model, *, times=None, snapshots=(), t0=0.0, per_decade=50, n_out=1000,
+                points_per_cycle=POINTS_PER_CYCLE):
+        """One :class:`~hlcreep.solver.StageOutputs` per stage (kernel units), and the
+        per-stage flags of which times are time-series outputs.
+
+        ``times`` and ``snapshots`` are global times (user units), each assigned to
+        the stage whose nominal interval [start, start + duration) holds it (the last
+        stage also takes its end); without ``times`` every stage has its default grid:
+        log-spaced (``per_decade`` per decade from 1e-2 tau) under constant stress and
+        at rest, ``n_out`` uniform points under a constant rate, ``points_per_cycle``
+        per cycle of an oscillation.
+        """
+        tau = model.tau
+        starts = self.nominal_starts(t0)
+        ends = starts + self.durations
+        n = len(self.stages)
+
+        def assign(ts):
+            ts = np.asarray(ts, dtype=np.float64).ravel()
+            k = np.searchsorted(starts, ts, side="right") - 1
+            k = np.clip(k, 0, n - 1)
+            return k, ts - starts[k]
+
+        per_stage_t = [[] for _ in range(n)]
+        per_stage_out = [[] for _ in range(n)]
+        if times is None:
+            for k, s in enumerate(self.stages):
+                tk = s.default_times(tau, per_decade, n_out, points_per_cycle)
+                per_stage_t[k].extend(np.asarray(tk, dtype=np.float64).tolist())
+                per_stage_out[k].extend([True] * len(tk))
+        else:
+            t = np.asarray(times, dtype=np.float64).ravel()
+            if t.size and (t.min() < t0 - 1e-12 * max(1.0, abs(t0))
+                           or t.max() > ends[-1] * (1 + 1e-12) + 1e-300):
+                raise ValueError(f"times must lie in [{t0:g}, {ends[-1]:g}] (the program's span)")
+            k, tr = assign(np.minimum(t, ends[-1]))
+            for kk, tt in zip(k, tr):
+                per_stage_t[kk].append(max(float(tt), 0.0))
+                per_stage_out[kk].append(True)
+        snap = np.asarray(snapshots, dtype=np.float64).ravel()
+        if snap.size:
+            k, tr = assign(snap)
+            for kk, tt in zip(k, tr):
+                per_stage_t[kk].append(max(float(tt), 0.0))
+                per_stage_out[kk].append(False)
+        result, flags = [], []
+        for k in range(n):
+            tk = np.asarray(per_stage_t[k], dtype=np.float64)
+            out = np.asarray(per_stage_out[k], dtype=bool)
+            # one row per distinct time: an output if any request there is, a snapshot
+            # if any request there is one
+            tu, inv = np.unique(tk, return_inverse=True)
+            is_out = np.zeros(tu.size, dtype=bool)
+            is_snap = np.zeros(tu.size, dtype=bool)
+            np.logical_or.at(is_out, inv, out)
+            np.logical_or.at(is_snap, inv, ~out)
+            result.append(StageOutputs(tu / tau, is_snap))
+            flags.append(is_out)
+        return result, flags
