@@ -1,6 +1,6 @@
 """Shared pieces of the benchmarks: the benchmark cases, feature extraction, timing.
 
-Feature definitions (DESIGN §3, as measured here):
+Feature definitions (docs/model.md, "Observables"; as measured here):
 
 * ``tau_m``: first local minimum of gdot(t) for t >= 1 after which ln gdot
   rises by at least ``MIN_RISE`` (1e-3), refined by the vertex of the parabola

@@ -7,7 +7,7 @@ of the total (mesh + time) error comes from its companion run at 10 x rtol:
 ``features(ds).tau_f_err_est`` (the overshoot of the companion for sigma_o).
 The step controller's ``err_est * rtol`` (local, time only) is shown beside it.
 The ratio true / estimate > 1 means the estimate understates the error; the
-issue asks for <= 3 at the default tolerance.
+target is <= 3 at the default tolerance.
 
 Usage: python benchmarks/estimates.py
 """

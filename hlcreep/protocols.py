@@ -329,6 +329,7 @@ def oscillatory(alpha, initial, *, gamma0=None, sigma0=None, omega, cycles, mean
                   points_per_cycle=points_per_cycle, estimate_error=estimate_error, **kwargs)
     moduli = cycle_moduli(ds, control="strain" if gamma0 is not None else "stress", omega=omega)
     out = xr.merge([ds, moduli], combine_attrs="override")
+    out.attrs.update(moduli.attrs)
     out.attrs.update(protocol="oscillatory", omega=float(omega), cycles=float(cycles),
                      control="strain" if gamma0 is not None else "stress",
                      amplitude=float(gamma0 if gamma0 is not None else sigma0))

@@ -143,20 +143,6 @@ def _psi_arr(z):
     return out
 
 
-def _chi_arr(z):
-    z = np.asarray(z, dtype=float)
-    out = np.empty_like(z)
-    small = z < 1.0
-    zs = z[small]
-    acc = np.zeros_like(zs)
-    for k in range(_NSER - 1, -1, -1):  # Horner-free simple sum, fine for z<1
-        acc = acc + (-zs) ** k / _FACT[k + 2]
-    out[small] = acc
-    zl = z[~small]
-    out[~small] = (zl - 1.0 + np.exp(-zl)) / (zl * zl)
-    return out
-
-
 # --------------------------------------------------------------------------
 # argument checking and units
 # --------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""Issue 2: the tolerance controls the error of tau_f.
+"""The tolerance controls the error of tau_f.
 
 * Tightening rtol shrinks the tau_f error against a converged solution at
   roughly the scheme's order: the default mesh scales its widths with

@@ -1,5 +1,5 @@
 """The solver's global error estimate (companion run at 10 x rtol) must not understate
-the true error by more than 3x at the default tolerance (issue 5, item 4)."""
+the true error by more than 3x at the default tolerance."""
 
 import numpy as np
 import pytest

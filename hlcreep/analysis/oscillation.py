@@ -9,8 +9,9 @@ with (x sampled uniformly at N points per cycle, theta_j = 2 pi j / N)
 
 the trapezoidal rule, exact for a periodic signal band-limited below N/2.  Then
 G* = G' + i G'' = s1 / g1.  A strain that drifts over a cycle (stress control
-with creep flow, or a transient) is detrended by the straight line through the
-cycle's end values before its harmonics are taken.  I3/I1 = |x3| / |x1| of the
+with creep flow, or a transient) and the stress are detrended by the straight
+line through the cycle's end values before their harmonics are taken, so that
+a transient slow on the scale of a cycle does not leak into them.  I3/I1 = |x3| / |x1| of the
 response (the stress under strain control, the strain under stress control)
 measures the nonlinearity (LAOS).
 
@@ -29,14 +30,24 @@ import numpy as np
 import xarray as xr
 
 
+def _detrended(x):
+    """x minus the straight line through its first and last values: removes a drift
+    (creep flow under stress control) and a transient that is slow on the scale of
+    the cycle (the rest state's slowest mode decays over ~100 tau) to second order
+    in its decay over the cycle."""
+    return x - x[0] - (x[-1] - x[0]) * np.arange(x.size) / (x.size - 1)
+
+
 def _harmonic(x, n):
     N = x.size
     th = 2.0 * np.pi * np.arange(N) / N
     return (2.0 / N) * (np.sum(x * np.sin(n * th)) + 1j * np.sum(x * np.cos(n * th)))
 
 
-def cycle_moduli(ds, *, control, omega, stage=None):
-    """G', G'', |G*|, I3/I1, work and dissipation of every complete cycle.
+def cycle_moduli(ds, *, control, omega, stage=None, periodic_tol=1e-4):
+    """G', G'', |G*|, I3/I1, work and dissipation of every complete cycle, and the
+    cycle from which the response is periodic (G* changing by less than
+    ``periodic_tol`` from cycle to cycle).
 
     ``ds``: a run whose oscillatory stage (``stage``, default the last) has outputs
     uniform in time with an integer number per cycle (the default of
@@ -69,9 +80,8 @@ def cycle_moduli(ds, *, control, omega, stage=None):
             ("G_storage", "G_loss", "G_abs", "I3_I1", "work", "dissipated", "elastic_change")}
     for n in range(n_cycles):
         a, b = n * ppc, (n + 1) * ppc
-        g = gam[a:b + 1]
-        g = g - g[0] - (g[-1] - g[0]) * np.arange(ppc + 1) / ppc  # detrend over the cycle
-        s = sig[a:b + 1] - np.mean(sig[a:b])
+        g = _detrended(gam[a:b + 1])
+        s = _detrended(sig[a:b + 1])
         s1, g1 = _harmonic(s[:-1], 1), _harmonic(g[:-1], 1)
         G = s1 / g1
         resp = s if control == "strain" else g
@@ -84,7 +94,16 @@ def cycle_moduli(ds, *, control, omega, stage=None):
         cols["work"][n] = np.trapezoid(sig[a:b + 1] * gd[a:b + 1], tt)
         cols["dissipated"][n] = np.trapezoid(K[a:b + 1], tt) / (2.0 * G0 * tau)
         cols["elastic_change"][n] = (s2[b] - s2[a]) / (2.0 * G0)
+    G = cols["G_storage"] + 1j * cols["G_loss"]
+    change = np.full(n_cycles, np.nan)
+    change[1:] = np.abs(np.diff(G)) / np.abs(G[1:])
+    settled = np.r_[False, change[1:] < periodic_tol]
+    # the periodic state: from the first cycle after which every change stays below tol
+    later_ok = np.flip(np.logical_and.accumulate(np.flip(settled)))
+    periodic_from = int(np.argmax(later_ok)) if later_ok.any() else -1
+    cols["change"] = change
     meta = {
+        "change": ("1", "relative change of G* from the previous cycle, |G*_n - G*_(n-1)| / |G*_n|"),
         "G_storage": ("sigma_c", "storage modulus G' of the cycle (first harmonic)"),
         "G_loss": ("sigma_c", "loss modulus G'' of the cycle (first harmonic)"),
         "G_abs": ("sigma_c", "magnitude of the complex modulus |G*| of the cycle"),
@@ -97,4 +116,8 @@ def cycle_moduli(ds, *, control, omega, stage=None):
                       for name, v in cols.items()},
                      coords={"cycle": ("cycle", np.arange(n_cycles),
                                        {"units": "1", "long_name": "cycle index"})})
+    out.attrs.update(periodic_from_cycle=periodic_from, periodic_tol=periodic_tol,
+                     periodic_description=(
+                         "first cycle from which G* changes by less than periodic_tol "
+                         "(relative) from each cycle to the next; -1: not reached"))
     return out

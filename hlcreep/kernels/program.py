@@ -212,7 +212,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     W = geo.W
     # namedtuple fields are hoisted into locals: read inside a cell loop, each access
     # took a reference (atomic incref/decref per cell, measured 15x slower steps)
-    F0, F2, Pn, k1, k2, tmp = wk.F0, wk.F2, wk.Pn, wk.k1, wk.k2, wk.tmp
+    F0, F2, Pn, k1, k2, tmp, tmp2 = wk.F0, wk.F2, wk.Pn, wk.k1, wk.k2, wk.tmp, wk.tmp2
     oP, o1, o2, oY = wk.oP, wk.o1, wk.o2, wk.oY
     out_t, out_snap = outs.t, outs.snap
     n_stages = prog.mode.shape[0]
@@ -224,6 +224,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     d_extra = opts.d_extra
     for k in range(n_stages):
         stage_stats[k].end = END_NOT_RUN
+    pending = 0.0  # an elastic step not yet applied to P
     for k in range(n_stages):
         stress = prog.mode[k] == MODE_STRESS
         closure = 1 if stress else 0
@@ -236,39 +237,53 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         stage_stats[k].t_steady = -1.0
         steps0 = n_steps
         rej0 = n_rej
-        # ---- stage start: elastic step to the imposed stress
+        # ---- stage start: elastic step to the imposed stress.  A step is applied to P
+        # only when time is about to pass: consecutive steps of zero-duration stages
+        # compose exactly (a step up and straight back down is the identity).
         if stress:
             val, _, _ = forcing(prog, k, 0.0)
-            dsig = val - dot(W[W_MEAN], P)
+            dsig = val - (dot(W[W_MEAN], P) + pending)
             if abs(dsig) > 1e-14 * max(1.0, abs(val)):
-                code = elastic_step(P, faces, x, h, dsig, tmp)
-                if code != 0:
-                    status = STATUS_STEP_OUT if code == 1 else STATUS_STEP_UNREPRESENTABLE
-                    stage_stats[k].end = END_FAILED
-                    run_stats[0].failed_stage = k
-                    break
+                pending += dsig
                 gam += dsig
                 stage_stats[k].elastic_step = dsig
+                if abs(pending) <= 1e-14 * max(1.0, abs(val)):
+                    pending = 0.0  # steps that cancel (to round-off) are no step
+        Ps = P
+        if pending != 0.0:
+            if duration > 0.0 or k == n_stages - 1:
+                code = elastic_step(P, faces, x, h, pending, tmp, tmp2)
+                pending = 0.0
+            else:  # the shifted state, for this stage's outputs only
+                Ps = wk.Ps
+                for i in range(n):
+                    Ps[i] = P[i]
+                code = elastic_step(Ps, faces, x, h, pending, tmp, tmp2)
+            if code != 0:
+                status = STATUS_STEP_OUT if code == 1 else STATUS_STEP_UNREPRESENTABLE
+                stage_stats[k].end = END_FAILED
+                run_stats[0].failed_stage = k
+                break
         ge, dge = explicit_rate(prog, k, 0.0)
-        Gam = dot(b, P)
-        g = ge + closure * dot(c, P) if stress else ge
-        rhs(P, g, Gam, alpha, d_extra, geo, lim, F0)
+        Gam = dot(b, Ps)
+        g = ge + closure * dot(c, Ps) if stress else ge
+        rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0)
         F0g = g
         if opts.fixed_dt > 0.0:
             dt = opts.fixed_dt
         elif opts.h0 > 0.0:
             dt = opts.h0
         else:
-            dt = initial_dt(P, F0, h, geo.hsum, opts.rtol, opts.atol, duration)
-        pmin_cur, _ = min_and_finite(P)
+            dt = initial_dt(Ps, F0, h, geo.hsum, opts.rtol, opts.atol, duration)
+        pmin_cur, _ = min_and_finite(Ps)
         j = prog.out_lo[k]
         j_end = prog.out_hi[k]
         # outputs at the start of the stage (after its elastic step)
         while j < j_end and out_t[j] <= 0.0:
-            apply_weights(W, P, oY)
+            apply_weights(W, Ps, oY)
             write_row(oY, gam, pmin_cur, g, dge, stress, alpha, d_extra, t, 0.0, k, diag[j])
             if out_snap[j] >= 0:
-                snaps[out_snap[j], :] = P
+                snaps[out_snap[j], :] = Ps
             j += 1
         neg_step = False
         err_prev = 1.0
@@ -350,7 +365,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             if osc_stress:
                 sig_t, _, _ = forcing(prog, k, t - t_start)
                 resid = sig_t - dot(W[W_MEAN], P)
-                if resid != 0.0 and subcell_shift(P, x, h, resid):
+                if resid != 0.0 and subcell_shift(P, x, h, resid, tmp):
                     gam += resid
                     Gam = dot(b, P)
                     g = ge_new + dot(c, P)

@@ -2,7 +2,7 @@
 
 An imposed stress step is instantaneous on the scale of tau (no site yields
 during it), so every local stress moves by the step: P(s) -> P(s - dsigma)
-(DESIGN: the elastic step).  On a finite-volume mesh that is a conservative
+(docs/model.md, "Loading programs").  On a finite-volume mesh that is a conservative
 remap of the piecewise-linear reconstruction of P from the shifted cells onto
 the mesh (mass exact), followed by a sub-cell shift that puts the discrete mean
 exactly on its target (the remap alone moves it by O(h^2 P'')).  The same remap
@@ -63,16 +63,14 @@ def remap(src_faces, P, dst_faces, out):
 
 
 @njit(cache=True, fastmath=FM)
-def subcell_shift(P, x, h, delta):
+def subcell_shift(P, x, h, delta, tmp):
     """Shift P by a sub-cell distance so that its discrete mean sum h x P moves by
-    exactly ``delta``; returns False (P untouched) if that would need more than
-    half a cell anywhere mass sits.
+    exactly ``delta``; returns False (P untouched) if the result would be negative.
 
     One upwind transport step of a uniform velocity: P_i -= e (F_{i+1/2} - F_{i-1/2})
     / h_i with the upwind face value (F_{j+1/2} = P_j for delta > 0, -P_{j+1} for
     delta < 0, zero at the walls) moves the mean by e sum_j |F_{j+1/2}| (x_{j+1} - x_j),
-    so e is chosen to make that delta.  Mass is exact (flux form) and P stays
-    >= 0 when e <= h_i (a convex combination of P_i and its upwind neighbour).
+    so e is chosen to make that delta.  Mass is exact (flux form).
     """
     n = P.shape[0]
     acc = 0.0
@@ -82,23 +80,17 @@ def subcell_shift(P, x, h, delta):
         return delta == 0.0
     e = abs(delta) / acc
     for i in range(n):
-        if P[i] > 0.0 and e > 0.5 * h[i]:
+        if delta > 0.0:
+            inflow = P[i - 1] if i > 0 else 0.0
+            outflow = P[i] if i < n - 1 else 0.0
+        else:
+            inflow = P[i + 1] if i < n - 1 else 0.0
+            outflow = P[i] if i > 0 else 0.0
+        tmp[i] = P[i] + e * (inflow - outflow) / h[i]
+        if tmp[i] < 0.0:
             return False
-    if delta > 0.0:
-        prev = 0.0  # flux through the left wall
-        for i in range(n):
-            F = P[i] if i < n - 1 else 0.0
-            Pi = P[i]
-            P[i] = Pi - e * (F - prev) / h[i]
-            prev = Pi if i < n - 1 else 0.0
-    else:
-        nxt = 0.0  # flux through the right wall
-        for i in range(n - 1, -1, -1):
-            # leftward: face i-1/2 carries P_i out, face i+1/2 brings P_{i+1} in
-            Pi = P[i]
-            F_out = Pi if i > 0 else 0.0
-            P[i] = Pi + e * (nxt - F_out) / h[i]
-            nxt = Pi
+    for i in range(n):
+        P[i] = tmp[i]
     return True
 
 
@@ -111,25 +103,38 @@ def discrete_mean(P, x, h):
 
 
 @njit(cache=True, fastmath=FM)
-def elastic_step(P, faces, x, h, dsigma, tmp):
+def elastic_step(P, faces, x, h, dsigma, tmp, tmp2):
     """P(s) -> P(s - dsigma) on the mesh, with mass and the new discrete mean
     (old mean + dsigma) exact to round-off.  Returns 0 on success, 1 if mass left
     the domain, 2 if the mesh cannot carry the shifted mean (a density narrower
-    than its cells)."""
+    than its cells).
+
+    The remap R(d) of the reconstruction shifted by d moves the mean by d + O(h^2);
+    with e = target - mean(R(dsigma)), the convex combination
+    (1 - l) R(dsigma) + l R(dsigma + 2 e), l chosen to hit the target (l ~ 1/2,
+    the mean of R is linear in its argument to O(h^2)), has the exact mean, unit
+    mass and P >= 0, since both members do.
+    """
     n = P.shape[0]
     target = discrete_mean(P, x, h) + dsigma
     mass0 = 0.0
     for i in range(n):
         mass0 += h[i] * P[i]
-    src = faces + dsigma
-    mass = remap(src, P, faces, tmp)
+    mass = remap(faces + dsigma, P, faces, tmp)
     if abs(mass - mass0) > 1e-12 * mass0:
         return 1
-    for _ in range(3):
+    m1 = discrete_mean(tmp, x, h)
+    e = target - m1
+    if abs(e) > 1e-15 * max(1.0, abs(target)):
+        remap(faces + dsigma + 2.0 * e, P, faces, tmp2)
+        m2 = discrete_mean(tmp2, x, h)
+        lam = e / (m2 - m1) if m2 != m1 else -1.0
+        if not 0.0 <= lam <= 1.0:
+            return 2
+        for i in range(n):
+            tmp[i] = (1.0 - lam) * tmp[i] + lam * tmp2[i]
         d = target - discrete_mean(tmp, x, h)
-        if abs(d) <= 1e-15 * max(1.0, abs(target)):
-            break
-        if not subcell_shift(tmp, x, h, d):
+        if abs(d) > 1e-12 * max(1.0, abs(target)):
             return 2
     for i in range(n):
         P[i] = tmp[i]

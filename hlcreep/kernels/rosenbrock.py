@@ -33,15 +33,15 @@ E32 = 6.0 + np.sqrt(2.0)
 
 #: work arrays of a run, allocated once
 Work = namedtuple("Work", ["lo", "di", "up", "cp", "inv", "F0", "F1", "F2", "k1", "k2", "k3", "Y",
-                           "Pn", "u1", "u2", "z1", "z2", "r", "adv", "czero", "tmp",
-                           "oP", "o1", "o2", "oY"])
+                           "Pn", "u1", "u2", "z1", "z2", "r", "adv", "czero", "tmp", "tmp2",
+                           "Ps", "oP", "o1", "o2", "oY"])
 
 
 @njit(cache=True)
 def make_work(n):
     e = np.empty
     return Work(e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n),
-                e(n), e(n), e(n), e(n), e(n), e(n), np.zeros(n), e(n),
+                e(n), e(n), e(n), e(n), e(n), e(n), np.zeros(n), e(n), e(n), e(n),
                 e(N_W), e(N_W), e(N_W), e(N_W))
 
 

@@ -1,6 +1,6 @@
 """Numba versions of the scalar pieces of the exact stationary solution.
 
-The closed-form stationary density (see :mod:`hlcreep.stationary`, DESIGN §2)
+The closed-form stationary density (see :mod:`hlcreep.stationary` and docs/model.md)
 is piecewise exponential; its mass and its first moment inside |s| < 1 need
 cancellation-free special functions of z = g / D >= 0.  Root finds for
 Gamma(g) and for the inverse flow curve evaluate them a few hundred times per
