@@ -1,4 +1,5 @@
-"""Command-line interface: ``hlcreep creep|startup|first-activation|yield-stress|flow-curve``.
+"""Command-line interface: ``hlcreep creep|startup|first-activation|run|relaxation|recovery|
+aged-creep|oscillatory|yield-stress|flow-curve``.
 
 Bad input exits non-zero with a one-line error; a run prints one progress line
 when it starts and one when it ends (a default run takes milliseconds; the
@@ -26,6 +27,60 @@ def _add_run(p):
     p.add_argument("--dt", type=float, default=None, help="paper scheme: time step (default 1e-5)")
     p.add_argument("-o", "--output", default=None, help="write the result to this netCDF file")
     p.add_argument("--plot", default=None, help="save a plot (png/pdf) of the run")
+
+
+def _add_out(p):
+    p.add_argument("-o", "--output", default=None, help="write the result to this netCDF file")
+    p.add_argument("--plot", default=None, help="save a plot (png/pdf) of the run")
+
+
+def _read_program(path, alpha=None):
+    """(alpha, initial, stages, options) from a program file (YAML or JSON):
+
+        alpha: 0.3
+        initial: {type: Stationary, gdot: 0.1}     # or Gaussian {s_d, center}, or {file: run.nc}
+        stages:
+          - {type: Rest, t: 10}
+          - {type: Stress, sigma: 0.35, t: 1000, until: [steady, arrest]}
+        options: {sigma_c: 1, G0: 1, tau: 1}       # any keyword of hlcreep.run
+    """
+    import yaml
+
+    import hlcreep
+
+    with open(path) as fh:
+        doc = yaml.safe_load(fh)
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: a program file is a mapping with alpha, initial and stages")
+    unknown = set(doc) - {"alpha", "initial", "stages", "options"}
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; expected alpha, initial, "
+                         "stages, options")
+    alpha = doc.get("alpha") if alpha is None else alpha
+    if alpha is None:
+        raise ValueError(f"{path}: alpha is missing (give it in the file or with --alpha)")
+    init = doc.get("initial")
+    if not isinstance(init, dict):
+        raise ValueError(f"{path}: initial must be a mapping, e.g. {{type: Gaussian, s_d: 0.28}}")
+    if "file" in init:
+        initial = hlcreep.open_results(init["file"])
+    else:
+        kinds = {"Gaussian": hlcreep.Gaussian, "Stationary": hlcreep.Stationary}
+        kind = init.get("type")
+        if kind not in kinds:
+            raise ValueError(f"{path}: initial type must be one of {sorted(kinds)} (or give "
+                             f"file: <run.nc>), got {kind!r}")
+        try:
+            initial = kinds[kind](**{k: v for k, v in init.items() if k != "type"})
+        except TypeError as exc:
+            raise ValueError(f"{path}: initial: {exc}") from None
+    stages = doc.get("stages")
+    if not isinstance(stages, list):
+        raise ValueError(f"{path}: stages must be a list of stages")
+    options = doc.get("options") or {}
+    if not isinstance(options, dict):
+        raise ValueError(f"{path}: options must be a mapping")
+    return float(alpha), initial, stages, options
 
 
 def _parser():
@@ -56,6 +111,56 @@ def _parser():
     _add_run(p)
     p.add_argument("--gdot", type=float, required=True, help="imposed strain rate")
     p.add_argument("--strain-end", type=float, default=5.0, help="final strain (default 5)")
+
+    p = sub.add_parser("run", help="a loading program from a YAML/JSON file (see docs/programs.md)")
+    p.add_argument("program", help="file with alpha, initial and stages (YAML or JSON)")
+    p.add_argument("--alpha", type=float, default=None, help="override the file's alpha")
+    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_out(p)
+
+    p = sub.add_parser("relaxation", help="start-up to a strain, then rest (stress relaxation)")
+    _add_model(p)
+    p.add_argument("--s-d", type=float, required=True, help="width of the initial Gaussian")
+    p.add_argument("--gdot", type=float, required=True, help="rate of the start-up")
+    p.add_argument("--strain", type=float, required=True, help="strain at which the rest starts")
+    p.add_argument("--t-relax", type=float, required=True, help="duration of the rest [tau]")
+    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_out(p)
+
+    p = sub.add_parser("recovery", help="creep for a loading time, then the stress removed")
+    _add_model(p)
+    p.add_argument("--s-d", type=float, required=True, help="width of the initial Gaussian")
+    p.add_argument("--sigma", type=float, required=True, help="applied stress")
+    p.add_argument("--t-load", type=float, required=True, help="loading time [tau]")
+    p.add_argument("--t-recover", type=float, required=True, help="recovery time [tau]")
+    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_out(p)
+
+    p = sub.add_parser("aged-creep", help="steady pre-shear, rest t_w, then creep")
+    _add_model(p)
+    p.add_argument("--sigma", type=float, required=True, help="creep stress")
+    p.add_argument("--gdot-pre", type=float, required=True, help="rate of the pre-shear")
+    p.add_argument("--t-w", type=float, required=True, help="waiting time at rest [tau]")
+    p.add_argument("--t-pre", type=float, default=None,
+                   help="pre-shear duration from a Gaussian (default: the steady state)")
+    p.add_argument("--s-d", type=float, default=None, help="Gaussian width (with --t-pre)")
+    p.add_argument("--t-creep", type=float, default=1e4, help="longest creep time (default 1e4 tau)")
+    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_out(p)
+
+    p = sub.add_parser("oscillatory", help="oscillatory shear: G', G'' per cycle")
+    _add_model(p)
+    amp = p.add_mutually_exclusive_group(required=True)
+    amp.add_argument("--gamma0", type=float, help="strain amplitude (strain control)")
+    amp.add_argument("--sigma0", type=float, help="stress amplitude (stress control)")
+    p.add_argument("--omega", type=float, required=True, help="angular frequency [1/tau]")
+    p.add_argument("--cycles", type=float, required=True, help="number of cycles")
+    p.add_argument("--s-d", type=float, default=None,
+                   help="start from a Gaussian of this width (default: the rest state, alpha > 1/2, "
+                        "or the steady state at --gdot-pre)")
+    p.add_argument("--gdot-pre", type=float, default=None, help="start from the steady state at this rate")
+    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_out(p)
 
     p = sub.add_parser("yield-stress", help="dynamic yield stress sigma_y(alpha) (exact)")
     p.add_argument("--alpha", type=float, required=True)
@@ -114,6 +219,8 @@ def _run(args):
     if args.command == "yield-stress":
         print(f"{hlcreep.yield_stress(args.alpha, sigma_c=args.sigma_c):.15g}")
         return None
+    if args.command in ("run", "relaxation", "recovery", "aged-creep", "oscillatory"):
+        return _run_program(args, hlcreep)
     units = dict(sigma_c=args.sigma_c, G0=args.G0, tau=args.tau)
     if args.command == "flow-curve":
         import numpy as np
@@ -143,6 +250,55 @@ def _run(args):
     return ds
 
 
+def _run_program(args, hlcreep):
+    t0 = time.perf_counter()
+    print(f"hlcreep {args.command}: ...", file=sys.stderr, flush=True)
+    if args.command == "run":
+        alpha, initial, stages, options = _read_program(args.program, args.alpha)
+        options = {"rtol": args.rtol, **options} if args.rtol is not None else options
+        ds = hlcreep.run(alpha, initial, stages, **options)
+    else:
+        units = dict(sigma_c=args.sigma_c, G0=args.G0, tau=args.tau, rtol=args.rtol)
+        if args.command == "relaxation":
+            ds = hlcreep.relaxation(args.alpha, args.s_d, args.gdot, args.strain, args.t_relax,
+                                    **units)
+        elif args.command == "recovery":
+            ds = hlcreep.recovery(args.alpha, args.s_d, args.sigma, args.t_load, args.t_recover,
+                                  **units)
+        elif args.command == "aged-creep":
+            ds = hlcreep.aged_creep(args.alpha, args.sigma, gdot_pre=args.gdot_pre, t_pre=args.t_pre,
+                                    t_w=args.t_w, s_d=args.s_d, t_creep=args.t_creep, **units)
+        else:
+            if args.s_d is not None:
+                initial = hlcreep.Gaussian(args.s_d)
+            else:
+                initial = hlcreep.Stationary(args.gdot_pre or 0.0)
+            ds = hlcreep.oscillatory(args.alpha, initial, gamma0=args.gamma0, sigma0=args.sigma0,
+                                     omega=args.omega, cycles=args.cycles, **units)
+    a = ds.attrs
+    print(f"hlcreep {args.command}: done in {time.perf_counter() - t0:.3f} s "
+          f"(stages ended: {a.get('stage_ends')}, steps: {a.get('n_steps')}, "
+          f"cells: {a.get('n_cells')})", file=sys.stderr, flush=True)
+    if args.command == "oscillatory":
+        print(ds[["G_storage", "G_loss", "I3_I1"]].to_dataframe().to_string())
+    return ds
+
+
+def _plot_any(ds, path):
+    if ds.attrs.get("protocol") == "oscillatory":
+        from .plotting.programs import plot_lissajous
+
+        fig = plot_lissajous(ds)
+    else:
+        from .plotting.programs import plot_program
+
+        fig = plot_program(ds)
+    fig.savefig(path, metadata={"CreationDate": None} if str(path).endswith(".pdf") else None)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     try:
@@ -165,8 +321,10 @@ def main(argv=None):
                     ax.set_xlabel(r"$\dot\gamma$ [$1/\tau$]")
                     ax.set_ylabel(r"$\sigma$ [$\sigma_c$]")
                     fig.savefig(args.plot)
-                else:
+                elif args.command in ("creep", "startup", "first-activation"):
                     _plot(ds, args.plot)
+                else:
+                    _plot_any(ds, args.plot)
                 print(f"wrote {args.plot}", file=sys.stderr)
     except (ValueError, RuntimeError, OSError) as exc:
         print(f"hlcreep: error: {exc}", file=sys.stderr)

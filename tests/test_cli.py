@@ -51,3 +51,49 @@ def test_console_entry_point_runs():
     r = subprocess.run([sys.executable, "-m", "hlcreep", "yield-stress", "--alpha", "0.2"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and float(r.stdout) > 0.3
+
+
+def test_cli_run_program_file_writes_a_continuable_netcdf_and_a_plot(tmp_path, capsys):
+    prog = tmp_path / "prog.yaml"
+    prog.write_text("alpha: 0.3\ninitial: {type: Stationary, gdot: 0.1}\nstages:\n"
+                    "  - {type: Rest, t: 10}\n  - {type: Stress, sigma: 0.35, t: 1000, until: steady}\n")
+    nc, png = tmp_path / "p.nc", tmp_path / "p.png"
+    assert main(["run", str(prog), "-o", str(nc), "--plot", str(png)]) == 0
+    ds = hlcreep.open_results(nc)
+    assert ds.attrs["stage_ends"] == '["t_end", "steady"]'
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    # the written run continues from its stored final state
+    more = tmp_path / "more.yaml"
+    more.write_text(f"alpha: 0.3\ninitial: {{file: {nc}}}\nstages:\n  - {{type: Rest, t: 5}}\n")
+    assert main(["run", str(more)]) == 0
+
+
+@pytest.mark.parametrize("argv", [
+    ["relaxation", "--alpha", "0.3", "--s-d", "0.26", "--gdot", "0.1", "--strain", "1",
+     "--t-relax", "10"],
+    ["recovery", "--alpha", "0.3", "--s-d", "0.28", "--sigma", "0.4", "--t-load", "5",
+     "--t-recover", "5"],
+    ["aged-creep", "--alpha", "0.3", "--sigma", "0.35", "--gdot-pre", "0.1", "--t-w", "1",
+     "--t-creep", "20"],
+    ["oscillatory", "--alpha", "0.6", "--gamma0", "0.1", "--omega", "1", "--cycles", "2"],
+])
+def test_cli_presets_run_and_plot(argv, tmp_path):
+    png = tmp_path / "x.png"
+    assert main(argv + ["--plot", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("text,word", [
+    ("alpha: 0.3\ninitial: {type: Gaussian, s_d: 0.2}\nstages:\n  - {type: Creep, t: 1}\n",
+     "stage 0: unknown stage type 'Creep'"),
+    ("alpha: 0.3\ninitial: {type: Box}\nstages: []\n", "initial type"),
+    ("initial: {type: Gaussian, s_d: 0.2}\nstages: []\n", "alpha is missing"),
+    ("alpha: 0.3\ninitial: {type: Gaussian, s_d: 0.2}\nstages:\n  - {type: Rest, t: -1}\n",
+     "stage 0: t must be >= 0"),
+])
+def test_cli_bad_program_file_one_line_error(text, word, tmp_path, capsys):
+    prog = tmp_path / "bad.yaml"
+    prog.write_text(text)
+    assert main(["run", str(prog)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("hlcreep: error:") and word in err[-1]
