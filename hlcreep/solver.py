@@ -123,6 +123,8 @@ class RawSolution:
     refinements: int = 0
     ell_min: float = math.inf
     discarded_time: float = 0.0  # kernel time of the attempts a refinement discarded
+    mass_drift: float = 0.0  # largest change of the mass in one step (projected back)
+    mean_drift: float = 0.0  # same for the imposed mean stress (relative)
 
     def column(self, name):
         return self.diag[:, kp.DIAG_FIELDS.index(name)]
@@ -300,6 +302,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     rs = run_stats[0]
     if status != kp.STATUS_OK:
         raise RuntimeError(_failure_text(status, rs, grid, max_steps, stage_stats))
+    _check_invariants(P, grid, stages, rs, stage_stats, reinject)
     written = np.isfinite(diag[:, kp.DIAG_T])
     stage_idx = diag[written, kp.DIAG_STAGE].astype(np.int64)
     if is_output is None:
@@ -323,7 +326,8 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         stop_reason=last_run[-1]["end"] if last_run else "t_end",
         n_steps=int(rs["n_steps"]), n_rejected=int(rs["n_rejected"]), err_est=float(rs["err_max"]),
         kernel_time=kernel_time, rtol=float(rtol), atol=float(atol), P_final=P,
-        t_final=float(rs["t_reached"]), gamma_final=float(rs["gamma_final"]))
+        t_final=float(rs["t_reached"]), gamma_final=float(rs["gamma_final"]),
+        mass_drift=float(rs["mass_drift"]), mean_drift=float(rs["mean_drift"]))
 
 
 def _failure_text(status, rs, grid, max_steps, stage_stats):
@@ -348,6 +352,39 @@ def _failure_text(status, rs, grid, max_steps, stage_stats):
             "the density is narrower than the cells it moves into; refine h_in / h_out"),
     }
     return reasons.get(status, f"kernel failed with status {status}")
+
+
+#: the invariants at the end of a run must hold to this (relative)
+INVARIANT_TOL = 1.0e-9
+#: a single step may move an invariant by this much before its projection: round-off
+#: times dt reaches ~3e-8 at dt = 1e8 (measured); more means a leak, not round-off
+STEP_DRIFT_TOL = 1.0e-6
+
+
+def _check_invariants(P, grid, stages, rs, stage_stats, reinject):
+    """Mass (with re-injection) and, after a stress-controlled stage, the mean of the
+    final state against their exact values; the largest change of either in one step
+    before its projection.  A violation fails the run (RuntimeError): a number with a
+    broken invariant is not returned."""
+    problems = []
+    if reinject:
+        mass = float(np.sum(grid.h * P))
+        if not abs(mass - 1.0) <= INVARIANT_TOL:
+            problems.append(f"mass {mass:.12g} (exact 1)")
+        if not rs["mass_drift"] <= STEP_DRIFT_TOL:
+            problems.append(f"mass moved by {rs['mass_drift']:.2e} in one step")
+    last = stages[-1]
+    if last.mode == "stress" and reinject:
+        tr = float(stage_stats[-1]["t_end"] - stage_stats[-1]["t_start"])
+        target = last.offset + last.amplitude * math.sin(last.omega * tr + last.phase)
+        mean = float(np.sum(grid.h * grid.x * P))
+        if not abs(mean - target) <= INVARIANT_TOL * max(1.0, abs(target)):
+            problems.append(f"mean stress {mean:.12g} (imposed {target:.12g})")
+        if not rs["mean_drift"] <= STEP_DRIFT_TOL:
+            problems.append(f"mean stress moved by {rs['mean_drift']:.2e} in one step")
+    if problems:
+        raise RuntimeError("invariant drift: " + "; ".join(problems) + " (the discrete operator "
+                           "conserves them; a drift means mass left the domain or a bug)")
 
 
 def negativity(raw):

@@ -13,11 +13,11 @@ follows from the stress balance (first moment of paper Eq. 1; G0 = tau = 1)
 
 and a stress that differs from the current mean at the start of a stage is an
 instantaneous elastic step: P shifts rigidly by the difference and the strain
-jumps by it (:func:`hlcreep.kernels.remap.elastic_step`).  Within an
-oscillating-stress stage the elastic part of the rate is integrated exactly:
-after each step the residual of the mean against sigma(t) (the quadrature
-error of sigma' in the Rosenbrock stages, O(dt^3)) is moved into the same
-elastic shift, so the mean equals the imposed stress to round-off throughout.
+jumps by it (:func:`hlcreep.kernels.remap.elastic_step`).  After every step
+the state is projected back onto the invariants, unit mass and (stress
+control) the imposed mean, which the round-off of the flux sums would
+otherwise let drift in long runs with huge steps; within an
+oscillating-stress stage this also makes the elastic part of the rate exact.
 
 A stage ends after its duration or at an event it asks for (``until``): steady
 flow of its response, or arrest.  The loop writes the requested outputs by
@@ -88,7 +88,8 @@ N_DIAG = len(DIAG_FIELDS)
 #: statistics of a run (one record)
 RUN_STATS = np.dtype([("n_steps", np.int64), ("n_rejected", np.int64), ("t_reached", np.float64),
                       ("err_max", np.float64), ("dt_last", np.float64), ("n_out", np.int64),
-                      ("gamma_final", np.float64), ("failed_stage", np.int64)])
+                      ("gamma_final", np.float64), ("failed_stage", np.int64),
+                      ("mass_drift", np.float64), ("mean_drift", np.float64)])
 #: statistics of each stage (one record per stage)
 STAGE_STATS = np.dtype([("t_start", np.float64), ("t_end", np.float64), ("n_steps", np.int64),
                         ("n_rejected", np.int64), ("end", np.int64), ("elastic_step", np.float64),
@@ -225,6 +226,10 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     for k in range(n_stages):
         stage_stats[k].end = END_NOT_RUN
     pending = 0.0  # an elastic step not yet applied to P
+    mass_invariant = geo.e0[geo.i0p] != 0.0  # without re-injection (P_q) mass decays
+    norm = 1 if mass_invariant else 0
+    mass_drift = 0.0  # largest change of an invariant in one step, before its projection
+    mean_drift = 0.0
     for k in range(n_stages):
         stress = prog.mode[k] == MODE_STRESS
         closure = 1 if stress else 0
@@ -266,7 +271,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 break
         ge, dge = explicit_rate(prog, k, 0.0)
         Gam = dot(b, Ps)
-        g = ge + closure * dot(c, Ps) if stress else ge
+        g = (ge + dot(c, Ps)) / (dot(h, Ps) if mass_invariant else 1.0) if stress else ge
         rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0)
         F0g = g
         if opts.fixed_dt > 0.0:
@@ -293,8 +298,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         gamma_atol = prog.gamma_atol[k]
         pos_tol = prog.pos_tol[k]
         until = prog.until[k]
+        osc = prog.amplitude[k] != 0.0
         y_steady = prog.steady_target[k]
-        osc_stress = stress and prog.amplitude[k] != 0.0
         while t < t_stop:
             if n_steps + n_rej >= opts.max_steps:
                 status = STATUS_MAX_STEPS
@@ -309,8 +314,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             tr = t - t_start
             ge_half, _ = explicit_rate(prog, k, tr + 0.5 * dt)
             ge_new, _ = explicit_rate(prog, k, tr + dt)
-            err, Gamn, gn, gamn, k1g, k2g = step(
-                P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, ge_half, ge_new, dge,
+            err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n = step(
+                P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, norm, ge_half, ge_new, dge,
                 opts.rtol, opts.atol, gamma_atol, g_atol, wk)
             neg_step = False
             if pos_tol > 0.0 and err <= 1.0:
@@ -346,7 +351,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                     oY[q] = oP[q] + a1 * o1[q] + a2 * o2[q]
                 gam_out = gam + dt * (w1 * k1g + w2 * k2g)
                 ge_out, dge_out = explicit_rate(prog, k, out_t[j])
-                g_out = ge_out + oY[W_G] if stress else ge_out
+                g_out = (ge_out + oY[W_G]) / (oY[W_MASS] if mass_invariant else 1.0) \
+                    if stress else ge_out
                 write_row(oY, gam_out, pmin, g_out, dge_out, stress, alpha, d_extra, t_out,
                           out_t[j], k, diag[j])
                 if out_snap[j] >= 0:
@@ -362,15 +368,37 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             Gam = Gamn
             g = gn
             F0g = gn
-            if osc_stress:
+            # Projection onto the invariants (Hairer, Lubich & Wanner, Geometric
+            # Numerical Integration, IV.4): mass 1 (with re-injection) and, under stress
+            # control, the mean at the imposed stress.  The discrete operator conserves
+            # both, but the round-off of its flux sums (~1e-16 of the fluxes) is not
+            # damped by W in those directions and enters multiplied by dt: in steady flow
+            # with dt ~ 1e7 it drifted the mass by 8e-9 and the mean by 2e-5 over
+            # t = 1e9.  Within an oscillating-stress stage the residual is also the
+            # quadrature error of sigma' (O(dt^3)), moved into the elastic strain.
+            projected = False
+            if mass_invariant:
+                mass_drift = max(mass_drift, abs(mass_n - 1.0))
+            if mass_invariant and abs(mass_n - 1.0) > 1e-13:
+                scale = 1.0 / mass_n
+                for i in range(n):
+                    P[i] *= scale
+                mean_n *= scale
+                projected = True
+            if stress:
                 sig_t, _, _ = forcing(prog, k, t - t_start)
-                resid = sig_t - dot(W[W_MEAN], P)
-                if resid != 0.0 and subcell_shift(P, x, h, resid, tmp):
+                resid = sig_t - mean_n
+                if not osc:
+                    mean_drift = max(mean_drift, abs(resid) / max(1.0, abs(sig_t)))
+                if abs(resid) > 1e-13 * max(1.0, abs(sig_t)) and subcell_shift(P, x, h, resid, tmp):
                     gam += resid
-                    Gam = dot(b, P)
-                    g = ge_new + dot(c, P)
-                    F0g = g
-                    rhs(P, g, Gam, alpha, d_extra, geo, lim, F0)
+                    projected = True
+            if projected:
+                Gam = dot(b, P)
+                g = (ge_new + dot(c, P)) / (dot(h, P) if mass_invariant else 1.0) \
+                    if stress else ge_new
+                F0g = g
+                rhs(P, g, Gam, alpha, d_extra, geo, lim, F0)
             ge, dge = explicit_rate(prog, k, t - t_start)
             n_steps += 1
             if err > err_max:
@@ -422,6 +450,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     run_stats[0].err_max = err_max
     run_stats[0].dt_last = dt
     run_stats[0].gamma_final = gam
+    run_stats[0].mass_drift = mass_drift
+    run_stats[0].mean_drift = mean_drift
     written = 0
     for k in range(n_stages):
         for q in range(prog.out_lo[k], prog.out_hi[k]):

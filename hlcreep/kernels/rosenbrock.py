@@ -13,10 +13,15 @@ T = df/dt:
     error = h (k1 - 2 k2 + k3) / 6,         d = 1/(2 + sqrt 2), e32 = 6 + sqrt 2.
 
 The state is (P, gamma): the strain is integrated as one more component so that
-it is as accurate as P.  The rate is g = g_e(t) + closure * c.P: under stress
-control (closure 1) g_e = sigma'(t) and c.P is the plastic rate (paper Eq. 3
-with the elastic term of a time-dependent stress), under rate control
-(closure 0) g_e(t) is the imposed rate.  The explicit time dependence enters
+it is as accurate as P.  Under stress control (closure 1) the rate is
+g = (g_e(t) + c.P) / h.P (with ``mass_norm``; the never-activated population of
+paper Eq. 4, whose mass decays, takes g_e + c.P) with g_e = sigma'(t) and c.P the plastic rate (paper
+Eq. 3 with the elastic term of a time-dependent stress): the discrete mean
+moves by g h.P - c.P, so dividing by the discrete mass h.P (1 up to round-off)
+makes the imposed stress an exact invariant whatever the mass's round-off
+drift (with g = c.P alone, a mass error of 1e-9 moved the mean by 0.1 over
+t = 1e9 of steady flow).  Under rate control (closure 0) g_e(t) is the
+imposed rate.  The explicit time dependence enters
 through T = (dg_e/dt) Adv P (and dg_e/dt in the strain row).
 """
 
@@ -26,14 +31,14 @@ import numpy as np
 from numba import njit
 
 from .linalg import capacitance, dot, factor_tridiag, solve_tridiag3, solve_W, woodbury
-from .operators import FM, LIMITER_NONE, N_W, apply_adv, apply_diff, build_M, rhs
+from .operators import FM, LIMITER_NONE, N_W, W_MEAN, apply_adv, apply_diff, build_M, rhs
 
 D_ROS = 1.0 / (2.0 + np.sqrt(2.0))
 E32 = 6.0 + np.sqrt(2.0)
 
 #: work arrays of a run, allocated once
 Work = namedtuple("Work", ["lo", "di", "up", "cp", "inv", "F0", "F1", "F2", "k1", "k2", "k3", "Y",
-                           "Pn", "u1", "u2", "z1", "z2", "r", "adv", "czero", "tmp", "tmp2",
+                           "Pn", "u1", "u2", "z1", "z2", "r", "adv", "czero", "cj", "tmp", "tmp2",
                            "Ps", "oP", "o1", "o2", "oY"])
 
 
@@ -41,43 +46,57 @@ Work = namedtuple("Work", ["lo", "di", "up", "cp", "inv", "F0", "F1", "F2", "k1"
 def make_work(n):
     e = np.empty
     return Work(e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n),
-                e(n), e(n), e(n), e(n), e(n), e(n), np.zeros(n), e(n), e(n), e(n),
+                e(n), e(n), e(n), e(n), e(n), e(n), np.zeros(n), e(n), e(n), e(n), e(n),
                 e(N_W), e(N_W), e(N_W), e(N_W))
 
 
 @njit(cache=True, fastmath=FM)
-def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_half, ge_new, dge,
-         rtol, atol, gamma_atol, g_atol, wk):
+def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm, ge_half,
+         ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
     """One Rosenbrock23 attempt (see :func:`_step`), specialised by control mode and
     face type: with the mode and the limiter as run-time values inside the cell
     loops LLVM vectorised none of them (measured: 12x slower steps)."""
     if closure:
-        return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 1, ge_half,
-                     ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
+        return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 1, mass_norm,
+                     ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
     if limiter == LIMITER_NONE:
-        return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 0, ge_half,
+        return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 0, 0, ge_half,
                      ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
-    return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, 0, ge_half, ge_new, dge,
-                 rtol, atol, gamma_atol, g_atol, wk)
+    return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, 0, 0, ge_half, ge_new,
+                 dge, rtol, atol, gamma_atol, g_atol, wk)
 
 
 @njit(cache=True, fastmath=FM, inline="always")
-def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_half, ge_new, dge,
-          rtol, atol, gamma_atol, g_atol, wk):
+def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm, ge_half,
+          ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
     """One Rosenbrock23 attempt of size dt from (P, gam) with F0 = f(t, P) in wk.F0.
 
     ``Gam``, ``g``: Gamma and the rate at t; ``F0g`` = g (the strain's right-hand
     side); ``ge_half``, ``ge_new``: the explicit part of the rate at t + dt/2 and
     t + dt; ``dge`` = dg_e/dt at t.  Fills wk.Pn (new state), wk.k1, wk.k2 (dense
     output), wk.F2 (= f at the new state).  Returns (err, Gamma_new, g_new,
-    gamma_new, k1g, k2g) with err the error norm in units of the tolerance:
+    gamma_new, k1g, k2g, mass_new, mean_new) with err the error norm in units of the tolerance:
     the cell-width weighted RMS of P plus the relative errors of Gamma (down to
     the absolute ``gamma_atol``) and, under stress control, of the rate (down to
     ``g_atol``).
     """
     n = P.shape[0]
-    b, e0, h = geo.b, geo.e0, geo.h
+    b, e0, h, hx = geo.b, geo.e0, geo.h, geo.W[W_MEAN]
     c = geo.c if closure else wk.czero
+    # cj = dg/dP of the closure g = (g_e + c.P) / h.P: (c - g h) / h.P.  Its h part is
+    # what keeps the mean an exact invariant of the step (with c alone, l^T J = g h^T and
+    # the round-off of h.F entered the mean multiplied by hd dt: 1e-6 a step at dt ~ 1e8)
+    cj = wk.cj if closure else wk.czero
+    if closure:
+        mP = 1.0
+        gh = 0.0
+        if mass_norm:
+            mP = 0.0
+            for i in range(n):
+                mP += h[i] * P[i]
+            gh = g
+        for i in range(n):
+            cj[i] = (c[i] - gh * h[i]) / mP
     lo, di, up, cp, inv = wk.lo, wk.di, wk.up, wk.cp, wk.inv
     F0, F1, F2, k1, k2, k3 = wk.F0, wk.F1, wk.F2, wk.k1, wk.k2, wk.k3
     Y, Pn, u1, u2, z1, z2, r, adv = wk.Y, wk.Pn, wk.u1, wk.u2, wk.z1, wk.z2, wk.r, wk.adv
@@ -105,37 +124,44 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_hal
         r1 = r
     # Z = M^{-1} U and the stage-1 sweep share one pass
     solve_tridiag3(lo, cp, inv, u1, z1, u2, z2, r1, k1)
-    C11, C12, C21, C22 = capacitance(b, c, z1, z2)
+    C11, C12, C21, C22 = capacitance(b, cj, z1, z2)
     det = C11 * C22 - C12 * C21
-    woodbury(k1, z1, z2, b, c, C11, C12, C21, C22, det)
-    # the strain row of the augmented system: W_gg = 1, W_gP = -hd c^T, T_g = dge
-    k1g = F0g + hd * dge + hd * dot(c, k1)
+    woodbury(k1, z1, z2, b, cj, C11, C12, C21, C22, det)
+    # the strain row of the augmented system: W_gg = 1, W_gP = -hd cj^T, T_g = dge
+    k1g = F0g + hd * dge + hd * dot(cj, k1)
 
     # stage 2
     GamY = 0.0
     gY = 0.0
+    mY = 0.0
     for i in range(n):
         Y[i] = P[i] + 0.5 * dt * k1[i]
         GamY += b[i] * Y[i]
         gY += c[i] * Y[i]
-    gY = ge_half + gY
+        if closure:
+            mY += h[i] * Y[i]
+    gY = (ge_half + gY) / (mY if mass_norm else 1.0) if closure else ge_half
     rhs(Y, gY, GamY, alpha, d_extra, geo, limiter, F1)
     F1g = gY
     for i in range(n):
         r[i] = F1[i] - k1[i]
-    solve_W(lo, cp, inv, r, k2, z1, z2, b, c, C11, C12, C21, C22, det)
-    k2g = (F1g - k1g) + hd * dot(c, k2) + k1g
+    solve_W(lo, cp, inv, r, k2, z1, z2, b, cj, C11, C12, C21, C22, det)
+    k2g = (F1g - k1g) + hd * dot(cj, k2) + k1g
     for i in range(n):
         k2[i] += k1[i]
 
     # new solution
     Gamn = 0.0
     gn = 0.0
+    mn = 0.0
+    sn = 0.0
     for i in range(n):
         Pn[i] = P[i] + dt * k2[i]
         Gamn += b[i] * Pn[i]
         gn += c[i] * Pn[i]
-    gn = ge_new + gn
+        mn += h[i] * Pn[i]
+        sn += hx[i] * Pn[i]
+    gn = (ge_new + gn) / (mn if mass_norm else 1.0) if closure else ge_new
     gamn = gam + dt * k2g
     rhs(Pn, gn, Gamn, alpha, d_extra, geo, limiter, F2)
 
@@ -145,7 +171,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_hal
     if dge != 0.0:
         for i in range(n):
             r[i] += hd * dge * adv[i]
-    solve_W(lo, cp, inv, r, k3, z1, z2, b, c, C11, C12, C21, C22, det)
+    solve_W(lo, cp, inv, r, k3, z1, z2, b, cj, C11, C12, C21, C22, det)
 
     # error: cell-width weighted RMS of P, and the relative errors of Gamma and g
     eP = 0.0
@@ -154,7 +180,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_hal
     for i in range(n):
         e = dt / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i])
         bE += b[i] * e
-        cE += c[i] * e
+        cE += cj[i] * e
         sc = atol + rtol * max(abs(P[i]), abs(Pn[i]))
         eP += h[i] * (e / sc) ** 2
     err = np.sqrt(eP / geo.hsum)
@@ -165,7 +191,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, ge_hal
         eg = abs(cE) / (rtol * max(abs(g), abs(gn)) + g_atol + 1e-300)
         if eg > err:
             err = eg
-    return err, Gamn, gn, gamn, k1g, k2g
+    return err, Gamn, gn, gamn, k1g, k2g, mn, sn
 
 
 @njit(cache=True, fastmath=FM)
