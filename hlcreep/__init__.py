@@ -33,6 +33,11 @@ _LAZY = {
     "fit_overshoot": "hlcreep.analysis",
     "first_activation_features": "hlcreep.analysis",
     "lambda_mapping": "hlcreep.analysis",
+    # measured curves and fits to them
+    "read_curves": "hlcreep.curves",
+    "fit_creep": "hlcreep.fitting",
+    "fit_startup": "hlcreep.fitting",
+    "fit_flow_curve": "hlcreep.fitting",
     # results I/O
     "write_netcdf": "hlcreep.results",
     "open_results": "hlcreep.results",

@@ -1,0 +1,155 @@
+"""Public fit functions: data in (Dataset or file), result Dataset out."""
+
+from __future__ import annotations
+
+import os
+
+from ..curves import curves_from_dataset, read_curves
+from . import start as _start
+from .evaluate import Evaluator
+from .parameters import KIND_PARAMS, resolve
+from .problems import CreepProblem, FlowCurveProblem, StartupProblem
+from .result import build
+from .solve import Fitter
+
+_DEFAULT_OBS = {"creep": "gdot", "startup": "sigma", "flow_curve": "sigma"}
+
+
+def _load(data, kind):
+    if isinstance(data, (str, os.PathLike)):
+        return read_curves(data, kind=kind)
+    if data.attrs.get("kind", kind) != kind:
+        raise ValueError(f"data are {data.attrs['kind']!r} curves, not {kind!r}")
+    return curves_from_dataset(data, kind)
+
+
+def _observables(data, kind, observable):
+    obs = (observable,) if isinstance(observable, str) else tuple(observable)
+    allowed = ("gdot", "gamma") if kind == "creep" else ("sigma",)
+    if not obs:
+        raise ValueError("observable: give at least one")
+    for o in obs:
+        if o not in allowed:
+            raise ValueError(f"observable {o!r} is not one of {', '.join(allowed)} for a "
+                             f"{kind.replace('_', ' ')} fit")
+        if o not in data:
+            raise ValueError(f"observable {o!r}: the data have no column {o!r} "
+                             f"(have: {', '.join(map(str, data.data_vars))})")
+    return obs
+
+
+def _check_points(problem, free):
+    for o, n in problem.n_points.items():
+        if n == 0:
+            raise ValueError(f"column {o!r} has no finite points")
+    total = problem.Y.size
+    if total <= len(free):
+        cols = " + ".join(f"{o!r}" for o in problem.n_points)
+        raise ValueError(f"column {cols} has {total} points, not more than the {len(free)} free "
+                         f"parameters ({', '.join(free)}); fix some parameters or add data")
+
+
+def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_nfev, **kw):
+    import time
+
+    t0 = time.perf_counter()
+    data = _load(data, kind)
+    obs = _observables(data, kind, observable)
+    free, fixed, x0 = resolve(kind, free, fixed, x0)
+    if tol is not None:
+        tol = float(tol)
+        if not 1e-10 <= tol <= 1e-2:
+            raise ValueError(f"tol must lie in [1e-10, 1e-2], got {tol!r}")
+    ev = Evaluator()
+    if kind == "creep":
+        pb = CreepProblem(data, obs, free, fixed, elastic_step=kw.get("elastic_step", True), evaluator=ev)
+        cands = _start.creep_candidates
+    elif kind == "startup":
+        pb = StartupProblem(data, obs, free, fixed, evaluator=ev)
+        cands = _start.startup_candidates
+    else:
+        pb = FlowCurveProblem(data, obs, free, fixed, evaluator=ev)
+        cands = _start.flow_curve_candidates
+    _check_points(pb, free)
+    starts = cands(pb, fixed, x0, ev, n_best=n_starts)
+    if x0 and len(x0) == len(free):
+        # a complete x0 is the first start; the read-off candidates are the restarts
+        starts = [dict(fixed) | dict(x0)] + starts[: max(n_starts - 1, 0)]
+    if not starts:
+        raise ValueError("no starting values could be read off the data; give x0=")
+    # the bounds of the scales: four decades either side of the first start
+    scales = {n: starts[0][n] for n in free if n != "alpha"}
+    fitter = Fitter(pb, noise=noise, tol=tol, scales=scales, max_nfev=max_nfev)
+    fitter.run(starts)
+    fitter.wall_time = time.perf_counter() - t0
+    stats = fitter.statistics()
+    extra = {"elastic_step": int(kw.get("elastic_step", True))} if kind == "creep" else {}
+    if kind == "creep" and "gamma" in obs:
+        extra["gamma_definition"] = (
+            "strain since the stress step: int_0^t gdot dt" + (
+                " + sigma_ext/G0 (the elastic step)" if kw.get("elastic_step", True) else ""))
+    ds = build(fitter, kind, data, obs, stats, starts, extra)
+    return ds
+
+
+def fit_creep(data, *, free=KIND_PARAMS["creep"], fixed=None, x0=None, observable="gdot",
+              tol=None, noise=None, elastic_step=True, n_starts=3, max_nfev=None):
+    """Fit HL creep curves: gdot(t) and/or gamma(t) measured at imposed stresses.
+
+    Parameters
+    ----------
+    data : Dataset from :func:`hlcreep.read_curves` (kind ``"creep"``) or a file path
+        ``gdot`` / ``gamma`` over ``(sigma_ext, t)``, in physical units; ``sigma_ext``
+        is the absolute imposed stress (creep below the static yield stress
+        arrests: such curves are fitted like any other).
+    free : names among alpha, s_d, sigma_c, G0, tau (default: all five)
+    fixed : {name: value} for every parameter that is not free (user units)
+    x0 : {name: value} starting values (the rest are read off the data)
+    observable : ``"gdot"``, ``"gamma"`` or both, e.g. ``("gdot", "gamma")``
+    tol : requested relative accuracy of the model runs; None (default) picks it
+        so that the numerical error shifts no parameter by more than 0.1
+        standard errors (:mod:`hlcreep.fitting.solve`)
+    noise : relative noise of the observable(s) (float or {obs: float}); None:
+        estimated from the residuals and the covariance scaled to it
+    elastic_step : whether measured gamma includes the elastic step sigma_ext/G0
+        at t = 0+ (the model's shift of P0 by sigma_ext)
+    n_starts : number of restarts (best candidate starts)
+
+    Returns
+    -------
+    xarray.Dataset with the parameters (``alpha`` dimensionless = alpha/sigma_c^2,
+    ``s_d``, ``sigma_c``, ``G0`` in stress units, ``tau`` in time units), their
+    standard errors ``<name>_err``, ``s_d_rel`` = s_d/sigma_c, ``identifiable``,
+    ``correlation`` and ``correlation_scaled`` over ``param``, the data, fitted
+    curves and residuals (``gdot_fit``, ``gdot_residual`` = ln(data/fit)),
+    ``chi2_red``, ``noise_gdot``, and attrs ``success``, ``message``,
+    ``n_evaluations`` (solver runs), ``wall_time``, ``solver_tolerance``, ...
+    """
+    return _fit("creep", data, free=free, fixed=fixed, x0=x0, observable=observable, tol=tol,
+                noise=noise, n_starts=n_starts, max_nfev=max_nfev, elastic_step=elastic_step)
+
+
+def fit_startup(data, *, free=KIND_PARAMS["startup"], fixed=None, x0=None, observable="sigma",
+                tol=None, noise=None, n_starts=3, max_nfev=None):
+    """Fit HL start-up curves: sigma(t) measured at imposed shear rates.
+
+    Same conventions as :func:`fit_creep`; the noise is absolute, in stress units
+    (``noise_sigma``; residual = data - fit).  The model starts from the Gaussian
+    of width s_d centred at zero stress (no pre-stress)."""
+    return _fit("startup", data, free=free, fixed=fixed, x0=x0, observable=observable, tol=tol,
+                noise=noise, n_starts=n_starts, max_nfev=max_nfev)
+
+
+def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,
+                   observable="sigma", tol=None, noise=None, n_starts=3, max_nfev=None):
+    """Fit the exact HL flow curve sigma(gdot) to steady stresses.
+
+    A flow curve determines alpha, sigma_c and the product ``G0_tau`` only: the
+    steady state does not depend on s_d, and G0 and tau enter only as G0 tau
+    gdot / sigma_c.  Fix G0 (or tau) to have the other reported from G0_tau.
+    ``tol`` is accepted for symmetry and unused (the stationary solution is exact)."""
+    return _fit("flow_curve", data, free=free, fixed=fixed, x0=x0, observable=observable,
+                tol=tol, noise=noise, n_starts=n_starts, max_nfev=max_nfev)
+
+
+__all__ = ["fit_creep", "fit_startup", "fit_flow_curve"]

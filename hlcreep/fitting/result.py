@@ -1,0 +1,180 @@
+"""The fit result as an xarray Dataset (CF units and long names on every variable)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import xarray as xr
+
+from .._version import __version__
+from ..results import netcdf_safe
+from .evaluate import fd_step
+from .parameters import PARAMS, units_of
+from .problems import RELATIVE
+from .solve import BIAS_LIMIT, CORR_LIMIT
+
+NOISE_MODEL = {
+    "gdot": "relative: ln gdot_data = ln gdot_model + e, e ~ N(0, noise^2) (relative errors)",
+    "gamma": "relative: ln gamma_data = ln gamma_model + e, e ~ N(0, noise^2) (relative errors)",
+    "sigma": "absolute: sigma_data = sigma_model + e, e ~ N(0, noise^2) (stress units)",
+}
+
+IDENTIFIABILITY = (
+    f"identifiable = 0 when the standard error exceeds the value, or when the correlation with "
+    f"another free parameter exceeds {CORR_LIMIT} in magnitude in the scale-free variables "
+    "(alpha, s_d/sigma_c, sigma_c, G0, tau; correlation_scaled)")
+
+
+def build(fitter, kind, data, observables, stats, starts, extra_attrs):
+    pb = fitter.pb
+    sol = fitter.sol
+    if kind == "flow_curve":
+        tu = _time_of_rate(data["gdot"].attrs.get("units", ""))
+    else:
+        tu = data["t"].attrs.get("units", "")
+    su = data[pb.imposed if kind == "creep" else "sigma"].attrs.get("units", "")
+    free = list(pb.free)
+    values, se = stats["values"], stats["se"]
+    dv = {}
+    for n in pb.names:
+        status = "free" if n in free else "fixed"
+        dv[n] = ((), float(values[n]), dict(units=units_of(n, su, tu), long_name=PARAMS[n][1],
+                                            status=status))
+        if n in free:
+            dv[f"{n}_err"] = ((), se[n], dict(units=units_of(n, su, tu),
+                                              long_name=f"standard error of {n} (linearised)"))
+    if kind == "flow_curve":
+        for known, other in (("G0", "tau"), ("tau", "G0")):
+            if known in pb.fixed:
+                v = values["G0_tau"] / pb.fixed[known]
+                dv[known] = ((), pb.fixed[known], dict(units=units_of(known, su, tu),
+                                                       long_name=PARAMS[known][1], status="fixed"))
+                dv[other] = ((), v, dict(units=units_of(other, su, tu), long_name=PARAMS[other][1],
+                                         status="derived: G0_tau / " + known))
+                if "G0_tau" in free:
+                    dv[f"{other}_err"] = ((), se["G0_tau"] / pb.fixed[known], dict(
+                        units=units_of(other, su, tu), long_name=f"standard error of {other}"))
+    else:
+        rel, rel_err = fitter.s_d_rel(stats)
+        dv["s_d_rel"] = ((), rel, dict(units="1", long_name="s_d / sigma_c (scale-free width)"))
+        dv["s_d_rel_err"] = ((), rel_err, dict(units="1", long_name="standard error of s_d / sigma_c"))
+    dv["identifiable"] = (("param",), np.array([int(stats["identifiable"][n]) for n in free], np.int8),
+                          dict(units="1", long_name="whether the data determine the parameter",
+                               flag_values=np.array([0, 1], np.int8),
+                               flag_meanings="not_identifiable identifiable",
+                               description=IDENTIFIABILITY))
+    dv["correlation"] = (("param", "param2"), stats["corr"],
+                         dict(units="1", long_name="correlation of the free parameters"))
+    dv["correlation_scaled"] = (("param", "param2"), stats["corr_scaled"], dict(
+        units="1", long_name="correlation in the scale-free variables (the s_d row is s_d/sigma_c)"))
+    # data, model and residuals on the data's coordinates
+    curves = pb.curves_out(sol.x, fitter.tol if kind != "flow_curve" else None)
+    dims = data[observables[0]].dims
+    for o in observables:
+        u = data[o].attrs.get("units", "")
+        dv[o] = (dims, data[o].values, dict(data[o].attrs, long_name=data[o].attrs.get(
+            "long_name", o) + " (data)"))
+        dv[f"{o}_fit"] = (dims, curves[o], dict(units=u, long_name=f"{o} of the fitted model"))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            res = np.log(data[o].values / curves[o]) if o in RELATIVE else data[o].values - curves[o]
+        dv[f"{o}_residual"] = (dims, res, dict(
+            units="1" if o in RELATIVE else u,
+            long_name=(f"ln({o}_data / {o}_fit)" if o in RELATIVE else f"{o}_data - {o}_fit")))
+        dv[f"noise_{o}"] = ((), float(stats["noise"][o]), dict(
+            units="1" if o in RELATIVE else u,
+            long_name=f"noise of {o} ({'relative' if o in RELATIVE else 'absolute'})"
+                      + (", estimated from the residuals" if stats["noise_estimated"] else ", given")))
+    dv["chi2_red"] = ((), float(stats["chi2_red"]), dict(
+        units="1", long_name="reduced chi^2 = sum of squared normalised residuals / (N - p)",
+        description=("1 by construction: the noise was estimated from the residuals"
+                     if stats["noise_estimated"] else "with the given noise")))
+    dv["n_points"] = ((), int(stats["n_points"]), dict(units="1", long_name="number of data points"))
+    dv["dof"] = ((), int(stats["dof"]), dict(units="1", long_name="degrees of freedom N - p"))
+    coords = {"param": ("param", np.array(free, dtype=object),
+                        dict(long_name="free parameter")),
+              "param2": ("param2", np.array(free, dtype=object), dict(long_name="free parameter"))}
+    for d in dims:
+        coords[d] = (d, data[d].values, dict(data[d].attrs))
+    ds = xr.Dataset(dv, coords=coords)
+    not_ident = [n for n in free if not stats["identifiable"][n]]
+    success = bool(sol.success) and sol.status > 0 and np.isfinite(sol.cost)
+    message = str(sol.message)
+    if not_ident:
+        message += "; not identifiable from these data: " + ", ".join(not_ident)
+    bias = fitter.ladder[-1]["bias_max"] if fitter.ladder else 0.0
+    attrs = dict(
+        kind=kind, source=data.attrs.get("source", ""), free=free,
+        fixed={k: float(v) for k, v in pb.fixed.items()},
+        observables=list(observables),
+        noise_model="; ".join(f"{o}: {NOISE_MODEL[o]}" for o in observables),
+        noise_estimated=int(stats["noise_estimated"]),
+        success=int(success), message=message,
+        n_evaluations=int(pb.ev.n_runs), n_failed_evaluations=int(pb.ev.n_failed),
+        n_solver_warnings=int(pb.ev.n_warnings),
+        n_function_evaluations=int(fitter.n_nfev), n_jacobian_evaluations=int(fitter.n_njev),
+        n_restarts=len(starts), restarts=fitter.restarts,
+        wall_time=float(fitter.wall_time), solver_time=float(pb.ev.run_time),
+        optimizer="scipy.optimize.least_squares (trf, bounds; alpha linear, scales in ln)",
+        identifiability=IDENTIFIABILITY,
+        hlcreep_version=__version__, Conventions="CF-1.10",
+    )
+    if kind == "flow_curve":
+        attrs.update(
+            solver_tolerance=0.0,
+            solver_tolerance_description="exact stationary solution (closed form, root find to 1e-13)",
+            determines=("a flow curve determines alpha, sigma_c and the product G0*tau only "
+                        "(not s_d, and not G0 and tau separately)"))
+    else:
+        attrs.update(
+            solver_tolerance=float(fitter.tol),
+            solver_tolerance_description=(
+                "rtol of the model runs at the optimum (estimate_error=False, outputs at the data "
+                "times, no early stop); chosen so that the numerical error shifts no parameter by "
+                f"more than {BIAS_LIMIT} standard errors (numerical_bias)"),
+            tolerance_ladder=fitter.ladder, numerical_bias=float(bias),
+            numerical_bias_description=(
+                "max over parameters of |delta|/se, delta the linearised parameter shift caused by "
+                "the change of the predictions from solver_tolerance to solver_tolerance/10"),
+            fd_step=fd_step(fitter.tol),
+            fd_description="forward differences in alpha (relative), ln s_d/sigma_c, "
+                           "ln sigma_ext/sigma_c or ln G0 gdot tau/sigma_c (and ln t); "
+                           "ln G0 and ln tau exact from the scaling where possible")
+    attrs.update(extra_attrs)
+    ds.attrs = {k: netcdf_safe(v) for k, v in attrs.items()}
+    return ds
+
+
+def _time_of_rate(u):
+    u = str(u).strip()
+    for pre in ("1/", "/"):
+        if u.startswith(pre):
+            return u[len(pre):]
+    return u[:-2] if u.endswith("-1") else ""
+
+
+def summary(ds):
+    """One line per parameter: value +- error (flags), for printing."""
+    lines = []
+    for n in list(ds["param"].values) + [n for n in ("alpha", "s_d", "sigma_c", "G0", "tau", "G0_tau")
+                                         if n in ds and n not in ds["param"].values]:
+        v = float(ds[n])
+        u = ds[n].attrs.get("units", "")
+        if f"{n}_err" in ds:
+            e = float(ds[f"{n}_err"])
+            flag = ""
+            if n in ds["param"].values and not int(ds["identifiable"].sel(param=n)):
+                flag = "  NOT IDENTIFIABLE"
+            elif n not in ds["param"].values:
+                flag = f"  ({ds[n].attrs.get('status', '')})"
+            lines.append(f"{n:8s} = {v:.5g} +- {e:.2g} {u}{flag}")
+        else:
+            lines.append(f"{n:8s} = {v:.5g} {u} ({ds[n].attrs.get('status', 'fixed')})")
+    if "s_d_rel" in ds and math.isfinite(float(ds["s_d_rel"])):
+        lines.append(f"s_d/sigma_c = {float(ds['s_d_rel']):.4g} +- {float(ds['s_d_rel_err']):.2g}")
+    return "\n".join(lines)
+
+
+def dumps(obj):
+    return json.dumps(obj, sort_keys=True, default=float)

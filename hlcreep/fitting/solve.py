@@ -1,0 +1,291 @@
+"""The optimisation: restarts, the tolerance ladder, noise, covariance, identifiability.
+
+Definitions implemented
+-----------------------
+* Objective: ``sum_k ((Y_data_k - Y_model_k) / noise_k)^2`` with Y = ln y for gdot
+  and gamma (relative errors: ``ln y_data = ln y_model + e``, e ~ N(0, noise^2),
+  the same as relative errors ``noise`` for noise << 1) and Y = y for sigma (absolute
+  errors in stress units).  Minimised by ``scipy.optimize.least_squares`` (trust
+  region reflective, box bounds on alpha and on the logarithms of the scales).
+* Restarts: the best few candidate starts (:mod:`hlcreep.fitting.start`) are each
+  optimised at a coarse tolerance; the best result is polished at the fit
+  tolerance.
+* Numerical accuracy (``tol=None``): after polishing at tolerance ``tol`` the
+  model is re-evaluated at ``tol/10``; the difference (in noise units) is the
+  numerical error e of the predictions, and its effect on the parameters is the
+  linearised shift ``delta = (J^T J)^-1 J^T e``.  If any ``|delta_k|`` exceeds 0.1
+  standard errors, the fit is polished again at ``tol/10`` (down to 1e-8).  The
+  Jacobian's finite-difference step follows the tolerance
+  (:func:`hlcreep.fitting.evaluate.fd_step`).
+* Noise: given (``noise=``: relative for gdot/gamma, absolute for sigma) or, if not,
+  estimated from the residuals of each observable as ``sqrt(SSR / (n - p n/N))``;
+  with several observables the fit is repeated once with the estimated weights.
+  Reduced chi^2 = SSR_weighted / (N - p): a test of the model when the noise is
+  given, 1 by construction when it is estimated.
+* Covariance of theta: ``(J^T J)^-1`` of the whitened Jacobian at the optimum (by
+  SVD; directions with singular values below 1e-10 of the largest get infinite
+  variance).  Standard errors of the user parameters by the delta method
+  (``value * se(ln value)`` for the scales).
+* Identifiable: a free parameter is flagged not identifiable when its standard
+  error exceeds its value, or when its correlation with another free parameter
+  exceeds 0.99 in magnitude in the model's scale-free variables (alpha, s_d/sigma_c,
+  sigma_c, G0, tau): s_d and sigma_c enter the physics as their ratio, so in the
+  user variables they are correlated near +1 whenever the ratio is better known
+  than sigma_c, even when both are known to a fraction of a per cent.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .evaluate import ModelError
+from .parameters import ALPHA_BOUNDS, SCALE_RANGE, is_log
+
+#: coarse tolerance of the restarts, first polishing tolerance, and the finest
+TOL_COARSE = 1.0e-4
+TOL_POLISH = 1.0e-5
+TOL_FINEST = 1.0e-8
+#: the numerical error may shift a parameter by at most this many standard errors
+BIAS_LIMIT = 0.1
+#: identifiability thresholds
+CORR_LIMIT = 0.99
+#: residual of a failed model evaluation (per point, in noise units): a rejected step
+_FAIL = 1.0e3
+
+
+class Fitter:
+    """Runs one fit of a :class:`hlcreep.fitting.problems.Problem`."""
+
+    def __init__(self, problem, *, noise=None, tol=None, scales=None, max_nfev=None):
+        self.pb = problem
+        self.tol_fixed = tol
+        self.noise_given = noise
+        self.scales = scales or {}
+        self.max_nfev = max_nfev
+        self.n_iter = 0
+        self.n_nfev = 0
+        self.n_njev = 0
+        self.weights = self._weights(noise)
+
+    # ------------------------------------------------------------------ weights
+    def _weights(self, noise):
+        """1/noise per point; noise per observable (float, dict, or None -> 1)."""
+        obs = self.pb.observables
+        if noise is None:
+            sig = {o: 1.0 for o in obs}
+        elif isinstance(noise, dict):
+            missing = [o for o in obs if o not in noise]
+            if missing:
+                raise ValueError(f"noise: no value for {', '.join(missing)}")
+            sig = {o: float(noise[o]) for o in obs}
+        else:
+            sig = {o: float(noise) for o in obs}
+        for o, v in sig.items():
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"noise for {o} must be finite and > 0, got {v!r}")
+        self.sigma = sig
+        return 1.0 / np.array([sig[o] for o in obs])[self.pb.group]
+
+    # ------------------------------------------------------------------ bounds
+    def bounds(self):
+        lo, hi = [], []
+        for n in self.pb.free:
+            if n == "alpha":
+                lo.append(ALPHA_BOUNDS[0])
+                hi.append(ALPHA_BOUNDS[1])
+            else:
+                s = math.log(self.scales[n])
+                lo.append(s - math.log(SCALE_RANGE))
+                hi.append(s + math.log(SCALE_RANGE))
+        return np.array(lo), np.array(hi)
+
+    def x_scale(self):
+        return np.array([0.1 if n == "alpha" else 1.0 for n in self.pb.free])
+
+    # ------------------------------------------------------------------ residuals
+    def residuals(self, theta, tol):
+        try:
+            return self.weights * (self.pb.Y - self.pb.predictions(theta, tol))
+        except ModelError:
+            return np.full(self.pb.Y.size, _FAIL)
+
+    def jacobian(self, theta, tol):
+        try:
+            return -self.weights[:, None] * self.pb.jacobian(theta, tol)
+        except ModelError:
+            # the point itself evaluated (the optimiser only asks for J at accepted
+            # points); a failure here is a perturbation beyond the solver's range
+            J = np.zeros((self.pb.Y.size, len(self.pb.free)))
+            return J
+
+    def optimise(self, theta0, tol, max_nfev):
+        lo, hi = self.bounds()
+        theta0 = np.clip(theta0, lo + 1e-9, hi - 1e-9)
+        n = self.pb.Y.size
+        sol = least_squares(
+            lambda th: self.residuals(th, tol), theta0, jac=lambda th: self.jacobian(th, tol),
+            bounds=(lo, hi), x_scale=self.x_scale(), method="trf",
+            # the sum of squares needs to settle to ~1e-3 (0.03 standard errors in the
+            # best-determined direction), not to machine precision
+            ftol=max(1e-12, 1e-3 / max(n, 1)), xtol=1e-8, gtol=1e-10, max_nfev=max_nfev)
+        self.n_iter += int(sol.nfev)
+        self.n_nfev += int(sol.nfev)
+        self.n_njev += int(sol.njev or 0)
+        return sol
+
+    # ------------------------------------------------------------------ driver
+    def run(self, starts):
+        """Fit from the candidate ``starts`` (dicts of parameter values)."""
+        t0 = time.perf_counter()
+        exact = self.pb.kind == "flow_curve"
+        tol_coarse = TOL_COARSE if self.tol_fixed is None else max(self.tol_fixed, TOL_COARSE)
+        tol = self.tol_fixed if self.tol_fixed is not None else TOL_POLISH
+        if exact:
+            tol_coarse = tol = 0.0
+        self.restarts = []
+        best = None
+        for p in starts:
+            th0 = self.pb.theta(p)
+            sol = self.optimise(th0, tol_coarse, max_nfev=self.max_nfev or 60)
+            self.restarts.append(dict(start={k: float(v) for k, v in p.items()},
+                                      cost=float(sol.cost), status=int(sol.status)))
+            if best is None or sol.cost < best.cost:
+                best = sol
+        if best is None:
+            raise ValueError("no starting point could be evaluated")
+        sol = best
+        if not exact:
+            sol = self.optimise(sol.x, tol, max_nfev=self.max_nfev or 100)
+        if self.noise_given is None and len(self.pb.observables) > 1:
+            # several observables of unknown noise: weight each by its own scatter, refit
+            self.weights = self._weights(self._noise_estimate(sol))
+            sol = self.optimise(sol.x, tol if not exact else 0.0, max_nfev=self.max_nfev or 100)
+        self.ladder = []
+        while not exact:
+            check = self._bias_check(sol, tol)
+            self.ladder.append(dict(tol=tol, bias_max=check))
+            if self.tol_fixed is not None or check <= BIAS_LIMIT or tol / 10 < TOL_FINEST:
+                break
+            tol /= 10.0
+            sol = self.optimise(sol.x, tol, max_nfev=self.max_nfev or 100)
+        self.tol = tol
+        self.sol = sol
+        self.wall_time = time.perf_counter() - t0
+        return sol
+
+    def _noise_estimate(self, sol):
+        r = sol.fun / self.weights  # unweighted residuals in fit space
+        N, p = r.size, len(self.pb.free)
+        out = {}
+        for i, o in enumerate(self.pb.observables):
+            ri = r[self.pb.group == i]
+            out[o] = float(math.sqrt(np.sum(ri**2) / max(ri.size - p * ri.size / N, 1e-300)))
+        return out
+
+    def _bias_check(self, sol, tol):
+        """max_k |delta_k| / se_k of the parameter shift due to the numerical error at ``tol``."""
+        try:
+            fine = self.weights * (self.pb.Y - self.pb.predictions(sol.x, tol / 10.0))
+        except ModelError:
+            return math.inf
+        e = fine - sol.fun  # residual change = -(weighted prediction change)
+        J = sol.jac
+        scale = math.sqrt(max(2 * sol.cost / max(J.shape[0] - J.shape[1], 1), 1e-300)) \
+            if self.noise_given is None else 1.0
+        cov = _covariance(J)
+        se = np.sqrt(np.diag(cov)) * scale
+        delta = np.linalg.lstsq(J, -e, rcond=None)[0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.abs(delta) / se
+        ratio = ratio[np.isfinite(ratio)]
+        self.bias = dict(tol=tol, delta=delta, se=se)
+        return float(ratio.max()) if ratio.size else 0.0
+
+    # ------------------------------------------------------------------ statistics
+    def statistics(self):
+        """Noise, chi^2, covariance of theta, standard errors, correlations, flags."""
+        sol = self.sol
+        N, p = sol.fun.size, len(self.pb.free)
+        dof = N - p
+        if self.noise_given is None:
+            # the weights were 1 (or the scatter of a first fit): the noise is the scatter
+            # of the final residuals, and the covariance is scaled to it
+            noise = self._noise_estimate(sol)
+            scale = math.sqrt(2 * sol.cost / dof) if dof > 0 else math.nan
+            chi2_red = 1.0 if dof > 0 else math.nan
+        else:
+            noise = dict(self.sigma)
+            scale = 1.0
+            chi2_red = 2 * sol.cost / dof if dof > 0 else math.nan
+        cov = _covariance(sol.jac) * scale**2
+        values = self.pb.params(sol.x)
+        se_theta = np.sqrt(np.diag(cov))
+        se = {}
+        for n, s in zip(self.pb.free, se_theta):
+            se[n] = float(values[n] * s) if is_log(n) else float(s)
+        corr = _correlation(cov)
+        corr_s = _correlation(self._scaled(cov))
+        ident = {}
+        for k, n in enumerate(self.pb.free):
+            others = [abs(corr_s[k, j]) for j in range(p) if j != k]
+            ok = math.isfinite(se[n]) and se[n] <= abs(values[n])
+            ok = ok and all(math.isfinite(c) and c <= CORR_LIMIT for c in others)
+            ident[n] = bool(ok)
+        return dict(values=values, se=se, cov_theta=cov, corr=corr, corr_scaled=corr_s,
+                    identifiable=ident, chi2_red=chi2_red, noise=noise, dof=dof, n_points=N,
+                    noise_estimated=self.noise_given is None, scale=scale)
+
+    def _scaled(self, cov):
+        """Covariance in the scale-free variables: ln s_d -> ln(s_d/sigma_c) when both are free."""
+        free = list(self.pb.free)
+        if "s_d" not in free or "sigma_c" not in free:
+            return cov
+        A = np.eye(len(free))
+        A[free.index("s_d"), free.index("sigma_c")] = -1.0
+        return A @ cov @ A.T
+
+    def s_d_rel(self, stats):
+        """s_d / sigma_c and its standard error (delta method in logs)."""
+        v = stats["values"]
+        if "s_d" not in v:
+            return math.nan, math.nan
+        free = list(self.pb.free)
+        var = 0.0
+        cov = stats["cov_theta"]
+        for n, sgn in (("s_d", 1.0), ("sigma_c", -1.0)):
+            if n in free:
+                i = free.index(n)
+                var += cov[i, i]
+        if "s_d" in free and "sigma_c" in free:
+            var -= 2 * cov[free.index("s_d"), free.index("sigma_c")]
+        rel = v["s_d"] / v["sigma_c"]
+        return rel, rel * math.sqrt(var) if var >= 0 else math.nan
+
+
+def _covariance(J):
+    """(J^T J)^-1 by SVD; directions with singular values < 1e-10 s_max get infinite variance."""
+    _, s, Vt = np.linalg.svd(J, full_matrices=False)
+    if s.size == 0 or not s[0] > 0:
+        return np.full((J.shape[1], J.shape[1]), np.inf)
+    inv = np.where(s > 1e-10 * s[0], 1.0 / np.where(s > 0, s, 1.0) ** 2, np.inf)
+    with np.errstate(invalid="ignore"):
+        cov = (Vt.T * inv) @ Vt
+    if np.isinf(inv).any():
+        null = np.abs(Vt[np.isinf(inv)]).max(axis=0) > 1e-12
+        cov[null, :] = np.inf
+        cov[:, null] = np.inf
+        cov[np.ix_(~null, ~null)] = ((Vt.T * np.where(np.isinf(inv), 0.0, inv)) @ Vt)[np.ix_(~null, ~null)]
+    return cov
+
+
+def _correlation(cov):
+    d = np.sqrt(np.diag(cov))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = cov / np.outer(d, d)
+    c[~np.isfinite(c)] = np.nan
+    np.fill_diagonal(c, 1.0)
+    return c

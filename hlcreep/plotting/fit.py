@@ -1,0 +1,120 @@
+"""Fit results: data and fitted curves above, residuals below, parameters in the legend."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib import cm
+from matplotlib.lines import Line2D
+
+from ._common import plt, tidy_log_axes
+
+_SYMBOL = {"alpha": r"\alpha", "s_d": r"s_d", "sigma_c": r"\sigma_c", "G0": r"G_0", "tau": r"\tau",
+           "G0_tau": r"G_0\tau"}
+_AXIS = {"gdot": r"$\dot\gamma$", "gamma": r"$\gamma$", "sigma": r"$\sigma$"}
+
+
+def _fmt(v, e):
+    """value +- error with the error to 2 significant digits and the value to match."""
+    if not (math.isfinite(e) and e > 0):
+        return f"{v:.4g}"
+    digits = max(0, 1 - int(math.floor(math.log10(e))))
+    if digits > 6 or abs(v) >= 1e5 or abs(v) < 1e-3:
+        return f"{v:.4g} ± {e:.2g}"
+    return f"{v:.{digits}f} ± {e:.{digits}f}".replace(".0 ±", " ±") if digits else f"{v:.0f} ± {e:.0f}"
+
+
+def parameter_lines(ds):
+    """Legend text: one line per parameter, value ± standard error (flags for the rest)."""
+    lines = []
+    free = [str(p) for p in ds["param"].values]
+    for n in ("alpha", "s_d", "sigma_c", "G0", "tau", "G0_tau"):
+        if n not in ds:
+            continue
+        u = ds[n].attrs.get("units", "")
+        u = "" if u == "1" else f" {u}"
+        v = float(ds[n])
+        if n in free:
+            txt = f"${_SYMBOL[n]}$ = {_fmt(v, float(ds[f'{n}_err']))}{u}"
+            if not int(ds["identifiable"].sel(param=n)):
+                txt += " (not identifiable)"
+        elif f"{n}_err" in ds:
+            txt = f"${_SYMBOL[n]}$ = {_fmt(v, float(ds[f'{n}_err']))}{u} (from $G_0\\tau$)"
+        else:
+            txt = f"${_SYMBOL[n]}$ = {v:.4g}{u} (fixed)"
+        lines.append(txt)
+    return lines
+
+
+def plot_fit(ds, title=None):
+    """Figure of a fit result (:func:`hlcreep.fit_creep`, ``fit_startup``, ``fit_flow_curve``).
+
+    One column per observable; top: data (points) and the fitted model (lines) per
+    curve, bottom: residuals (ln(data/fit) for relative errors, data - fit for
+    absolute ones) with the +-1 noise band."""
+    kind = ds.attrs["kind"]
+    obs = [o for o in ("gdot", "gamma", "sigma") if f"{o}_fit" in ds]
+    fig, axes = plt.subplots(2, len(obs), figsize=(5.2 * len(obs), 5.4), sharex="col",
+                             gridspec_kw={"height_ratios": (3, 1.3)}, layout="constrained",
+                             squeeze=False)
+    for j, o in enumerate(obs):
+        top, bot = axes[0, j], axes[1, j]
+        y, fit, res = ds[o], ds[f"{o}_fit"], ds[f"{o}_residual"]
+        relative = res.attrs.get("units") == "1" and o != "sigma"
+        if kind == "flow_curve":
+            x = ds["gdot"].values
+            series = [(None, x, y.values, fit.values, res.values)]
+            xlabel = rf"$\dot\gamma$ [{ds['gdot'].attrs.get('units', '')}]"
+        else:
+            lev = "sigma_ext" if kind == "creep" else "gdot"
+            series = [(float(v), ds["t"].values, y.values[i], fit.values[i], res.values[i])
+                      for i, v in enumerate(ds[lev].values)]
+            xlabel = rf"$t$ [{ds['t'].attrs.get('units', '')}]"
+        n = len(series)
+        handles = []
+        for i, (level, x, yi, fi, ri) in enumerate(series):
+            color = cm.viridis(0.85 * i / max(n - 1, 1)) if n > 1 else "tab:blue"
+            ok = np.isfinite(yi)
+            top.plot(x[ok], yi[ok], "o", ms=2.5, mfc="none", mew=0.6, color=color, alpha=0.7)
+            okf = np.isfinite(fi)
+            top.plot(x[okf], fi[okf], "-", lw=1.3, color=color)
+            bot.plot(x[ok], ri[ok], "o", ms=2.0, color=color, alpha=0.7)
+            if level is not None:
+                unit = (ds["sigma_ext"] if kind == "creep" else ds["gdot"]).attrs.get("units", "")
+                sym = r"\sigma_{\rm ext}" if kind == "creep" else r"\dot\gamma"
+                handles.append(Line2D([], [], color=color, marker="o", mfc="none", lw=1.3,
+                                      label=rf"${sym}$ = {level:.4g} {unit}"))
+        noise = float(ds[f"noise_{o}"])
+        bot.axhspan(-noise, noise, color="0.85", zorder=0, lw=0)
+        bot.axhline(0.0, color="0.3", lw=0.7)
+        top.set_xscale("log")
+        if relative or (kind == "flow_curve" and np.all(ds[o].values[np.isfinite(ds[o].values)] > 0)):
+            top.set_yscale("log")
+        top.set_ylabel(f"{_AXIS[o]} [{y.attrs.get('units', '')}]")
+        bot.set_ylabel(r"$\ln(\mathrm{data}/\mathrm{fit})$" if relative
+                       else f"data − fit [{res.attrs.get('units', '')}]")
+        bot.set_xlabel(xlabel)
+        params = parameter_lines(ds) if j == 0 else []
+        extra = [Line2D([], [], ls="none", label=t) for t in params]
+        stat = (rf"$\chi^2_\nu$ = {float(ds['chi2_red']):.3g}" if not ds.attrs.get("noise_estimated")
+                else f"noise {noise:.3g}{'' if relative else ' ' + res.attrs.get('units', '')} (estimated)")
+        extra.append(Line2D([], [], ls="none", label=stat))
+        top.legend(handles=handles + extra, fontsize=6.5, frameon=False, loc="best",
+                   handlelength=1.2)
+    src = ds.attrs.get("source", "")
+    ttl = title or f"HL fit: {kind.replace('_', ' ')}" + (f" ({src})" if src else "")
+    if not ds.attrs.get("success", 1):
+        ttl += " — not converged"
+    fig.suptitle(ttl, fontsize=9)
+    tidy_log_axes(fig)
+    return fig
+
+
+def save_fit_plot(ds, path, title=None):
+    """Write the figure of a fit to ``path`` (png or pdf, reproducible metadata)."""
+    fig = plot_fit(ds, title=title)
+    meta = {"CreationDate": None} if str(path).endswith(".pdf") else {"Software": None}
+    fig.savefig(path, dpi=150, metadata=meta)
+    plt.close(fig)
+    return path
