@@ -1,4 +1,4 @@
-"""Command-line interface: ``hlcreep creep|startup|first-activation|yield-stress|flow-curve``.
+"""Command-line interface: ``hlcreep creep|startup|first-activation|yield-stress|flow-curve|fit``.
 
 Bad input exits non-zero with a one-line error; a run prints one progress line
 when it starts and one when it ends (a default run takes milliseconds; the
@@ -68,7 +68,104 @@ def _parser():
     p.add_argument("--n", type=int, default=81)
     p.add_argument("-o", "--output", default=None)
     p.add_argument("--plot", default=None)
+
+    _add_fit(sub)
     return ap
+
+
+# ----------------------------------------------------------------------------- fit
+def _add_fit(sub):
+    p = sub.add_parser("fit", help="fit the model to measured curves (CSV, long format)",
+                       description="Fit the HL model to measured creep, start-up or flow curves "
+                                   "(docs/fitting.md).")
+    p.add_argument("kind", choices=("creep", "startup", "flow-curve"), help="what the data are")
+    p.add_argument("data", help="CSV / text file, one row per point, units in the header")
+    p.add_argument("--free", nargs="+", default=None, metavar="NAME",
+                   help="free parameters (default: alpha s_d sigma_c G0 tau; "
+                        "flow curve: alpha sigma_c G0_tau)")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="fix a parameter (user units); repeatable")
+    p.add_argument("--x0", action="append", default=[], metavar="NAME=VALUE",
+                   help="starting value of a free parameter; repeatable")
+    p.add_argument("--observable", nargs="+", default=None, metavar="NAME",
+                   help="creep: gdot (default), gamma, or both")
+    p.add_argument("--noise", type=float, default=None,
+                   help="known noise: relative for gdot/gamma, absolute (stress units) for sigma "
+                        "(default: estimated from the residuals)")
+    p.add_argument("--tol", type=float, default=None,
+                   help="solver accuracy of the model runs (default: chosen by the fit)")
+    p.add_argument("--units", action="append", default=[], metavar="COLUMN=UNIT",
+                   help="units of a column that has none in the header; repeatable")
+    p.add_argument("--no-elastic-step", action="store_true",
+                   help="creep: the measured strain does not include the elastic step sigma/G0")
+    p.add_argument("-o", "--output", default=None, help="write the fit result to this netCDF file")
+    p.add_argument("--plot", default=None, help="save the plot of data, fit and residuals")
+
+
+def _pairs(items, option, number=True):
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise ValueError(f"{option} expects NAME=VALUE, got {item!r}")
+        if number:
+            try:
+                out[name.strip()] = float(value)
+            except ValueError:
+                raise ValueError(f"{option} {name.strip()}: {value!r} is not a number") from None
+        else:
+            out[name.strip()] = value.strip()
+    return out
+
+
+def _fit(args):
+    """Run ``hlcreep fit``; returns the result Dataset."""
+    import hlcreep
+    from .fitting import summary
+
+    kind = args.kind.replace("-", "_")
+    data = hlcreep.read_curves(args.data, kind=kind, units=_pairs(args.units, "--units", False))
+    kw = dict(fixed=_pairs(args.fix, "--fix"), x0=_pairs(args.x0, "--x0"), noise=args.noise,
+              tol=args.tol)
+    if args.free is not None:
+        kw["free"] = tuple(args.free)
+    if args.observable is not None:
+        kw["observable"] = tuple(args.observable)
+    if kind == "creep":
+        kw["elastic_step"] = not args.no_elastic_step
+    elif args.no_elastic_step:
+        raise ValueError("--no-elastic-step applies to creep fits only")
+    fn = {"creep": hlcreep.fit_creep, "startup": hlcreep.fit_startup,
+          "flow_curve": hlcreep.fit_flow_curve}[kind]
+    t0 = time.perf_counter()
+    print(f"hlcreep fit {args.kind}: {args.data} ...", file=sys.stderr, flush=True)
+    ds = fn(data, **kw)
+    a = ds.attrs
+    print(summary(ds))
+    print(f"hlcreep fit {args.kind}: {'converged' if a['success'] else 'NOT converged'} in "
+          f"{time.perf_counter() - t0:.1f} s ({a['n_evaluations']} model runs, "
+          f"{a['n_function_evaluations']} optimiser steps; {a['message']})",
+          file=sys.stderr, flush=True)
+    return ds
+
+
+def _main_fit(args):
+    try:
+        ds = _fit(args)
+        if args.output:
+            from .results import write_netcdf
+
+            write_netcdf(ds, args.output)
+            print(f"wrote {args.output}", file=sys.stderr)
+        if args.plot:
+            from .plotting.fit import save_fit_plot
+
+            save_fit_plot(ds, args.plot)
+            print(f"wrote {args.plot}", file=sys.stderr)
+    except (ValueError, RuntimeError, OSError) as exc:
+        print(f"hlcreep: error: {exc}", file=sys.stderr)
+        return 2
+    return 0 if ds.attrs["success"] else 1
 
 
 def _plot(ds, path):
@@ -145,6 +242,8 @@ def _run(args):
 
 def main(argv=None):
     args = _parser().parse_args(argv)
+    if args.command == "fit":
+        return _main_fit(args)
     try:
         ds = _run(args)
         if ds is not None:
