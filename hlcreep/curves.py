@@ -331,7 +331,7 @@ def _build(kind, tab, used, measured, col_units, source, xr):
         if np.any(step <= 0):
             k = int(np.nonzero(step <= 0)[0][0])
             what = "duplicate time" if step[k] == 0 else "time decreases (times must increase within a curve)"
-            raise tab.bad("t", rows[k + 1], f"{what}: previous time {t[k]!r} at {tab.where[rows[k]]}, "
+            raise tab.bad("t", rows[k + 1], f"{what}: previous time {t[k]:g} at {tab.where[rows[k]]}, "
                                             f"curve {imposed} = {lev:g}")
     if kind == "creep":
         for name in measured:

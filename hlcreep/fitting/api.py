@@ -74,7 +74,12 @@ def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_n
     starts = cands(pb, fixed, x0, ev, n_best=n_starts)
     if x0 and len(x0) == len(free):
         # a complete x0 is the first start; the read-off candidates are the restarts
-        starts = [dict(fixed) | dict(x0)] + starts[: max(n_starts - 1, 0)]
+        starts = [dict(fixed) | dict(x0)] + starts
+    unique = []
+    for p in starts:
+        if not any(all(abs(p[n] - q[n]) <= 1e-12 * abs(q[n]) for n in free) for q in unique):
+            unique.append(p)
+    starts = unique[:max(n_starts, 1)]
     if not starts:
         raise ValueError("no starting values could be read off the data; give x0=")
     # the bounds of the scales: four decades either side of the first start

@@ -8,9 +8,10 @@ So a change of G0 alone never re-runs the solver, and the time-stepping sees the
 same problem for every tau.
 
 Runs use ``estimate_error=False`` (the fit checks the numerical error itself,
-:mod:`hlcreep.fitting.solve`), outputs at exactly the data times, and never stop
-early: ``stop_on_steady=False`` and ``stop_on_arrest=False``, since a run that
-stops at a parameter-dependent time would make the outputs after it jump.
+:mod:`hlcreep.fitting.solve`) and outputs at exactly the data times.  Creep runs do
+not stop when steady (``stop_on_steady=False``: a stop at a parameter-dependent time
+would make the outputs after it jump, and steady flow costs few steps), but do stop
+on arrest, and are continued by their final power law (:func:`_continue_arrested`).
 """
 
 from __future__ import annotations
@@ -128,15 +129,36 @@ def _creep(a, r, x, t_nd, tol):
     if not (0.0 < x <= _X_MAX):
         raise ModelError(f"sigma_ext/sigma_c = {x:g} out of range")
     ds = creep(a, r, sigma_ext=x, times=t_nd, t_end=float(t_nd[-1]) if t_nd[-1] > 0 else 1e-12,
-               estimate_error=False, stop_on_steady=False, stop_on_arrest=False,
+               estimate_error=False, stop_on_steady=False, stop_on_arrest=True,
                **solver_tolerance(tol))
-    gdot = ds["gdot"].values
-    if gdot.shape != t_nd.shape:
-        raise ModelError(f"creep run returned {gdot.size} of {t_nd.size} output times "
-                         f"(stop reason {ds.attrs.get('stop_reason')!r})")
-    if not np.all(gdot > 0):
+    out = {"gdot": ds["gdot"].values, "gamma": ds["gamma"].values,
+           "slope": ds["dlngdot_dlnt"].values}
+    n = out["gdot"].size
+    if n < t_nd.size:
+        if ds.attrs.get("stop_reason") != "arrested" or n == 0:
+            raise ModelError(f"creep run returned {n} of {t_nd.size} output times "
+                             f"(stop reason {ds.attrs.get('stop_reason')!r})")
+        out = _continue_arrested(out, t_nd, n)
+    if not np.all(out["gdot"] > 0):
         raise ModelError("creep run with a rate <= 0 (relative errors need gdot > 0)")
-    return {"gdot": gdot, "gamma": ds["gamma"].values, "slope": ds["dlngdot_dlnt"].values}
+    return out
+
+
+def _continue_arrested(out, t_nd, n):
+    """Outputs after an arrest (Gamma < 1e-12 and falling): the final power law.
+
+    An arrested run stops (running on costs seconds while nothing moves); its rate
+    is then ~1e-12 of the rate scale or less, far below the data, and decays at
+    least like 1/t.  The strain gains the integral of that power law."""
+    t0, g0, G0 = t_nd[n - 1], out["gdot"][n - 1], out["gamma"][n - 1]
+    s = min(float(out["slope"][n - 1]), -1.0 - 1e-6)
+    t = t_nd[n:]
+    ratio = t / t0
+    gdot = g0 * ratio**s
+    gamma = G0 + g0 * t0 * (ratio ** (s + 1.0) - 1.0) / (s + 1.0)
+    return {"gdot": np.concatenate([out["gdot"], gdot]),
+            "gamma": np.concatenate([out["gamma"], gamma]),
+            "slope": np.concatenate([out["slope"], np.full(t.size, s)])}
 
 
 def _startup(a, r, g, t_nd, tol):

@@ -106,6 +106,8 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
     bias = fitter.ladder[-1]["bias_max"] if fitter.ladder else 0.0
     attrs = dict(
         kind=kind, source=data.attrs.get("source", ""), free=free,
+        parameters={n: float(values[n]) for n in pb.names},
+        parameter_errors={n: float(se[n]) for n in free},
         fixed={k: float(v) for k, v in pb.fixed.items()},
         observables=list(observables),
         noise_model="; ".join(f"{o}: {NOISE_MODEL[o]}" for o in observables),

@@ -15,8 +15,10 @@ import xarray as xr
 
 from .._version import __version__
 
-#: tolerance of the synthetic curves: their numerical error (~1e-6) is far below any noise
+#: tolerance of the synthetic curves: their numerical error (creep ~1e-6, start-up ~4e-7
+#: of sigma_c) is far below any noise; start-up at 1e-8 would cost ~2 s per curve
 TOL_SYNTHETIC = 1.0e-8
+TOL_SYNTHETIC_STARTUP = 1.0e-7
 
 
 def synthetic_creep(params, sigma_ext, t, *, noise=0.0, seed=None, tol=TOL_SYNTHETIC,
@@ -49,7 +51,7 @@ def synthetic_creep(params, sigma_ext, t, *, noise=0.0, seed=None, tol=TOL_SYNTH
                     stress_units, time_units)
 
 
-def synthetic_startup(params, gdot, t, *, noise=0.0, seed=None, tol=TOL_SYNTHETIC,
+def synthetic_startup(params, gdot, t, *, noise=0.0, seed=None, tol=TOL_SYNTHETIC_STARTUP,
                       stress_units="Pa", time_units="s"):
     """Start-up curves sigma(t) at imposed rates ``gdot``; ``t`` is one time array for all
     rates or a list of one array per rate (the Dataset then holds their union)."""
