@@ -22,9 +22,10 @@ NOISE_MODEL = {
 }
 
 IDENTIFIABILITY = (
-    f"identifiable = 0 when the standard error exceeds the value, or when the correlation with "
+    f"identifiable = 0 when the standard error exceeds the value, when the correlation with "
     f"another free parameter exceeds {CORR_LIMIT} in magnitude in the scale-free variables "
-    "(alpha, s_d/sigma_c, sigma_c, G0, tau; correlation_scaled)")
+    "(alpha, s_d/sigma_c, sigma_c, G0, tau; correlation_scaled), or when the parameter ends on "
+    "a bound of the search")
 
 
 def build(fitter, kind, data, observables, stats, starts, extra_attrs):
@@ -101,6 +102,9 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
     not_ident = [n for n in free if not stats["identifiable"][n]]
     success = bool(sol.success) and sol.status > 0 and np.isfinite(sol.cost)
     message = str(sol.message)
+    if stats["at_bound"]:
+        message += "; on a bound of the search: " + ", ".join(
+            f"{n} = {values[n]:.4g}" for n in stats["at_bound"])
     if not_ident:
         message += "; not identifiable from these data: " + ", ".join(not_ident)
     bias = fitter.ladder[-1]["bias_max"] if fitter.ladder else 0.0
@@ -116,7 +120,7 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
         n_evaluations=int(pb.ev.n_runs), n_failed_evaluations=int(pb.ev.n_failed),
         n_solver_warnings=int(pb.ev.n_warnings),
         n_function_evaluations=int(fitter.n_nfev), n_jacobian_evaluations=int(fitter.n_njev),
-        n_restarts=len(starts), restarts=fitter.restarts,
+        n_restarts=len(starts), restarts=fitter.restarts, at_bound=list(stats["at_bound"]),
         wall_time=float(fitter.wall_time), solver_time=float(pb.ev.run_time),
         optimizer="scipy.optimize.least_squares (trf, bounds; alpha linear, scales in ln)",
         identifiability=IDENTIFIABILITY,
@@ -163,6 +167,7 @@ def summary(ds):
                                          if n in ds and n not in ds["param"].values]:
         v = float(ds[n])
         u = ds[n].attrs.get("units", "")
+        u = "" if u == "1" else u
         if f"{n}_err" in ds:
             e = float(ds[f"{n}_err"])
             flag = ""

@@ -31,7 +31,11 @@ Definitions implemented
   exceeds 0.99 in magnitude in the model's scale-free variables (alpha, s_d/sigma_c,
   sigma_c, G0, tau): s_d and sigma_c enter the physics as their ratio, so in the
   user variables they are correlated near +1 whenever the ratio is better known
-  than sigma_c, even when both are known to a fraction of a per cent.
+  than sigma_c, even when both are known to a fraction of a per cent.  A
+  parameter that ends on a bound of the search (within 0.1 % of its range:
+  alpha in [0.02, 1], the scales within a factor 1e4 of their starting values) is
+  not identifiable either: the data push it out of the model's range and its
+  linearised error means nothing.
 """
 
 from __future__ import annotations
@@ -229,14 +233,18 @@ class Fitter:
             se[n] = float(values[n] * s) if is_log(n) else float(s)
         corr = _correlation(cov)
         corr_s = _correlation(self._scaled(cov))
+        lo, hi = self.bounds()
+        span = hi - lo
+        at_bound = [n for k, n in enumerate(self.pb.free)
+                    if min(sol.x[k] - lo[k], hi[k] - sol.x[k]) <= 1e-3 * span[k]]
         ident = {}
         for k, n in enumerate(self.pb.free):
             others = [abs(corr_s[k, j]) for j in range(p) if j != k]
             ok = math.isfinite(se[n]) and se[n] <= abs(values[n])
             ok = ok and all(math.isfinite(c) and c <= CORR_LIMIT for c in others)
-            ident[n] = bool(ok)
+            ident[n] = bool(ok) and n not in at_bound
         return dict(values=values, se=se, cov_theta=cov, corr=corr, corr_scaled=corr_s,
-                    identifiable=ident, chi2_red=chi2_red, noise=noise, dof=dof, n_points=N,
+                    identifiable=ident, at_bound=at_bound, chi2_red=chi2_red, noise=noise, dof=dof, n_points=N,
                     noise_estimated=self.noise_given is None, scale=scale)
 
     def _scaled(self, cov):
