@@ -137,7 +137,7 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
             solver_tolerance=float(fitter.tol),
             solver_tolerance_description=(
                 "rtol of the model runs at the optimum (estimate_error=False, outputs at the data "
-                "times, no early stop); chosen so that the numerical error shifts no parameter by "
+                "times, no stop when steady); chosen so that the numerical error shifts no parameter by "
                 f"more than {BIAS_LIMIT} standard errors (numerical_bias)"),
             tolerance_ladder=fitter.ladder, numerical_bias=float(bias),
             numerical_bias_description=(

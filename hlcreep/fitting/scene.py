@@ -44,11 +44,12 @@ def _check(name, scene):
 
 
 def fit_scene(name, scene, *, nc=None, png=None, outdir=os.path.join("results", "fits"),
-              basedir=None):
+              basedir=None, log=None):
     """Run the fit scene ``name`` (a config dict, see the module docstring).
 
-    Writes the result Dataset to ``nc`` (default ``<outdir>/<name>.nc``, atomic) and
-    its plot to ``png`` (default ``<outdir>/<name>.png``); returns the Dataset."""
+    Writes the result Dataset to ``nc`` (default ``<outdir>/<name>.nc``, atomic), its
+    plot to ``png`` (default ``<outdir>/<name>.png``) and, if ``log`` is a path, the
+    parameter summary and the fit's diagnostics; returns the Dataset."""
     from .. import fitting
     from ..curves import read_curves
     from ..plotting.fit import save_fit_plot
@@ -80,4 +81,14 @@ def fit_scene(name, scene, *, nc=None, png=None, outdir=os.path.join("results", 
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    if log is not None:
+        from .result import summary
+
+        a = ds.attrs
+        os.makedirs(os.path.dirname(os.path.abspath(log)), exist_ok=True)
+        with open(log, "w") as fh:
+            fh.write(f"fit scene {name}: {kind} fit of {path}\n{summary(ds)}\n"
+                     f"success={a['success']} message={a['message']}\n"
+                     f"model runs {a['n_evaluations']}, wall time {a['wall_time']:.2f} s, "
+                     f"solver tolerance {a['solver_tolerance']:g}\nwrote {nc} and {png}\n")
     return ds

@@ -174,7 +174,7 @@ class Fitter:
             self.ladder.append(dict(tol=tol, bias_max=check))
             if self.tol_fixed is not None or check <= BIAS_LIMIT or tol / 10 < TOL_FINEST:
                 break
-            tol /= 10.0
+            tol = float(f"{tol / 10.0:.1e}")
             sol = self.optimise(sol.x, tol, max_nfev=self.max_nfev or 100)
         self.tol = tol
         self.sol = sol
