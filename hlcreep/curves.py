@@ -195,7 +195,8 @@ def _canonical_columns(frame, kind, columns, units, where_file):
     for name, col in mapping.items():
         unit = (units or {}).get(name, header_units[name])
         if unit is None or str(unit).strip() == "":
-            raise ValueError(f"column {name!r} ({col!r}){where_file} has no units: write them in "
+            header = "" if col == name else f" (header {col!r})"
+            raise ValueError(f"column {name!r}{header}{where_file} has no units: write them in "
                              f"the header as '{name} [unit]' or pass units={{'{name}': ...}}")
         out_units[name] = str(unit).strip()
     return mapping, out_units

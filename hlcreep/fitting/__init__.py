@@ -10,7 +10,8 @@ Modules, one concept each: :mod:`.parameters` (names, units, bounds),
 :mod:`.problems` (data vectors, predictions, Jacobians by the model's scaling),
 :mod:`.start` (starting values read off the data), :mod:`.solve` (optimiser,
 tolerance ladder, covariance, identifiability), :mod:`.result` (the Dataset),
-:mod:`.scene` (one fit from a config dict, for the pipeline).
+:mod:`.scene` (one fit from a config dict, for the pipeline), :mod:`.synthetic`
+(curves from the model at known parameters with seeded noise).
 """
 
 from .api import fit_creep, fit_flow_curve, fit_startup

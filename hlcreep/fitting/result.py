@@ -175,7 +175,7 @@ def summary(ds):
                 flag = "  NOT IDENTIFIABLE"
             elif n not in ds["param"].values:
                 flag = f"  ({ds[n].attrs.get('status', '')})"
-            lines.append(f"{n:8s} = {v:.5g} +- {e:.2g} {u}{flag}")
+            lines.append(f"{n:8s} = {v:.5g} +- {e:.2g} {u}".rstrip() + flag)
         else:
             lines.append(f"{n:8s} = {v:.5g} {u} ({ds[n].attrs.get('status', 'fixed')})")
     if "s_d_rel" in ds and math.isfinite(float(ds["s_d_rel"])):

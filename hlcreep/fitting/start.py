@@ -103,6 +103,7 @@ def creep_candidates(problem, fixed, x0, ev, n_best=3):
 
     levels = np.array([c.level for c in problem.curves])
     plateaus, g0s = [], []
+    data = problem.data
     for c in problem.curves:
         P = None
         if "gdot" in c.obs:
@@ -110,8 +111,12 @@ def creep_candidates(problem, fixed, x0, ev, n_best=3):
         elif "gamma" in c.obs:
             P = _late_rate(c.t[c.obs["gamma"][0]], c.obs["gamma"][1])
         plateaus.append(P)
-        if "gamma" in c.obs and problem.elastic:
-            g0s.append(c.level / c.obs["gamma"][1][0])
+        # the elastic step, from the measured strain even when only the rate is fitted
+        if "gamma" in data and problem.elastic:
+            g = data["gamma"].sel(sigma_ext=c.level).values
+            ok = np.isfinite(g) & (g > 0)
+            if ok.any():
+                g0s.append(c.level / g[ok][0])
     G0_read = float(np.median(g0s)) if g0s else None
     have = [i for i, P in enumerate(plateaus) if P is not None]
     cands = []
