@@ -102,11 +102,11 @@ def identifiability_example():
     from hlcreep.fitting.synthetic import synthetic_creep
 
     t = np.geomspace(1e-2, 6.0, 100) * TRUTH["tau"]
+    clean = synthetic_creep(TRUTH, [STRESSES[0]], t)
     data = synthetic_creep(TRUTH, [STRESSES[0]], t, noise=NOISE, seed=0)
-    g = data.gdot.values[0]
     ds = hlcreep.fit_creep(data)
-    return ds, bool(np.all(np.diff(hlcreep.fitting.synthetic.synthetic_creep(
-        TRUTH, [STRESSES[0]], t).gdot.values[0]) < 0)), g
+    # never leaves the creep regime: the noise-free rate falls throughout
+    return ds, bool(np.all(np.diff(clean.gdot.values[0]) < 0))
 
 
 def summarise(rows):
@@ -189,7 +189,7 @@ def write(rows, summary, ident, elapsed, load0, load1, path_md, path_png, path_n
         f"speed {'met' if ok_time else 'NOT met'}.",
         "",
     ]
-    ds_id, monotone, _ = ident
+    ds_id, monotone = ident
     L += [
         "## Identifiability example",
         "",

@@ -12,9 +12,6 @@ from .problems import CreepProblem, FlowCurveProblem, StartupProblem
 from .result import build
 from .solve import Fitter
 
-_DEFAULT_OBS = {"creep": "gdot", "startup": "sigma", "flow_curve": "sigma"}
-
-
 def _load(data, kind):
     if isinstance(data, (str, os.PathLike)):
         return read_curves(data, kind=kind)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -181,7 +180,3 @@ def summary(ds):
     if "s_d_rel" in ds and math.isfinite(float(ds["s_d_rel"])):
         lines.append(f"s_d/sigma_c = {float(ds['s_d_rel']):.4g} +- {float(ds['s_d_rel_err']):.2g}")
     return "\n".join(lines)
-
-
-def dumps(obj):
-    return json.dumps(obj, sort_keys=True, default=float)

@@ -9,8 +9,8 @@ Creep (rate gdot and/or strain gamma at stresses sigma_i):
   below 0.1 has fluidised, and its geometric mean there is the steady rate
   P_i = sigma_c/(G0 tau) gdot_nd(sigma_i/sigma_c; alpha) of the exact flow curve;
 * sigma_c from the stress range: with two or more plateaus, the sigma_c that makes
-  ln P_i - ln gdot_nd(sigma_i/sigma_c) constant (the constant is the rate scale
-  sigma_c/(G0 tau)); otherwise sigma_c = max sigma_i / (sigma_y(alpha)/sigma_c + 0.1 or
+  ln P_i - ln gdot_nd(sigma_i/sigma_c) constant (that constant is the rate scale
+  sigma_c/(G0 tau), fitted again with tau below); otherwise sigma_c = max sigma_i / (sigma_y(alpha)/sigma_c + 0.1 or
   0.3), the stresses at which creep curves fluidise within a few decades of time;
 * tau and the rate scale from the shift of the curve: ln gdot_data(t) =
   ln(sigma_c/(G0 tau)) + ln f(t/tau) is a shift in log-log of the scale-free curve
@@ -122,13 +122,11 @@ def creep_candidates(problem, fixed, x0, ev, n_best=3):
     cands = []
     for a in _alphas(fixed, x0):
         sy = yield_stress(a) if a < 0.5 else 0.0
-        rate_scale = None
         if "sigma_c" in fixed or "sigma_c" in x0:
             scs = [fixed.get("sigma_c", x0.get("sigma_c"))]
         elif len(have) >= 2:
             got = _sigma_c_from_plateaus(a, levels[have], [plateaus[i] for i in have])
             scs = [got[0]] if got else [levels.max() / (sy + 0.2)]
-            rate_scale = got[1] if got else None
         else:
             scs = [levels.max() / (sy + 0.1), levels.max() / (sy + 0.3)]
         for sc in scs:
@@ -139,7 +137,7 @@ def creep_candidates(problem, fixed, x0, ev, n_best=3):
             for r in rs:
                 if not S_D_REL_BOUNDS[0] <= r <= S_D_REL_BOUNDS[1]:
                     continue
-                c = _shift_fit(problem, ev, a, r, sc, fixed, x0, G0_read, rate_scale)
+                c = _shift_fit(problem, ev, a, r, sc, fixed, x0, G0_read)
                 if c is not None:
                     cands.append(c)
     cands.sort(key=lambda c: c[0])
@@ -149,8 +147,12 @@ def creep_candidates(problem, fixed, x0, ev, n_best=3):
     return out
 
 
-def _shift_fit(problem, ev, a, r, sc, fixed, x0, G0_read, rate_scale):
-    """Best (ln tau, rate scale) for the shape (a, r, sigma_c): returns (ssr, params) or None."""
+def _shift_fit(problem, ev, a, r, sc, fixed, x0, G0_read):
+    """Best (ln tau, rate scale) for the shape (a, r, sigma_c): returns (ssr, params) or None.
+
+    For each ln tau of the scan the rate scale ln(sigma_c/(G0 tau)) is the mean offset
+    of the data from the shifted scale-free curve (it enters linearly), unless G0 is
+    known (fixed, or read off the elastic step): then it follows from tau."""
     curves = []
     try:
         for c in problem.curves:
@@ -187,8 +189,6 @@ def _shift_fit(problem, ev, a, r, sc, fixed, x0, G0_read, rate_scale):
         G0 = G0_fixed if G0_fixed is not None else G0_read
         if G0 is not None:
             off = math.log(sc / (G0 * math.exp(ltau)))
-        elif rate_scale is not None and "gdot" in problem.observables and tau_fixed is None:
-            off = float(np.mean(y_all - m_all))  # the plateau fixes it too; the data decide
         else:
             off = float(np.mean(y_all - m_all))
         ssr = float(np.sum((y_all - m_all - off) ** 2))
