@@ -5,10 +5,11 @@ the larger part) is invisible to it.  The companion repeats the run at
 ``COMPANION_FACTOR`` x rtol on the main run's mesh with every width and
 ratio - 1 multiplied by sqrt(COMPANION_FACTOR) (:func:`hlcreep.solver.default_grid`,
 ``coarsen``; the widths capped to resolve an initial Gaussian are coarsened
-too, else their error would not show).  Both errors scale like rtol (h^2 ~ rtol,
-time error ~ rtol), so between the two runs the error falls by ~10;
-``|X - X_companion| / COMPANION_DIVISOR`` assumes only a factor 4, so the
-estimate errs on the safe side (it may overstate up to ~3x).
+too, else their error would not show).  Both errors scale by 10 between the two
+runs (h^2 by 10, the time error ~ rtol), so |X - X_companion| ~ 9 |error of X|;
+dividing by ``COMPANION_DIVISOR`` = 6 keeps a margin: measured on the benchmark
+cases against converged references the estimate is 1.2-2x the true error of
+gdot(t) and sigma(t) at rtol 1e-3 to 1e-8 (dividing by 3 it was 2.4-4x).
 
 The estimated quantity is each stage's response: the rate under stress
 control, the stress under rate control.  Rows of the two runs are matched by
@@ -21,10 +22,21 @@ import math
 import numpy as np
 
 COMPANION_FACTOR = 10.0
-COMPANION_DIVISOR = 3.0
+COMPANION_DIVISOR = 6.0
+#: relative errors are taken against max(|y(t)|, FLOOR max_t |y|): a rate that decays
+#: by ten decades (arrest) has no meaningful relative error at its tail
+FLOOR = 1.0e-6
 
 #: response variable of each control mode, and the kernel column it comes from
 RESPONSE = {"stress": "gdot", "rate": "sigma"}
+
+
+def error_norm(attrs):
+    """The run's estimated relative error: the largest ``err_est_<v>`` of its
+    responses and its strain."""
+    vals = [attrs[k] for k in ("err_est_gdot", "err_est_sigma", "err_est_gamma") if k in attrs]
+    vals = [v for v in vals if np.isfinite(v)]
+    return max(vals) if vals else math.inf
 
 
 def companion_settings(rtol):
@@ -47,17 +59,17 @@ def estimate(raw, raw_c, controls, scale):
     to user units.  Returns ``(columns, attrs)``: for each response variable ``v``
     present in the program, ``v_companion`` and ``v_err_est`` over the main run's
     rows (NaN on stages that do not respond with ``v``), plus
-    ``dlngdot_dlnt_companion`` for the rate; attrs ``err_est_<v>`` (max over t of
-    the estimated relative error) and the companion's settings.
+    ``dlngdot_dlnt_companion`` for the rate, and the same for the strain ``gamma``
+    over every stage; attrs ``err_est_<v>`` (max over t of the estimated relative
+    error) and the companion's settings.
     """
     row = _match(raw, raw_c)
     ok = row >= 0
     stage_control = np.array([controls[int(k)] for k in raw.stage], dtype=object)
     columns, attrs = {}, {}
-    for control, var in RESPONSE.items():
-        on = ok & (stage_control == control)
-        if not np.any(stage_control == control):
-            continue
+    series = [(c, v) for c, v in RESPONSE.items() if np.any(stage_control == c)]
+    for control, var in series + [(None, "gamma")]:
+        on = ok & ((stage_control == control) if control else True)
         value = raw.column(var) * scale[var]
         comp = np.full(value.size, np.nan)
         comp[on] = raw_c.column(var)[row[on]] * scale[var]
@@ -69,13 +81,15 @@ def estimate(raw, raw_c, controls, scale):
             slope[on] = raw_c.column("dlngdot_dlnt")[row[on]]
             columns["dlngdot_dlnt_companion"] = slope
         with np.errstate(invalid="ignore", divide="ignore"):
-            rel = err / np.abs(value)
+            scale_ = np.nanmax(np.abs(value[on])) if np.any(on) else np.nan
+            rel = err / np.maximum(np.abs(value), FLOOR * scale_)
         rel = rel[np.isfinite(rel) & raw.is_output]
         attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
         attrs[f"err_est_{var}_description"] = (
             f"max over t of the estimated relative error of {var} (companion run at "
             f"{COMPANION_FACTOR:g} x rtol on a mesh coarser by sqrt({COMPANION_FACTOR:g}), "
-            f"difference / {COMPANION_DIVISOR:g}): mesh and time error")
+            f"difference / {COMPANION_DIVISOR:g}, relative to max(|{var}|, "
+            f"{FLOOR:g} max |{var}|)): mesh and time error")
     attrs.update(companion_rtol=raw_c.rtol, companion_n_cells=raw_c.grid.n_cells,
                  companion_stop_reason=raw_c.stop_reason)
     return columns, attrs

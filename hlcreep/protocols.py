@@ -83,7 +83,8 @@ def _until(stop_on_steady, stop_on_arrest):
 
 
 # ----------------------------------------------------------------------------- paper presets
-def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None, times=None,
+def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, tol=None, rtol=None,
+          times=None,
           scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0,
           stop_on_steady=True, stop_on_arrest=True, per_decade=50, estimate_error=True,
           mesh_scale=None, **options):
@@ -138,19 +139,20 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=Non
             from .solver import output_times
 
             times = output_times(t_end / model.tau, per_decade) * model.tau
-        return _paper_preset(model, func, "creep", t_end, times, attrs | {"s_d": s_d_}, options,
-                             wall0, rtol=rtol, shift=sigma_ext)
+        return _paper_preset(model, func, "creep", t_end, times, attrs | {"s_d": s_d_},
+                             options | {"tol": tol}, wall0, rtol=rtol, shift=sigma_ext)
     initial, s_d = _quenched(s_d, P0, sigma_ext)
     attrs["s_d"] = s_d
     stage = Stress(sigma_ext, t_end, until=_until(stop_on_steady, stop_on_arrest))
-    model_, program, init, solve, rtol, scale = _run.prepare(
-        alpha, initial, [stage], rtol=rtol, times=times, snapshots=snapshots, sigma_c=sigma_c,
-        G0=G0, tau=tau, mesh_scale=mesh_scale, per_decade=per_decade, **options)
-    return _run.finish(model_, program, init, solve, rtol, scale, estimate_error=estimate_error,
-                       wall0=wall0, attrs=attrs, protocol="creep", drop=("stage",))
+    plan = _run.prepare(alpha, initial, [stage], tol=tol, rtol=rtol, times=times,
+                        snapshots=snapshots, sigma_c=sigma_c, G0=G0, tau=tau,
+                        mesh_scale=mesh_scale, per_decade=per_decade, **options)
+    return _run.finish(plan, estimate_error=estimate_error, wall0=wall0, attrs=attrs,
+                       protocol="creep", drop=("stage",))
 
 
-def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=None, times=None,
+def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, tol=None, rtol=None,
+            times=None,
             scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0, n_out=1000,
             estimate_error=True, mesh_scale=None, **options):
     """Start-up: constant strain rate ``gdot`` from P0_int (centred at 0); output sigma(t).
@@ -187,21 +189,20 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, rtol=Non
         if times is None:
             times = np.linspace(0.0, t_end, n_out + 1)[1:]
         func = initial.func if isinstance(initial, Density) else initial.density
-        return _paper_preset(model, func, "startup", t_end, times, attrs, options, wall0,
-                             rtol=rtol, gdot=gdot / model.rate_unit)
+        return _paper_preset(model, func, "startup", t_end, times, attrs, options | {"tol": tol},
+                             wall0, rtol=rtol, gdot=gdot / model.rate_unit)
     if isinstance(initial, Density):
         initial = Density(initial.func)  # start-up takes P0 as given (no shift of its mean)
     attrs["limiter"] = str(options.get("limiter", _run.RATE_LIMITER))
-    model_, program, init, solve, rtol, scale = _run.prepare(
-        alpha, initial, [Rate(gdot, t=t_end)], rtol=rtol, times=times, snapshots=snapshots,
-        sigma_c=sigma_c, G0=G0, tau=tau, mesh_scale=mesh_scale, n_out=n_out, **options)
-    return _run.finish(model_, program, init, solve, rtol, scale, estimate_error=estimate_error,
-                       wall0=wall0, attrs=attrs, protocol="startup",
-                       drop=("dlngdot_dlnt", "stage"))
+    plan = _run.prepare(alpha, initial, [Rate(gdot, t=t_end)], tol=tol, rtol=rtol, times=times,
+                        snapshots=snapshots, sigma_c=sigma_c, G0=G0, tau=tau,
+                        mesh_scale=mesh_scale, n_out=n_out, **options)
+    return _run.finish(plan, estimate_error=estimate_error, wall0=wall0, attrs=attrs,
+                       protocol="startup", drop=("dlngdot_dlnt", "stage"))
 
 
-def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, rtol=None,
-                     times=None, P0=None, sigma_c=1.0, G0=1.0, tau=1.0, per_decade=50,
+def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, tol=None,
+                     rtol=None, times=None, P0=None, sigma_c=1.0, G0=1.0, tau=1.0, per_decade=50,
                      mesh_scale=None, scheme="fv", **options):
     """First-activation split (paper Eqs. 4-5) beside the full creep solution.
 
@@ -214,18 +215,17 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
     """
     wall0 = _time.perf_counter()
     _check_scheme(scheme, ("fv",))
-    full = creep(alpha, s_d, dsigma=dsigma, sigma_ext=sigma_ext, t_end=t_end, rtol=rtol,
+    full = creep(alpha, s_d, dsigma=dsigma, sigma_ext=sigma_ext, t_end=t_end, tol=tol, rtol=rtol,
                  times=times, P0=P0, sigma_c=sigma_c, G0=G0, tau=tau, per_decade=per_decade,
                  stop_on_steady=False, estimate_error=False, mesh_scale=mesh_scale, **options)
     sig = full.attrs["sigma_ext"]
     initial, _ = _quenched(s_d, P0, sig)
     # P_q always dies out (gdot_q -> 0); the run stops once its activity is negligible
-    model_, program, init, solve, rtol_, scale = _run.prepare(
-        alpha, initial, [Stress(sig, full.attrs["t_final"], until="arrest")], rtol=rtol,
-        times=full.t.values, sigma_c=sigma_c, G0=G0, tau=tau, mesh_scale=full.attrs["mesh_scale"],
-        reinject=False, **options)
-    q = _run.finish(model_, program, init, solve, rtol_, scale, estimate_error=False,
-                    wall0=wall0, protocol="first_activation_q")
+    # P_q on the full run's numerics (its mesh scale and step tolerance)
+    plan = _run.prepare(alpha, initial, [Stress(sig, full.attrs["t_final"], until="arrest")],
+                        rtol=full.attrs["rtol"], times=full.t.values, sigma_c=sigma_c, G0=G0,
+                        tau=tau, mesh_scale=full.attrs["mesh_scale"], reinject=False, **options)
+    q = _run.finish(plan, estimate_error=False, wall0=wall0, protocol="first_activation_q")
     out = xr.Dataset({
         "gdot": full.gdot, "Gamma": full.Gamma,
         "gdot_q": q.gdot.reindex(t=full.t), "Gamma_q": q.Gamma.reindex(t=full.t),
@@ -242,7 +242,7 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
 
 
 # ----------------------------------------------------------------------------- histories
-def relaxation(alpha, s_d, gdot, strain, t_relax, *, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0,
+def relaxation(alpha, s_d, gdot, strain, t_relax, *, tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0,
                estimate_error=True, **kwargs):
     """Stress relaxation: start-up at ``gdot`` from the quenched Gaussian (width s_d) to
     the strain ``strain``, then rest at fixed strain for ``t_relax``.
@@ -250,7 +250,7 @@ def relaxation(alpha, s_d, gdot, strain, t_relax, *, rtol=None, sigma_c=1.0, G0=
     For alpha < 1/2 the stress relaxes to a residual plateau while Gamma -> 0; for
     alpha > 1/2 it relaxes to zero.  Attributes: ``sigma_residual`` (the stress
     at the end) and ``sigma_start`` (at the start of the rest)."""
-    ds = _run.run(alpha, Gaussian(s_d), [Rate(gdot, strain=strain), Rest(t_relax)], rtol=rtol,
+    ds = _run.run(alpha, Gaussian(s_d), [Rate(gdot, strain=strain), Rest(t_relax)], tol=tol, rtol=rtol,
                   sigma_c=sigma_c, G0=G0, tau=tau, estimate_error=estimate_error, **kwargs)
     rest = ds.stage == 1
     ds.attrs.update(protocol="relaxation", s_d=float(s_d), gdot=float(gdot),
@@ -260,7 +260,7 @@ def relaxation(alpha, s_d, gdot, strain, t_relax, *, rtol=None, sigma_c=1.0, G0=
     return ds
 
 
-def recovery(alpha, s_d, sigma, t_load, t_recover, *, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0,
+def recovery(alpha, s_d, sigma, t_load, t_recover, *, tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0,
              estimate_error=True, **kwargs):
     """Creep recovery: the stress ``sigma`` applied to the quenched Gaussian (width s_d,
     centred at 0) for ``t_load``, then removed for ``t_recover``.
@@ -269,7 +269,7 @@ def recovery(alpha, s_d, sigma, t_load, t_recover, *, rtol=None, sigma_c=1.0, G0
     -sigma_end/G0 at the release); attributes ``gamma_load`` (strain at the end of
     the loading), ``gamma_final`` and ``gamma_recovered`` = gamma_load - gamma_final."""
     ds = _run.run(alpha, Gaussian(s_d), [Stress(sigma, t_load), Stress(0.0, t_recover)],
-                  rtol=rtol, sigma_c=sigma_c, G0=G0, tau=tau, estimate_error=estimate_error,
+                  tol=tol, rtol=rtol, sigma_c=sigma_c, G0=G0, tau=tau, estimate_error=estimate_error,
                   **kwargs)
     load = ds.gamma.where(ds.stage == 0, drop=True)
     g_load = float(load[-1]) if load.size else math.nan
@@ -280,7 +280,7 @@ def recovery(alpha, s_d, sigma, t_load, t_recover, *, rtol=None, sigma_c=1.0, G0
 
 
 def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=1.0e4,
-               rtol=None, sigma_c=1.0, G0=1.0, tau=1.0, until=("steady", "arrest"),
+               tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0, until=("steady", "arrest"),
                estimate_error=True, **kwargs):
     """Creep after aging: a steady pre-shear at ``gdot_pre`` (the exact stationary state;
     or, with ``t_pre``, a start-up of that length from the Gaussian of width ``s_d``),
@@ -298,7 +298,7 @@ def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=1.0
             raise ValueError("s_d is required with t_pre (the pre-shear starts from a Gaussian)")
         initial, stages = Gaussian(s_d), [Rate(gdot_pre, t=t_pre)]
     stages += [Rest(t_w), Stress(sigma, t_creep, until=until)]
-    ds = _run.run(alpha, initial, stages, rtol=rtol, sigma_c=sigma_c, G0=G0, tau=tau,
+    ds = _run.run(alpha, initial, stages, tol=tol, rtol=rtol, sigma_c=sigma_c, G0=G0, tau=tau,
                   estimate_error=estimate_error, **kwargs)
     k_rest = len(stages) - 2
     rest = ds.sigma.where(ds.stage == k_rest, drop=True)
@@ -311,7 +311,7 @@ def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=1.0
 
 
 def oscillatory(alpha, initial, *, gamma0=None, sigma0=None, omega, cycles, mean=0.0,
-                rtol=None, sigma_c=1.0, G0=1.0, tau=1.0, points_per_cycle=None,
+                tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0, points_per_cycle=None,
                 estimate_error=True, **kwargs):
     """Oscillatory shear from ``initial``: strain control (``gamma0``: gamma = gamma0 sin
     omega t) or stress control (``sigma0``: sigma = mean + sigma0 sin omega t).
@@ -325,7 +325,7 @@ def oscillatory(alpha, initial, *, gamma0=None, sigma0=None, omega, cycles, mean
         raise ValueError("give exactly one of gamma0 (strain control) and sigma0 (stress control)")
     stage = (OscillatoryStrain(gamma0, omega, cycles) if gamma0 is not None
              else OscillatoryStress(sigma0, omega, cycles, mean))
-    ds = _run.run(alpha, initial, [stage], rtol=rtol, sigma_c=sigma_c, G0=G0, tau=tau,
+    ds = _run.run(alpha, initial, [stage], tol=tol, rtol=rtol, sigma_c=sigma_c, G0=G0, tau=tau,
                   points_per_cycle=points_per_cycle, estimate_error=estimate_error, **kwargs)
     moduli = cycle_moduli(ds, control="strain" if gamma0 is not None else "stress", omega=omega)
     out = xr.merge([ds, moduli], combine_attrs="override")
@@ -341,6 +341,9 @@ def _paper_preset(model, func, protocol, t_end, times, attrs, options, wall0, *,
                   shift=0.0):
     from .paper_scheme import paper_dataset
     from .solver import check_rtol
+
+    if options.pop("tol", None) is not None:
+        raise ValueError("tol applies to scheme='fv' only (the paper scheme takes N, dt)")
 
     check_rtol(rtol)  # validated like the default solver's, unused by the explicit scheme
     return paper_dataset(model, func, protocol, gdot=gdot, shift=shift, t_end=t_end, times=times,

@@ -43,10 +43,12 @@ VARIABLES = {
                 "average; with s_face the state a run continues from)"),
     "s_face": ("sigma_c", "cell faces of the final state's mesh"),
     "gdot_companion": ("1/tau", "strain rate of the companion run (error estimate)"),
-    "gdot_err_est": ("1/tau", "estimated absolute error of gdot: |gdot - gdot_companion| / 3"),
+    "gdot_err_est": ("1/tau", "estimated absolute error of gdot: |gdot - gdot_companion| / 6"),
     "dlngdot_dlnt_companion": ("1", "d ln gdot / d ln t of the companion run (error estimate)"),
     "sigma_companion": ("sigma_c", "stress of the companion run (error estimate)"),
-    "sigma_err_est": ("sigma_c", "estimated absolute error of sigma: |sigma - sigma_companion| / 3"),
+    "sigma_err_est": ("sigma_c", "estimated absolute error of sigma: |sigma - sigma_companion| / 6"),
+    "gamma_companion": ("1", "strain of the companion run (error estimate)"),
+    "gamma_err_est": ("1", "estimated absolute error of gamma: |gamma - gamma_companion| / 6"),
 }
 
 

@@ -13,7 +13,7 @@ repeats it on a coarser mesh for the error estimate
 
 import math
 import time as _time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from . import error_estimate as _est
 from . import solver as _solver
@@ -104,18 +104,19 @@ class _Solve:
         self.hints = None
         self.rate_stages = any(program.imposes_rate(k) for k in range(len(program)))
 
-    def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False):
+    def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None):
         m = self.model
         kstages = self.kstages_at(rtol)
         if self.hints is None:  # the same for every tolerance
             self.hints = mesh_hints(m, self.init, kstages)
         center, width, g_max, D_max = self.hints
-        scale = self.scale
+        scale = self.scale if scale is None else scale
         base_mesh = dict(self.mesh_opts)
         if self.rate_stages:
             base_mesh = {"h_in": RATE_H_IN * scale,
                          "ratio": 1.0 + min(0.3, RATE_RATIO_M1 * scale)} | base_mesh
-        stored = self.init.grid if (coarsen == 1.0 and not self.mesh_opts) else None
+        stored = self.init.grid if (coarsen == 1.0 and not self.mesh_opts
+                                    and scale == self.scale) else None
 
         def make_grid(mesh):
             if stored is not None and mesh == base_mesh:
@@ -135,17 +136,50 @@ class _Solve:
             t0=self.init.t0 / m.tau, reinject=self.reinject, rtol=rtol, is_output=flags, **kopts)
 
 
-def prepare(alpha, initial, stages, *, rtol=None, times=None, snapshots=(), sigma_c=1.0, G0=1.0,
-            tau=1.0, mesh_scale=None, per_decade=50, n_out=1000, points_per_cycle=None,
+@dataclass
+class Plan:
+    """What :func:`prepare` validated and derived: the model, the program, the
+    initial state, the solve callable, and the numerics: ``tol`` (global error
+    control; None in the expert mode of an explicit ``rtol`` / mesh) with the
+    first attempt's ``rtol`` and mesh ``scale``."""
+
+    model: object
+    program: object
+    init: object
+    solve: object
+    rtol: float
+    scale: float
+    tol: float = None
+
+
+def numerics(tol, rtol, mesh_scale, mesh_opts):
+    """(tol, rtol, mesh scale): ``tol`` (default 1e-3 when nothing is given) sets both
+    the step tolerance and the mesh; an explicit ``rtol``, ``mesh_scale`` or mesh key
+    is the expert's mode (no global control), and contradicts ``tol``."""
+    from . import accuracy
+
+    expert = [k for k, v in (("rtol", rtol), ("mesh_scale", mesh_scale)) if v is not None]
+    expert += sorted(mesh_opts)
+    if tol is not None and expert:
+        raise ValueError(f"give tol or the expert settings {expert}, not both: tol chooses the "
+                         "step tolerance and the mesh itself")
+    if tol is None and expert:
+        r = _solver.check_rtol(rtol)
+        return None, r, check_mesh_scale(mesh_scale, r)
+    tol = accuracy.check_tol(accuracy.DEFAULT_TOL if tol is None else tol)
+    r, scale = accuracy.first_guess(tol)
+    return tol, r, scale
+
+
+def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=(), sigma_c=1.0,
+            G0=1.0, tau=1.0, mesh_scale=None, per_decade=50, n_out=1000, points_per_cycle=None,
             reinject=True, **options):
-    """Everything :func:`run` validates and derives before any work: returns
-    (model, program, initial state, solve callable, rtol, mesh scale)."""
+    """Everything :func:`run` validates and derives before any work (a :class:`Plan`)."""
     model = HLModel(alpha, sigma_c=sigma_c, G0=G0, tau=tau)
-    rtol = _solver.check_rtol(rtol)
-    scale = check_mesh_scale(mesh_scale, rtol)
+    mesh_opts, kernel_opts, rate_opts = split_options(options)
+    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts)
     init = as_initial_state(initial, model)
     program = Program(stages)
-    mesh_opts, kernel_opts, rate_opts = split_options(options)
     from .program import POINTS_PER_CYCLE
 
     outputs = program.outputs(model, times=times, snapshots=snapshots, t0=init.t0,
@@ -165,11 +199,11 @@ def prepare(alpha, initial, stages, *, rtol=None, times=None, snapshots=(), sigm
 
     solve = _Solve(model, init, program, kstages_at, outputs, mesh_opts, kernel_opts, rate_opts,
                    scale, reinject)
-    return model, program, init, solve, rtol, scale
+    return Plan(model, program, init, solve, rtol, scale, tol)
 
 
-def run(alpha, initial, stages, *, rtol=None, times=None, snapshots=(), sigma_c=1.0, G0=1.0,
-        tau=1.0, estimate_error=True, mesh_scale=None, per_decade=50, n_out=1000,
+def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=(), sigma_c=1.0,
+        G0=1.0, tau=1.0, estimate_error=True, mesh_scale=None, per_decade=50, n_out=1000,
         points_per_cycle=None, reinject=True, **options):
     """Run a loading program from an initial state (paper Eq. 1 under any history).
 
@@ -183,8 +217,12 @@ def run(alpha, initial, stages, *, rtol=None, times=None, snapshots=(), sigma_c=
     stages : list of :class:`hlcreep.Stress`, :class:`hlcreep.Rate`,
         :class:`hlcreep.Rest`, :class:`hlcreep.OscillatoryStrain`,
         :class:`hlcreep.OscillatoryStress` (or their dict descriptions).
-    rtol : step tolerance (default 1e-5); the mesh follows it (widths ~ sqrt(rtol))
-        unless ``mesh_scale`` sets it apart.
+    tol : the relative accuracy wanted on the outputs (default 1e-3): the run chooses
+        its step tolerance and mesh, checks them with its error estimate and refines
+        until the estimate is below tol (:mod:`hlcreep.accuracy`); the result says
+        what it did (``tol_met``, ``tol_attempts``, ``err_est_total``).
+    rtol : the expert's step tolerance instead of tol (no global control); the mesh
+        follows it (widths ~ sqrt(rtol / 1e-5)) unless ``mesh_scale`` sets it apart.
     times, snapshots : global output times and the times at which P(s) is stored;
         default outputs: per stage, ``per_decade`` log-spaced points per decade
         under constant stress and at rest, ``n_out`` uniform points under a
@@ -203,29 +241,80 @@ def run(alpha, initial, stages, *, rtol=None, times=None, snapshots=(), sigma_c=
     the field before any work starts.
     """
     wall0 = _time.perf_counter()
-    model, program, init, solve, rtol, scale = prepare(
-        alpha, initial, stages, rtol=rtol, times=times, snapshots=snapshots, sigma_c=sigma_c,
-        G0=G0, tau=tau, mesh_scale=mesh_scale, per_decade=per_decade, n_out=n_out,
-        points_per_cycle=points_per_cycle, reinject=reinject, **options)
-    return finish(model, program, init, solve, rtol, scale, estimate_error=estimate_error,
-                  wall0=wall0)
+    plan = prepare(alpha, initial, stages, tol=tol, rtol=rtol, times=times, snapshots=snapshots,
+                   sigma_c=sigma_c, G0=G0, tau=tau, mesh_scale=mesh_scale, per_decade=per_decade,
+                   n_out=n_out, points_per_cycle=points_per_cycle, reinject=reinject, **options)
+    return finish(plan, estimate_error=estimate_error, wall0=wall0)
 
 
-def finish(model, program, init, solve, rtol, scale, *, estimate_error, wall0, attrs=None,
-           protocol="run", drop=()):
-    """Solve a prepared program (and its companion) and build the Dataset."""
+def _solve_once(plan, rtol, scale, estimate_error):
+    """The main run and, with ``estimate_error``, its companion and estimate."""
+    raw = plan.solve(rtol, scale=scale)
+    if not estimate_error:
+        return raw, None
+    r_c, coarsen = _est.companion_settings(rtol)
+    raw_c = plan.solve(r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale)
+    m = plan.model
+    u = {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit}
+    estimate = _est.estimate(raw, raw_c, [s.control for s in plan.program.stages], u)
+    raw.discarded_time += raw_c.discarded_time
+    raw.companion_time = raw_c.kernel_time
+    return raw, estimate
+
+
+def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
+    """Solve a prepared program (with its companion, and with tol refining until the
+    estimate meets it) and build the Dataset."""
     import json
+    import warnings
 
-    raw = solve(rtol)
-    estimate = None
-    if estimate_error:
-        r_c, coarsen = _est.companion_settings(rtol)
-        raw_c = solve(r_c, coarsen=coarsen, snapshots=False, keep_negative=True)
-        u = {"gdot": model.rate_unit, "sigma": model.sigma_c}
-        estimate = _est.estimate(raw, raw_c, [s.control for s in program.stages], u)
-    base = dict(program=program.to_json(), initial_state=json.dumps(init.describe(), default=float),
+    from . import accuracy
+
+    rtol, scale = plan.rtol, plan.scale
+    raw, estimate = _solve_once(plan, rtol, scale, estimate_error)
+    extra = {}
+    if plan.tol is not None:
+        attempts = [(scale, raw.grid.n_cells)]
+        discarded = 0.0
+        err = _est.error_norm(estimate[1]) if estimate else math.nan
+        while estimate is not None and not err <= plan.tol \
+                and len(attempts) <= accuracy.MAX_REFINEMENTS:
+            raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
+                               keep_negative=True, scale=scale)
+            m = plan.model
+            e_time = _est.error_norm(_est.estimate(
+                raw, raw_t, [s.control for s in plan.program.stages],
+                {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit})[1])
+            discarded += raw_t.kernel_time + raw_t.discarded_time
+            r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time)
+            if raw.grid.n_cells * scale / s_next > accuracy.MAX_CELLS:
+                break  # the next mesh would exceed the budget: flagged below
+            discarded += raw.kernel_time + raw.discarded_time + getattr(raw, "companion_time", 0.0)
+            rtol, scale = r_next, s_next
+            raw, estimate = _solve_once(plan, rtol, scale, estimate_error)
+            err = _est.error_norm(estimate[1])
+            attempts.append((scale, raw.grid.n_cells))
+        raw.discarded_time += discarded
+        met = bool(err <= plan.tol) if estimate is not None else None
+        extra = dict(tol=plan.tol, tol_met=-1 if met is None else int(met),
+                     tol_met_description=("1: the estimated error (err_est_total) is below tol; "
+                                          "0: not met within the refinements; -1: not checked "
+                                          "(estimate_error=False)"),
+                     tol_attempts=len(attempts), err_est_total=err,
+                     attempt_mesh_scales=[a[0] for a in attempts],
+                     attempt_n_cells=[a[1] for a in attempts])
+        if met is False:
+            warnings.warn(f"{protocol} run: tol = {plan.tol:g} not met after {len(attempts)} "
+                          f"attempts (estimated error {err:.2e} at mesh scale {scale:.3g}, "
+                          f"{raw.grid.n_cells} cells; budget {accuracy.MAX_CELLS} cells); the "
+                          "result is flagged tol_met = 0",
+                          RuntimeWarning, stacklevel=3)
+    elif estimate is not None:
+        extra = dict(err_est_total=_est.error_norm(estimate[1]))
+    base = dict(program=plan.program.to_json(), initial_state=json.dumps(plan.init.describe(),
+                                                                          default=float),
                 mesh_scale=scale)
-    ds = run_dataset(raw, model, attrs=base | (attrs or {}), estimate=estimate, protocol=protocol,
-                     drop=drop)
+    ds = run_dataset(raw, plan.model, attrs=base | extra | (attrs or {}), estimate=estimate,
+                     protocol=protocol, drop=drop)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return ds

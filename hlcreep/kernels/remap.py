@@ -121,8 +121,12 @@ def elastic_step(P, faces, x, h, dsigma, tmp, tmp2):
     for i in range(n):
         mass0 += h[i] * P[i]
     mass = remap(faces + dsigma, P, faces, tmp)
-    if abs(mass - mass0) > 1e-12 * mass0:
+    # mass lost through a wall (beyond round-off) is a step the domain cannot take;
+    # the round-off of the overlap sums (~1e-13 on 1e6 cells) is taken out exactly
+    if abs(mass - mass0) > 1e-10 * mass0:
         return 1
+    for i in range(n):
+        tmp[i] *= mass0 / mass
     m1 = discrete_mean(tmp, x, h)
     e = target - m1
     if abs(e) > 1e-15 * max(1.0, abs(target)):

@@ -1,0 +1,74 @@
+"""Accuracy on request: ``tol`` is the relative error wanted on the outputs.
+
+A run at tolerance ``tol`` chooses its step tolerance and its mesh, solves,
+estimates its own error with the companion run (:mod:`hlcreep.error_estimate`)
+and, while the estimate exceeds ``tol``, refines the mesh and repeats: a global
+error control on the run's responses (the rate under stress control, the stress
+under rate control) and its strain, relative to max(|y(t)|, 1e-6 max |y|).
+
+Measured (the work-precision benchmark): the error is dominated by the mesh and
+scales like (mesh scale)^2, with a constant that varies by two orders of
+magnitude over the paper's range (gdot(t) at the default mesh: 1.5e-3 in a short
+creep, 0.14 at the minimum of a long creep regime, where the interior cells
+resolve a Gaussian tail entering the sink); the step tolerance contributes
+1-10 rtol.  So the first attempt takes the step tolerance tol / 10 and the mesh
+scale sqrt(tol / 5e-3) (from the short creep's constant); while
+the estimate E exceeds tol, a second companion on the same mesh at 10 x rtol
+separates the time error from the mesh error and each is refined by what it
+needs (:func:`refine`), within a budget of cells (``MAX_CELLS``).
+"""
+
+import math
+
+#: default requested accuracy
+DEFAULT_TOL = 1.0e-3
+TOL_RANGE = (1.0e-8, 0.1)
+#: step tolerance per unit of tol
+RTOL_PER_TOL = 0.1
+#: error constant of the first guess, error ~ MESH_CONSTANT scale^2: the estimate of
+#: the short creep of benchmark case a is 2.8e-3 at mesh scale 1 (measured), so the
+#: first attempt meets tol there with a margin
+MESH_CONSTANT = 5.0e-3
+#: the refinements stop (flagging tol_met = 0) before a mesh of more cells
+MAX_CELLS = 200_000
+#: refinements after the first attempt
+MAX_REFINEMENTS = 4
+#: a refinement shrinks the mesh scale by at least this factor and at most 10x
+_MIN_SHRINK = 0.7
+
+
+def check_tol(tol):
+    from .model import check_finite
+
+    v = check_finite("tol", tol, positive=True)
+    if not TOL_RANGE[0] <= v <= TOL_RANGE[1]:
+        raise ValueError(f"tol must be in [{TOL_RANGE[0]:g}, {TOL_RANGE[1]:g}], got {tol!r}")
+    return v
+
+
+def first_guess(tol):
+    """(rtol, mesh scale) of the first attempt at ``tol``."""
+    return RTOL_PER_TOL * tol, min(3.0, max(0.005, math.sqrt(tol / MESH_CONSTANT)))
+
+
+def refine(rtol, scale, tol, estimate, time_estimate):
+    """(rtol, mesh scale) of the next attempt after an estimate above tol.
+
+    The companion changes mesh and step tolerance together (both errors scale by
+    ~10 between it and the run), so it cannot tell which dominates, and either can:
+    the time error of gdot at the minimum of a long creep regime is ~10 rtol, the
+    mesh error there ~0.14 (mesh scale)^2 (measured).  ``time_estimate`` comes from a
+    second companion at 10 x rtol on the same mesh; the mesh's share is the rest.
+    Each is brought to tol / 4 (the margin the companion estimate needs when the
+    two shares change by different factors: measured true/estimated up to 1.7 at
+    tol / 2.5): rtol scales with its error, the mesh
+    scale with the square root of its error (second order in h); at least one of
+    them shrinks by 0.7 or more."""
+    target = 0.25 * tol
+    e_time = min(time_estimate, estimate) if math.isfinite(time_estimate) else estimate
+    e_mesh = max(estimate - e_time, 0.0)
+    f_time = max(1.0, e_time / target)
+    f_mesh = max(1.0, e_mesh / target)
+    if f_time < 1.0 / _MIN_SHRINK and f_mesh < 1.0 / _MIN_SHRINK ** 2:
+        f_mesh = 1.0 / _MIN_SHRINK ** 2  # both small: make progress on the mesh
+    return max(1e-12, rtol / min(f_time, 100.0)), scale / math.sqrt(min(f_mesh, 100.0))
