@@ -57,16 +57,23 @@ def test_arrested_run():
     f = features(ds)
     assert ds.attrs["stop_reason"] == "arrested"
     assert decode_flag(f.outcome).item() == "arrested"
+    assert decode_flag(f.arrest_rule).item() == "solver_gamma_floor"
     assert np.isposinf(float(f.tau_f)) and float(f.gdot_inf) == 0.0
-    # without the solver's verdict: the decay itself is recognised as arrest once it is
-    # exponential (log-slope -2.7 at t = 100, -12 at 1e3, -35 at 3e3 on this run)
+    # without the solver's verdict: Gamma below the floor and falling in the data
     ds = protocols.creep(alpha=0.4, s_d=0.2, dsigma=0.05, t_end=3e3, stop_on_arrest=False)
     assert ds.attrs["stop_reason"] == "t_end"
     f = features(ds)
     assert decode_flag(f.outcome).item() == "arrested" and np.isposinf(float(f.tau_f))
-    # cut at t = 200, where the decay is still power-law-like (slope ~ -3): undecided, no tau_f
-    early = features(ds.sel(t=slice(None, 200.0)))
+    assert decode_flag(f.arrest_rule).item() == "gamma_floor"
+    # cut at t = 10: nu > 1 for less than a decade (nu(1) < 1): undecided, no tau_f
+    no_verdict = ds.assign_attrs(stop_reason="t_end")
+    early = features(no_verdict.sel(t=slice(None, 10.0)))
     assert decode_flag(early.outcome).item() == "undecided" and np.isnan(float(early.tau_f))
+    # cut at t = 20 (Gamma still above the floor): the converging tail decides
+    later = features(no_verdict.sel(t=slice(None, 20.0)))
+    assert decode_flag(later.outcome).item() == "arrested"
+    assert decode_flag(later.arrest_rule).item() == "converging_tail"
+    assert float(later.gamma_inf) == pytest.approx(float(f.gamma_inf), abs=float(later.gamma_inf_err) + 1e-12)
 
 
 def test_lambda_mapping_eq_s2(fluid):

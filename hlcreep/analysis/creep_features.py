@@ -7,7 +7,7 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
 * ``m`` is the solver's ``dlngdot_dlnt`` (computed from the ODE right-hand
   side) when present, otherwise the derivative of the 7-point interpolating
   polynomial of ``y`` in ``x`` at each sample (6th order in the spacing).
-* ``tau_m`` is the first minimum of gdot at ``t >= t_min`` (= 1): the first
+* ``tau_m`` is the first minimum of gdot at ``t >= t_min`` (= 1 tau): the first
   downward-to-upward zero crossing of ``m`` after ``t_min`` that is followed by
   a rise of ``ln gdot`` of at least ``min_rise`` (so that round-off wiggles of
   ``m`` around 0 on a steady plateau are not taken for a minimum).  The
@@ -38,19 +38,57 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
   accelerating at ``t = 1``, large s_d or dsigma), the search is extended back
   to the last minimum of gdot before ``t_min`` (or the first sample), and
   ``tau_f_flag`` says ``inflection_before_t1``.
-* ``outcome``: ``fluidised`` if ``stop_reason == "steady"``, or if the last
-  gdot is within ``steady_rtol`` (1e-3) of ``gdot_steady``; ``arrested`` if
-  ``stop_reason == "arrested"``, or if at the end of the run ``m`` is below
-  ``-arrest_slope`` (default -5; a power-law creep has ``m`` of order -1) and
-  has decreased over each of the last ``n_tail`` samples (ln gdot concave down
-  in ln t, falling faster than any power law: an exponential has
-  ``m = -t/t_decay``); ``undecided`` otherwise; ``no_data`` when fewer than 5
-  valid samples exist.  For arrested runs ``tau_f = +inf`` (not missing).  For
-  undecided runs ``tau_f`` is reported if an interior maximum of ``m`` was
-  found (the inflection is then already behind; ``tau_f_flag`` tells),
-  otherwise NaN.
+* ``outcome`` (decided in this order):
+
+  - ``fluidised`` if ``stop_reason == "steady"``, or the last gdot is within
+    ``steady_rtol`` (1e-3) of ``gdot_steady``, or gdot stayed within
+    ``reach_rtol`` (1e-2, the solver's own steady tolerance) of ``gdot_steady``
+    over a factor ``steady_hold`` (3) in time: the run reached the stationary
+    state even if it drifted from it later;
+  - ``arrested`` if ``stop_reason == "arrested"`` (the solver's Gamma floor), or
+    the last sample has ``Gamma tau < gamma_floor`` (1e-12) with Gamma falling,
+    or the **converging-tail rule** holds at the last sample ``t_e``:
+
+        nu(t) = -d ln gdot / d ln t > 1           for every sample t in [t_e / 10, t_e],
+        Gamma non-increasing                      over the same samples,
+        r(t_e) = gdot(t_e) t_e / (nu(t_e) - 1) < strain_tol * sigma_c / G0,
+
+    i.e. gdot has decayed faster than 1/t for at least a decade (the strain
+    converges), the yield rate is falling, and the strain still to come if the
+    power-law tail ``gdot ~ t^-nu(t_e)`` continued is below ``strain_tol``
+    (1e-4, in units of sigma_c/G0).  Below sigma_y^S the sharp model ages like
+    gdot ~ t^-2 (nu -> 2; D ~ t^-2 in the aging of HL for alpha < 1/2:
+    Sollich, Olivier & Bresch, J. Phys. A 50, 165002, 2017), so the rule fires
+    about one and a half decades before Gamma reaches 1e-12.  Why 1e-4: a run
+    just *above* sigma_y^S follows the critical trajectory (nu ~ 1.25 at
+    alpha 0.4, s_d 0.26) for decades before it fluidises, with r falling only
+    like t^-0.27 from ~7e-3 at t = 100 (1e-3 at t = 1e5, 1e-4 extrapolated near
+    t = 1e9), so 1e-3 would call such runs arrested and 1e-4 does not within
+    t <= 1e8 (measured, ``docs/static_yield.md``);
+  - ``undecided`` otherwise; ``no_data`` when fewer than 5 valid samples exist.
+
+  For arrested runs ``tau_f = +inf`` (not missing).  For undecided runs
+  ``tau_f`` is reported if an interior maximum of ``m`` was found (the
+  inflection is then already behind; ``tau_f_flag`` tells), otherwise NaN.
+  ``t_arrest_rule`` is the first sample at which the Gamma-floor or the
+  converging-tail test holds on the samples up to it: the time at which a
+  solver event applying the same test would have stopped the run (NaN if it
+  never holds; finite for a fluidised run only if the rule would have been
+  wrong there).
+* ``nu_end``: ``-m`` at the last valid sample.
+* ``gamma_inf`` (arrested runs): ``gamma(t_e) + r(t_e)`` when ``nu(t_e) > 1``
+  (the power-law tail integrated to infinity), else ``gamma(t_e)``;
+  ``gamma_inf_err = |r computed with the smallest nu of the last decade - r(t_e)|``,
+  the sensitivity of the extrapolation to the drift of the exponent (nu still
+  rising towards 2 makes the true remainder smaller than r: gamma_inf is then an
+  upper estimate within that error).
+* All times in the thresholds are multiples of ``tau`` (read from the
+  Dataset's ``tau`` attribute or variable; 1 if absent): ``t_min`` and
+  ``mu_min_tau_m`` are in units of tau, the Gamma floor applies to
+  ``Gamma tau``, and the strain tolerance to ``gamma G0 / sigma_c``, so the
+  observables in units of tau and sigma_c do not depend on the user's units.
 * ``mu``: least-squares slope of ``-ln gdot`` against ``ln t`` over the samples
-  in ``[t_min, tau_m]``, only when ``tau_m >= mu_min_tau_m`` (10, one decade);
+  in ``[t_min, tau_m]``, only when ``tau_m >= mu_min_tau_m`` (10 tau, one decade);
   ``mu_err`` is the ordinary-least-squares standard error of that slope
   (a measure of how far the creep regime is from a pure power law, since the
   residuals are systematic, not noise).  Otherwise NaN and ``mu_reason`` says
@@ -82,6 +120,7 @@ from ._cube import (
 from ._numerics import local_derivative, local_extremum, local_root, local_value, valid_prefix
 
 OUTCOME = ("fluidised", "arrested", "undecided", "no_data")
+ARREST_RULE = ("not_arrested", "solver_gamma_floor", "gamma_floor", "converging_tail")
 MU_REASON = (
     "ok",
     "no_minimum_after_t_min",
@@ -98,10 +137,12 @@ TAU_F_FLAG = (
     "no_data",
 )
 MIN_POINTS = 5
+#: the converging-tail rule looks back over this factor in time (one decade)
+TAIL_SPAN = 10.0
 
 _META = {
     "tau_m": m("tau", "time of the first minimum of the strain rate",
-               "first minimum of gdot(t) for t >= t_min (=1), the zero crossing of "
+               "first minimum of gdot(t) for t >= t_min (=1 tau), the zero crossing of "
                "d ln gdot/d ln t refined between samples by a local interpolating polynomial; NaN if none"),
     "gdot_min": m("1/tau", "minimum strain rate", "gdot at tau_m"),
     "tau_f": m("tau", "fluidisation time",
@@ -115,7 +156,7 @@ _META = {
                  "d ln gdot/d ln t at tau_f (its maximum after tau_m)"),
     "mu": m("1", "creep exponent",
             "least-squares slope of -ln gdot against ln t over [t_min, tau_m], "
-            "reported only when tau_m >= 10 (one decade of creep)"),
+            "reported only when tau_m >= mu_min_tau_m (10 tau: one decade of creep)"),
     "mu_err": m("1", "standard error of the creep exponent",
                 "OLS standard error of mu from the fit residuals"),
     "mu_reason": m("1", "why mu is or is not reported", "reason code for mu",
@@ -125,53 +166,157 @@ _META = {
                   "gdot at the last valid sample for fluidised runs, 0 for arrested runs, "
                   "NaN for undecided runs"),
     "outcome": m("1", "outcome of the creep run",
-                 "fluidised: reached steady flow (stop_reason steady, or final gdot within "
-                 "steady_rtol of gdot_steady); arrested: stop_reason arrested or gdot decays "
-                 "faster than any power law at the end; undecided otherwise",
+                 "fluidised: stop_reason steady, final gdot within steady_rtol of gdot_steady, "
+                 "or gdot within reach_rtol of it over a factor steady_hold in time; arrested: "
+                 "stop_reason arrested, Gamma tau below gamma_floor and falling at the end, or "
+                 "the converging-tail rule (nu > 1 over the last decade, Gamma falling, "
+                 "remaining strain of the power-law tail below strain_tol); undecided otherwise",
                  **flag_attrs(OUTCOME)),
+    "arrest_rule": m("1", "which rule decided arrest",
+                     "solver_gamma_floor: stop_reason arrested; gamma_floor: Gamma tau < "
+                     "gamma_floor and falling at the last sample; converging_tail: the "
+                     "asymptotic rule at the last sample", **flag_attrs(ARREST_RULE)),
+    "t_arrest_rule": m("tau", "first time at which an arrest rule holds",
+                       "first sample t at which the Gamma-floor or the converging-tail test "
+                       "holds on the samples up to t (what a solver event applying it would "
+                       "stop at); NaN if never"),
+    "nu_end": m("1", "final local decay exponent of the strain rate",
+                "nu = -d ln gdot/d ln t at the last valid sample"),
+    "gamma_inf": m("sigma_c/G0", "extrapolated final strain of an arrested run",
+                   "gamma(t_e) + gdot(t_e) t_e/(nu_end - 1) (power-law tail integrated to "
+                   "infinity; gamma(t_e) if nu_end <= 1); NaN unless arrested"),
+    "gamma_inf_err": m("sigma_c/G0", "error of the extrapolated final strain",
+                       "|remainder with the smallest nu of the last decade - remainder with "
+                       "nu_end|: sensitivity of the tail extrapolation to the exponent"),
     "t_last": m("tau", "last valid output time", "largest t with a finite positive gdot"),
 }
 NAMES = tuple(_META)
-_DTYPES = tuple(np.int32 if n in ("mu_reason", "tau_f_flag", "outcome") else float for n in NAMES)
+_INT = ("mu_reason", "tau_f_flag", "outcome", "arrest_rule")
+_DTYPES = tuple(np.int32 if n in _INT else float for n in NAMES)
 
 
-def _creep_kernel(gdot, slope, gamma, stop_reason, gdot_steady, *, t, has_slope, has_gamma,
-                  t_min, mu_min_tau_m, steady_rtol, arrest_slope, n_tail, min_rise):
+def arrest_rule_mask(t, gdot, nu, Gamma=None, *, tau=1.0, strain_unit=1.0, gamma_floor=1e-12,
+                     strain_tol=1e-4, span=TAIL_SPAN):
+    """Per-sample arrest tests on the samples up to each time (pure numpy).
+
+    Returns ``(floor, tail, remainder)``: boolean arrays, ``floor[k]`` if
+    ``Gamma[k] tau < gamma_floor`` and ``Gamma[k] < Gamma[k-1]``; ``tail[k]`` if
+    over every sample j with ``t[k]/span <= t[j] <= t[k]`` (a window that must
+    lie inside the data) ``nu[j] > 1`` and Gamma is non-increasing
+    (``Gamma[j] <= Gamma[j-1]``; gdot when Gamma is not given), and the
+    remaining strain of the power-law tail
+    ``remainder[k] = gdot[k] t[k] / (nu[k] - 1)`` (inf where nu <= 1) is below
+    ``strain_tol * strain_unit``.  This is the test a solver event would apply
+    at each accepted step: see ``docs/static_yield.md``.
+    """
+    t = np.asarray(t, float)
+    g = np.asarray(gdot, float)
+    nu = np.asarray(nu, float)
+    G = g if Gamma is None else np.asarray(Gamma, float)
+    n = t.size
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rem = np.where(nu > 1, g * t / (nu - 1), np.inf)
+    rising = np.zeros(n, bool)
+    rising[1:] = ~(G[1:] <= G[:-1])
+    floor = np.zeros(n, bool)
+    if Gamma is not None:
+        floor[1:] = (G[1:] * tau < gamma_floor) & (G[1:] < G[:-1])
+    bad = ~(nu > 1) | rising
+    last_bad = np.maximum.accumulate(np.where(bad, np.arange(n), -1))
+    w = np.searchsorted(t, t / span, side="left")  # first sample inside the window
+    covered = t / span >= t[0]
+    tail = covered & (last_bad < w) & (rem < strain_tol * strain_unit)
+    return floor, tail, rem
+
+
+def _reached_steady(g, tt, gs, rtol, hold):
+    """gdot within rtol of gs at consecutive samples spanning a factor >= hold in t."""
+    if not (np.isfinite(gs) and gs > 0):
+        return False
+    ok = np.abs(g / gs - 1) <= rtol
+    if not ok.any():
+        return False
+    edges = np.diff(np.concatenate([[0], ok.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return bool(np.any(tt[stops] >= hold * tt[starts]))
+
+
+def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, strain_unit, *, t,
+                  has_slope, has_gamma, has_Gamma, t_min, mu_min_tau_m, steady_rtol, reach_rtol,
+                  steady_hold, gamma_floor, strain_tol, min_rise):
     nan = np.nan
     out = dict.fromkeys(NAMES, nan)
+    out["arrest_rule"] = 0
     series = [gdot, slope] if has_slope else [gdot]
     idx = valid_prefix(t, *series, positive=[True, False][: len(series)])
     if idx.size < MIN_POINTS:
         out.update(mu_reason=MU_REASON.index("no_data"), tau_f_flag=TAU_F_FLAG.index("no_data"),
                    outcome=OUTCOME.index("no_data"))
         return tuple(out[k] for k in NAMES)
+    tau = float(tau) if np.isfinite(tau) and tau > 0 else 1.0
+    strain_unit = float(strain_unit) if np.isfinite(strain_unit) and strain_unit > 0 else 1.0
     tt = np.asarray(t, float)[idx]
     x = np.log(tt)
     y = np.log(np.asarray(gdot, float)[idx])
     mm = np.asarray(slope, float)[idx] if has_slope else local_derivative(x, y, 7)
     n = x.size
     out["t_last"] = tt[-1]
+    out["nu_end"] = -mm[-1]
+    G = None
+    if has_Gamma:
+        G = np.asarray(Gamma, float)[idx]
+        if not np.all(np.isfinite(G)):
+            G = None
+
+    # ---- strain along the run (for gamma_f and gamma_inf)
+    if has_gamma and np.all(np.isfinite(np.asarray(gamma, float)[idx])):
+        gam = np.asarray(gamma, float)[idx]
+    else:
+        from scipy.integrate import cumulative_simpson
+
+        # before the first sample, extrapolate gdot ~ t^m0 (m0 = its log-slope there)
+        gd = np.exp(y)
+        head = gd[0] * tt[0] / (1 + mm[0]) if mm[0] > -1 else nan
+        gam = head + cumulative_simpson(gd, x=tt, initial=0.0)
 
     # ---- outcome
     sr = str(stop_reason).strip().lower()
     gs = float(gdot_steady) if gdot_steady is not None else nan
-    nt = int(min(n_tail, n - 1))
-    tail = mm[-(nt + 1):]
-    arrest_shape = mm[-1] < -arrest_slope and np.all(np.diff(tail) < 0)
+    g_lin = np.exp(y)
+    floor, tail, rem = arrest_rule_mask(tt, g_lin, -mm, G, tau=tau, strain_unit=strain_unit,
+                                        gamma_floor=gamma_floor, strain_tol=strain_tol)
+    fired = np.flatnonzero(floor | tail)
+    out["t_arrest_rule"] = tt[fired[0]] if fired.size else nan
     if sr == "steady":
         outcome = 0
-    elif sr == "arrested":
-        outcome = 1
-    elif np.isfinite(gs) and gs > 0 and abs(np.exp(y[-1]) / gs - 1) <= steady_rtol:
+    elif np.isfinite(gs) and gs > 0 and abs(g_lin[-1] / gs - 1) <= steady_rtol:
         outcome = 0
-    elif arrest_shape:
-        outcome = 1
+    elif _reached_steady(g_lin, tt, gs, reach_rtol, steady_hold):
+        outcome = 0
+    elif sr == "arrested":
+        outcome, out["arrest_rule"] = 1, ARREST_RULE.index("solver_gamma_floor")
+    elif floor[-1]:
+        outcome, out["arrest_rule"] = 1, ARREST_RULE.index("gamma_floor")
+    elif tail[-1]:
+        outcome, out["arrest_rule"] = 1, ARREST_RULE.index("converging_tail")
     else:
         outcome = 2
     out["outcome"] = outcome
+    if outcome == 1:
+        nu_e = -mm[-1]
+        win = tt >= tt[-1] / TAIL_SPAN
+        nu_lo = float(np.min(-mm[win]))
+        if nu_e > 1:
+            r_e = g_lin[-1] * tt[-1] / (nu_e - 1)
+            r_lo = g_lin[-1] * tt[-1] / (nu_lo - 1) if nu_lo > 1 else np.inf
+            out["gamma_inf"] = gam[-1] + r_e
+            out["gamma_inf_err"] = abs(r_lo - r_e)
+        else:
+            out["gamma_inf"] = gam[-1]
+            out["gamma_inf_err"] = np.inf
 
-    # ---- tau_m: first minimum after t_min
-    xmin = np.log(t_min)
+    # ---- tau_m: first minimum after t_min (a multiple of tau)
+    xmin = np.log(t_min * tau)
     k0 = int(np.searchsorted(x, xmin))
     kstart = max(k0 - 1, 0)
     cross = np.flatnonzero((mm[kstart:-1] < 0) & (mm[kstart + 1:] >= 0)) + kstart
@@ -190,7 +335,7 @@ def _creep_kernel(gdot, slope, gamma, stop_reason, gdot_steady, *, t, has_slope,
     # ---- mu
     if kmin is None:
         out["mu_reason"] = MU_REASON.index("no_minimum_after_t_min")
-    elif out["tau_m"] < mu_min_tau_m:
+    elif out["tau_m"] < mu_min_tau_m * tau:
         out["mu_reason"] = MU_REASON.index("creep_regime_shorter_than_one_decade")
     else:
         sel = (x >= xmin) & (x <= np.log(out["tau_m"]))
@@ -231,17 +376,7 @@ def _creep_kernel(gdot, slope, gamma, stop_reason, gdot_steady, *, t, has_slope,
             out["tau_f"] = np.exp(xf)
             out["slope_f"] = mf
             out["gdot_f"] = np.exp(local_value(x, y, xf))
-            if has_gamma:
-                g = np.asarray(gamma, float)[idx]
-                out["gamma_f"] = local_value(x, g, xf) if np.all(np.isfinite(g)) else nan
-            else:
-                from scipy.integrate import cumulative_simpson
-
-                # before the first sample, extrapolate gdot ~ t^m0 (m0 = its log-slope there)
-                gd = np.exp(y)
-                head = gd[0] * tt[0] / (1 + mm[0]) if mm[0] > -1 else nan
-                g = head + cumulative_simpson(gd, x=tt, initial=0.0)
-                out["gamma_f"] = local_value(x, g, xf)
+            out["gamma_f"] = local_value(x, gam, xf) if np.all(np.isfinite(gam)) else nan
             out["tau_f_flag"] = flag
         else:
             out["tau_f_flag"] = TAU_F_FLAG.index("no_rising_inflection")
@@ -251,26 +386,36 @@ def _creep_kernel(gdot, slope, gamma, stop_reason, gdot_steady, *, t, has_slope,
     return tuple(out[k] for k in NAMES)
 
 
-def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, arrest_slope=5.0,
-             n_tail=5, min_rise=1e-3, use_exact_slope=True) -> xr.Dataset:
+def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, reach_rtol=1e-2,
+             steady_hold=3.0, gamma_floor=1e-12, strain_tol=1e-4, min_rise=1e-3,
+             use_exact_slope=True) -> xr.Dataset:
     """Creep observables of one run (dim ``t``) or of a cube (extra parameter dims).
 
     Parameters
     ----------
     ds : xarray.Dataset
         A creep result following the contract: ``gdot`` over ``t`` (plus any
-        parameter dims), optionally ``dlngdot_dlnt`` and ``gamma``; per-run
-        ``stop_reason`` and ``gdot_steady`` as attributes (single run) or as
-        variables over the parameter dims (cube).  NaN-padded tails are cut.
+        parameter dims), optionally ``dlngdot_dlnt``, ``gamma`` and ``Gamma``;
+        per-run ``stop_reason``, ``gdot_steady`` and the units ``tau``,
+        ``sigma_c``, ``G0`` as attributes (single run) or as variables over the
+        parameter dims (cube).  NaN-padded tails are cut.
     t_min : float
-        Start of the creep regime (tau = 1).
+        Start of the creep regime, in units of tau (default 1).
     mu_min_tau_m : float
-        mu is reported only when tau_m >= this (one decade after t_min).
+        mu is reported only when tau_m >= this many tau (default 10: one decade
+        after t_min).
     steady_rtol : float
         Relative tolerance on gdot(t_end) vs gdot_steady for "fluidised".
-    arrest_slope, n_tail : float, int
-        Data-based arrest test: final log-slope below -arrest_slope and
-        decreasing over the last n_tail samples.
+    reach_rtol, steady_hold : float
+        "fluidised" also when gdot stayed within ``reach_rtol`` of gdot_steady
+        over a factor ``steady_hold`` in time (the solver's steady test without
+        its slope part).
+    gamma_floor : float
+        Arrest when ``Gamma tau`` is below this and falling at the last sample
+        (the solver's default floor).
+    strain_tol : float
+        Converging-tail arrest rule: the remaining strain of the power-law tail
+        must be below this (in units of sigma_c/G0); see the module docstring.
     min_rise : float
         Minimum rise of ln gdot after a candidate minimum (tau_m) and through the
         slope maximum (tau_f); see the module docstring.
@@ -293,37 +438,52 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, arrest_slope
     require_vars(ds, ["gdot"], what="creep dataset")
     if T_DIM not in ds["gdot"].dims:
         raise ValueError(f"variable 'gdot' does not depend on {T_DIM!r}")
+    for name, v in (("t_min", t_min), ("mu_min_tau_m", mu_min_tau_m), ("steady_hold", steady_hold),
+                    ("strain_tol", strain_tol)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"features(): {name} must be finite and > 0, got {v!r}")
     t = time_values(ds)
     has_slope = bool(use_exact_slope and "dlngdot_dlnt" in ds.variables)
     has_gamma = "gamma" in ds.variables
+    has_Gamma = "Gamma" in ds.variables and T_DIM in ds["Gamma"].dims
     gdot = ds["gdot"]
     slope = ds["dlngdot_dlnt"] if has_slope else gdot
     gamma = ds["gamma"] if has_gamma else gdot
+    Gamma = ds["Gamma"] if has_Gamma else gdot
     sr = per_run(ds, "stop_reason", "", str)
     gs = per_run(ds, "gdot_steady", np.nan)
-    kwargs = dict(t=t, has_slope=has_slope, has_gamma=has_gamma, t_min=float(t_min),
-                  mu_min_tau_m=float(mu_min_tau_m), steady_rtol=float(steady_rtol),
-                  arrest_slope=float(arrest_slope), n_tail=int(n_tail), min_rise=float(min_rise))
-    res = lift(_creep_kernel, [gdot, slope, gamma, sr, gs],
-               [[T_DIM], [T_DIM], [T_DIM], [], []], len(NAMES), _DTYPES, kwargs)
+    tau = per_run(ds, "tau", 1.0)
+    strain_unit = per_run(ds, "sigma_c", 1.0) / per_run(ds, "G0", 1.0)
+    kwargs = dict(t=t, has_slope=has_slope, has_gamma=has_gamma, has_Gamma=has_Gamma,
+                  t_min=float(t_min), mu_min_tau_m=float(mu_min_tau_m),
+                  steady_rtol=float(steady_rtol), reach_rtol=float(reach_rtol),
+                  steady_hold=float(steady_hold), gamma_floor=float(gamma_floor),
+                  strain_tol=float(strain_tol), min_rise=float(min_rise))
+    res = lift(_creep_kernel, [gdot, slope, gamma, Gamma, sr, gs, tau, strain_unit],
+               [[T_DIM], [T_DIM], [T_DIM], [T_DIM], [], [], [], []], len(NAMES), _DTYPES, kwargs)
     attrs = {
         "analysis": "hlcreep.analysis.features",
         "slope_source": ("solver dlngdot_dlnt" if has_slope
                          else "7-point local polynomial derivative of ln gdot in ln t"),
         "gamma_source": "gamma variable" if has_gamma else "cumulative Simpson integral of gdot (power-law head before t[0])",
-        "t_min": float(t_min), "mu_min_tau_m": float(mu_min_tau_m),
-        "steady_rtol": float(steady_rtol), "arrest_slope": float(arrest_slope),
-        "n_tail": int(n_tail), "min_rise": float(min_rise),
+        "t_min": float(t_min), "t_min_units": "tau",
+        "mu_min_tau_m": float(mu_min_tau_m), "mu_min_tau_m_units": "tau",
+        "steady_rtol": float(steady_rtol), "reach_rtol": float(reach_rtol),
+        "steady_hold": float(steady_hold), "gamma_floor": float(gamma_floor),
+        "gamma_floor_units": "1/tau", "strain_tol": float(strain_tol),
+        "strain_tol_units": "sigma_c/G0", "tail_span": TAIL_SPAN, "min_rise": float(min_rise),
     }
     for k in ("alpha", "s_d", "dsigma", "sigma_ext", "sigma_y", "protocol", "scheme",
-              "hlcreep_version"):
+              "hlcreep_version", "tau"):
         if k in ds.attrs:
             attrs[f"source_{k}"] = ds.attrs[k]
     out = assemble(NAMES, res, _META, attrs)
     if "gdot_companion" in ds.variables:
         out = _companion_errors(out, ds, t_min=t_min, mu_min_tau_m=mu_min_tau_m,
-                                steady_rtol=steady_rtol, arrest_slope=arrest_slope, n_tail=n_tail,
-                                min_rise=min_rise, use_exact_slope=use_exact_slope)
+                                steady_rtol=steady_rtol, reach_rtol=reach_rtol,
+                                steady_hold=steady_hold, gamma_floor=gamma_floor,
+                                strain_tol=strain_tol, min_rise=min_rise,
+                                use_exact_slope=use_exact_slope)
     return out
 
 
@@ -331,8 +491,10 @@ def _companion_errors(out, ds, **kw):
     """tau_m / tau_f error estimates from the solver's companion run (10 x rtol).
 
     Same estimate as the solver's ``gdot_err_est``: |X - X_companion| / 3.
+    The companion has no Gamma or gamma of its own: its outcome uses gdot alone.
     """
-    comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est"], errors="ignore")
+    comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est", "Gamma", "gamma"],
+                        errors="ignore")
     comp = comp.rename({"gdot_companion": "gdot"})
     if "dlngdot_dlnt_companion" in comp.variables:
         comp = comp.rename({"dlngdot_dlnt_companion": "dlngdot_dlnt"})
