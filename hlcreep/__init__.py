@@ -33,6 +33,7 @@ _LAZY = {
     "fit_overshoot": "hlcreep.analysis",
     "first_activation_features": "hlcreep.analysis",
     "lambda_mapping": "hlcreep.analysis",
+    "static_yield_stress": "hlcreep.static_yield",
     # results I/O
     "write_netcdf": "hlcreep.results",
     "open_results": "hlcreep.results",
