@@ -34,6 +34,9 @@ _LAZY = {
     "first_activation_features": "hlcreep.analysis",
     "lambda_mapping": "hlcreep.analysis",
     "static_yield_stress": "hlcreep.static_yield",
+    "static_yield_point": "hlcreep.static_yield",
+    "power_law_stresses": "hlcreep.analysis",
+    "fit_power_law": "hlcreep.analysis",
     # results I/O
     "write_netcdf": "hlcreep.results",
     "open_results": "hlcreep.results",

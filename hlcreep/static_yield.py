@@ -40,8 +40,8 @@ The search (:func:`static_yield_stress`):
 
 Default settings for a tolerance (measured, ``docs/static_yield.md``): the
 error of sigma_y^S is almost all mesh error (rtol 1e-3 ... 1e-6 at one mesh move
-it by < 2e-5), ~1e-4 mesh_scale^2, so the main level uses rtol = 1e-4 and
-``mesh_scale = 0.5 sqrt(tol / 1e-4)``.  Units: sigma_c = G0 = tau = 1.
+it by < 2e-5), ~1.6e-4 mesh_scale^2, so the main level uses rtol = 1e-4 and
+``mesh_scale = 0.3 sqrt(tol / 1e-4)``.  Units: sigma_c = G0 = tau = 1.
 """
 
 from __future__ import annotations
@@ -77,8 +77,9 @@ T_MAX_MIN = 100.0
 #: ~1e-6 - 1e-5 wide at alpha 0.4, s_d 0.26) and the mesh round-off decide, not the search
 TOL_MIN = 1.0e-6
 #: measured error of sigma_y^S from the mesh: about C_MESH * mesh_scale**2
-#: (alpha 0.4, s_d 0.26: 7e-4 at mesh_scale 3, 1.1e-4 at 1, < 2e-5 at 0.5)
-C_MESH = 1.0e-4
+#: (alpha 0.4, s_d 0.26: the companion level at mesh_scale 1.58 lies 3.9e-4 below the
+#: main level at 0.5, which lies ~4e-5 below the converged value)
+C_MESH = 1.6e-4
 DEFAULT_RTOL = 1.0e-4
 COMPANION_FACTOR = 10.0
 MAX_RUNS = 80
@@ -269,7 +270,7 @@ def static_yield_stress(alpha, s_d, *, tol=1e-4, t_max=1e8, rtol=None, P0=None,
         Horizon of every run (tau); runs stop earlier when steady or arrested.
     rtol, mesh_scale : float, optional
         Settings of the main level; default ``rtol = 1e-4`` and
-        ``mesh_scale = 0.5 sqrt(tol/1e-4)`` (the error is mesh error, measured).
+        ``mesh_scale = 0.3 sqrt(tol/1e-4)`` (the error is mesh error, measured).
         With only ``rtol`` the mesh follows it as in :func:`hlcreep.creep`.
     P0 : callable, optional
         Initial density P0_int(s) (zero mean), as in :func:`hlcreep.creep`.
@@ -426,3 +427,85 @@ def _dataset(alpha, s_d, tol, t_max, r_main, ms_main, r_comp, ms_comp, sigma_y, 
         units_note="sigma_c = G0 = tau = 1", hlcreep_version=__version__, Conventions="CF-1.10",
         analysis="hlcreep.static_yield_stress")
     return ds
+
+
+def tau_f_above(search, *, n=12, x_lo=1e-3, x_hi=1e-1, estimate_error=True, **options) -> xr.Dataset:
+    """tau_f at ``n`` stresses geometrically above the direct sigma_y^S of ``search``.
+
+    ``search`` is the Dataset of :func:`static_yield_stress`; the stresses are
+    :func:`hlcreep.analysis.power_law_stresses` (``sigma_ext - sigma_y^S`` from
+    ``max(x_lo, 10 bracket)`` to ``x_hi``) and every run uses the search's main
+    settings (rtol, mesh_scale, t_max), so tau_f and sigma_y^S share their mesh.
+    Returns ``dsigma_s, sigma_ext, tau_f, tau_f_err_est, outcome`` over ``k``.
+    """
+    from . import protocols
+    from .analysis import features, power_law_stresses
+
+    a = search.attrs
+    S = float(search["sigma_y_s"])
+    pts = power_law_stresses(S, float(search["sigma_y_s_bracket"]), n=n, x_lo=x_lo, x_hi=x_hi)
+    tau = np.full(pts.sizes["k"], np.nan)
+    err = np.full_like(tau, np.nan)
+    oc = np.full(tau.size, -1, dtype=np.int32)
+    wall = np.full_like(tau, np.nan)
+    s_d = a["s_d"] if np.isfinite(a["s_d"]) else None
+    for k, sig in enumerate(pts["sigma_ext"].values):
+        if not np.isfinite(sig):
+            continue
+        w0 = time.perf_counter()
+        ds = protocols.creep(a["alpha"], s_d, sigma_ext=float(sig), t_end=a["t_max"],
+                             rtol=a["rtol"], mesh_scale=a["mesh_scale"],
+                             estimate_error=estimate_error, **options)
+        f = features(ds)
+        tau[k] = float(f.tau_f)
+        if "tau_f_err_est" in f:
+            err[k] = float(f.tau_f_err_est)
+        oc[k] = int(f.outcome)
+        wall[k] = time.perf_counter() - w0
+    from .analysis.creep_features import OUTCOME
+
+    out = pts.copy()
+    out["tau_f"] = ("k", tau, m("tau", "fluidisation time above sigma_y^S",
+                                "hlcreep.features tau_f of the run at sigma_ext"))
+    out["tau_f_err_est"] = ("k", err, m("tau", "estimated error of tau_f",
+                                        "from the solver's companion run (hlcreep.features)"))
+    out["outcome_k"] = ("k", oc, m("1", "outcome of the run above sigma_y^S",
+                                   "hlcreep.features outcome (-1: not run)",
+                                   **flag_attrs(OUTCOME)))
+    out["run_time_k"] = ("k", wall, m("s", "wall time of the run above sigma_y^S",
+                                      "solver, error estimate and analysis"))
+    return out
+
+
+def static_yield_point(alpha, s_d, *, tol=1e-4, t_max=1e8, rtol=None, P0=None, mesh_scale=None,
+                       n_power=12, x_lo=1e-3, x_hi=1e-1, include_runs=False, **options) -> xr.Dataset:
+    """One (alpha, s_d) of a sweep: the direct search, tau_f above it and the power law.
+
+    Returns a Dataset over ``(alpha, s_d, k)`` (alpha and s_d of length 1, so that
+    the files of a sweep combine with :func:`xarray.combine_by_coords`):
+    the search's scalars (:func:`static_yield_stress`), ``tau_f`` at the
+    stresses of :func:`tau_f_above` and :func:`hlcreep.analysis.fit_power_law`
+    of them (``beta_local``, ``beta_s_direct`` with errors).  The per-run table
+    of the search (dim ``run``) is kept only with ``include_runs``.
+    ``n_power = 0`` skips the power law (the search alone).
+    """
+    from .analysis import fit_power_law
+
+    search = static_yield_stress(alpha, s_d, tol=tol, t_max=t_max, rtol=rtol, P0=P0,
+                                 mesh_scale=mesh_scale, **options)
+    keep = [v for v in search.data_vars if include_runs or "run" not in search[v].dims]
+    out = search[keep]
+    if not include_runs:
+        out = out.drop_vars("run", errors="ignore")
+    if n_power and np.isfinite(float(search["sigma_y_s"])):
+        pl = tau_f_above(search, n=n_power, x_lo=x_lo, x_hi=x_hi, **options)
+        delta = 0.5 * float(search["sigma_y_s_bracket"]) + float(search["sigma_y_s_err_num"])
+        fit = fit_power_law(pl["tau_f"], pl["dsigma_s"], delta)
+        out = xr.merge([out, pl, fit.drop_vars("dsigma_s")], combine_attrs="override")
+    out = out.expand_dims(alpha=[float(search.attrs["alpha"])],
+                          s_d=[float(search.attrs["s_d"])])
+    out["alpha"].attrs.update(units="sigma_c^2", long_name="mechanical coupling alpha")
+    out["s_d"].attrs.update(units="sigma_c", long_name="width of the initial stress distribution")
+    out.attrs.update(search.attrs)
+    out.attrs["analysis"] = "hlcreep.static_yield_point"
+    return out

@@ -13,6 +13,7 @@ from .creep_features import features
 from .first_activation import first_activation_features
 from .fits import fit_beta, fit_overshoot, fit_static_yield
 from .lambda_model import lambda_mapping
+from .power_law import compare_fits, fit_power_law, merge_direct, power_law_stresses
 from .startup_features import overshoot
 
 __all__ = [
@@ -23,5 +24,9 @@ __all__ = [
     "fit_overshoot",
     "first_activation_features",
     "lambda_mapping",
+    "power_law_stresses",
+    "fit_power_law",
+    "compare_fits",
+    "merge_direct",
     "decode_flag",
 ]

@@ -8,6 +8,7 @@ Figure; :func:`save_figure` writes the pdf (reproducible: no CreationDate) and p
 * :mod:`.fluidisation`  fig2a, fig2c, fig2d, figX_static_yield  (tau_f and sigma_y^S)
 * :mod:`.flow`          figS1a  (flow curves)
 * :mod:`.startup`       figS2a, figS2b, figS2c, figS2d  (start-up and overshoot)
+* :mod:`.power_law`     figX_power_law  (local exponent above the direct sigma_y^S)
 """
 
 from ._common import save_figure
@@ -26,6 +27,7 @@ SCENE_FUNCTIONS = {
     "figS2b": "startup",
     "figS2c": "startup",
     "figS2d": "startup",
+    "figX_power_law": "power_law",
 }
 
 

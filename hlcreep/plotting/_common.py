@@ -101,3 +101,22 @@ def save_figure(fig, pdf, png=None, dpi=150):
     if png is not None:
         fig.savefig(png, dpi=dpi, metadata={"Software": None})
     plt.close(fig)
+
+
+def direct_value(fits, static_yield, name, a, s):
+    """A direct static-yield value at (alpha, s_d), in the fits naming
+    (``sigma_y_s_direct``, ``beta_s_direct``, ...; see
+    :data:`hlcreep.analysis.power_law.DIRECT_NAMES`): from ``fits`` when it carries
+    it, else from the static-yield cube; NaN when neither has the point."""
+    from hlcreep.analysis.power_law import DIRECT_NAMES
+
+    for ds, key in ((fits, name), (static_yield, DIRECT_NAMES.get(name, name))):
+        if ds is None or key not in ds or not has_point(ds, alpha=a, s_d=s):
+            continue
+        v = sel(ds, alpha=a, s_d=s)[key]
+        if v.ndim:
+            continue
+        v = float(v)
+        if np.isfinite(v):
+            return v
+    return np.nan

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib import cm
 
-from ._common import LABEL, figure, has_point, inset, note, positive, sel, values
+from ._common import LABEL, direct_value, figure, has_point, inset, note, positive, sel, values
 
 
 def _curves(ax, creep, points, label_fmt, with_gamma=None):
@@ -122,25 +122,75 @@ def plot_fig2b(first_activation, scene, creep_features=None, **_):
     return fig
 
 
-def plot_figS1b(creep, scene, fits=None, **_):
-    """Creep curves at (alpha, s_d) for dsigma from the bottom to the top; those below
-    sigma_y^S decay (exponentially)."""
+def _tail_exponent(t, g, span=10.0):
+    """OLS slope of -ln gdot against ln t over the last decade of a curve (NaN if short)."""
+    t, g = positive(t, g)
+    if t.size < 5:
+        return np.nan
+    sel_ = t >= t[-1] / span
+    if sel_.sum() < 5:
+        return np.nan
+    return float(-np.polyfit(np.log(t[sel_]), np.log(g[sel_]), 1)[0])
+
+
+def plot_figS1b(creep, scene, fits=None, creep_features=None, static_yield=None, **_):
+    """Creep curves at (alpha, s_d) for dsigma from the bottom to the top. Solid: above the
+    direct sigma_y^S (fluidise); dashed: below it, where the sharp model decays like a
+    power law (the paper saw an exponential); the dotted guide is t^-nu with nu the
+    OLS exponent of the sub-threshold curves over their last decade (median)."""
     a = values(scene, "alpha", "creep")[0]
     s = values(scene, "s_d", "creep")[0]
-    pts = [({"alpha": a, "s_d": s, "dsigma": d}, d) for d in values(scene, "dsigma", "creep")]
     fig, ax = figure((4.8, 3.8))
-    n = _curves(ax, creep, pts, r"$\sigma^{{\rm ext}}-\sigma_y={:.2f}$")
+    S_dir = direct_value(fits, static_yield, "sigma_y_s_direct", a, s)
+    cmap = cm.viridis
+    dsig = values(scene, "dsigma", "creep")
+    n, nus, tails = 0, [], []
+    for i, d in enumerate(dsig):
+        pt = {"alpha": a, "s_d": s, "dsigma": d}
+        if not has_point(creep, **pt):
+            continue
+        run = sel(creep, **pt)
+        t, g = positive(run["t"], run["gdot"])
+        if t.size == 0:
+            continue
+        sy = float(run["sigma_y"]) if "sigma_y" in run else np.nan
+        below = np.isfinite(S_dir) and np.isfinite(sy) and sy + d < S_dir
+        color = cmap(0.9 * i / max(len(dsig) - 1, 1))
+        ax.loglog(t, g, "--" if below else "-", color=color, lw=0.9,
+                  label=rf"$\sigma^{{\rm ext}}-\sigma_y={d:.2f}$")
+        n += 1
+        if below:
+            nu = _tail_exponent(t, g)
+            if np.isfinite(nu):
+                nus.append(nu)
+                tails.append((t, g))
     title = rf"$\alpha={a:g}$, $s_d={s:g}$"
+    if np.isfinite(S_dir):
+        sy = direct_value(fits, static_yield, "sigma_y", a, s)
+        if not np.isfinite(sy) and fits is not None and "sigma_y" in fits and has_point(fits, alpha=a, s_d=s):
+            sy = float(sel(fits, alpha=a, s_d=s)["sigma_y"])
+        if np.isfinite(sy):
+            title += rf"; direct $\sigma^S_y-\sigma_y={S_dir - sy:.4f}$"
     if fits is not None and has_point(fits, alpha=a, s_d=s) and "sigma_y_s" in fits:
         f = sel(fits, alpha=a, s_d=s)
         v = float(f["sigma_y_s"]) - float(f["sigma_y"])
         if np.isfinite(v):
-            title += rf"; fit: $\sigma^S_y\approx{v:.3f}+\sigma_y$"
-    ax.set_title(title, fontsize=9)
+            title += rf"; fit ${v:.3f}$"
+    if nus:
+        nu = float(np.median(nus))
+        t, g = tails[0]  # the lowest sub-threshold curve
+        t1 = t[-1]
+        tt = np.array([t1 / 30.0, t1])
+        g1 = g[-1] * 3.0
+        ax.loglog(tt, g1 * (tt / t1) ** -nu, "k:", lw=1.0)
+        ax.text(tt[0], g1 * 30.0 ** nu, rf"$t^{{-\nu}}$, $\nu={nu:.2f}$" + "\n"
+                + rf"({len(nus)} curves, range {min(nus):.2f}-{max(nus):.2f})",
+                fontsize=6, ha="left", va="bottom")
+    ax.set_title(title, fontsize=8)
     ax.set_xlabel(LABEL["t"])
     ax.set_ylabel(LABEL["gdot"])
     if n:
-        ax.legend(fontsize=6, loc="lower left", frameon=False, ncol=2)
+        ax.legend(fontsize=5.5, loc="lower left", frameon=False, ncol=2)
     else:
         note(ax, "no runs")
     return fig

@@ -108,24 +108,33 @@ def plot_figS2c(startup_features, fits, scene, **_):
     return fig
 
 
-def plot_figS2d(fits, scene, **_):
-    """Open: sigma_y^S - sigma_y (creep); filled: sigma_o^S - sigma_y (start-up);
-    against s_d/(sigma_c - sigma_y); alpha 0.2 blue, 0.3 green, 0.4 red."""
+def plot_figS2d(fits, scene, static_yield=None, **_):
+    """sigma_o^S - sigma_y (start-up, filled) against the direct sigma_y^S - sigma_y (creep
+    bisection, line with crosses) and the fitted sigma_y^S - sigma_y (open, faint), against
+    s_d/(sigma_c - sigma_y); alpha 0.2 blue, 0.3 green, 0.4 red."""
+    from .fluidisation import _direct_static_yield, _has_direct, _static_yield
+
     fig, ax = figure()
     crp = {"sweeps": [sw for sw in scene["sweeps"] if sw["protocol"] == "creep"]}
     sup = {"sweeps": [dict(sw, protocol="creep") for sw in scene["sweeps"]
                       if sw["protocol"] == "startup"]}
     n = 0
+    direct = _has_direct(fits, static_yield)
     if crp["sweeps"]:
-        n += _static_yield(ax, fits, crp, name="sigma_y_s")
+        if direct:
+            n += _direct_static_yield(ax, fits, static_yield, crp, marker="x", line=True,
+                                      label_suffix=r"$\sigma_y^S$ direct")
+        n += _static_yield(ax, fits, crp, name="sigma_y_s", faint=direct,
+                           label_suffix=r" $\sigma_y^S$ fit" if direct else "")
     if sup["sweeps"] and "sigma_o_s" in fits:
-        n += _static_yield(ax, fits, sup, name="sigma_o_s", filled=True)
+        n += _static_yield(ax, fits, sup, name="sigma_o_s", filled=True,
+                           label_suffix=r" $\sigma_o^S$" if direct else "")
     ax.set_xlabel(LABEL["s_d_norm"])
-    ax.set_ylabel(r"$\sigma^S_y-\sigma_y$ (open), $\sigma^S_o-\sigma_y$ (filled) $[\sigma_c]$")
+    ax.set_ylabel(r"$\sigma^S_y-\sigma_y$, $\sigma^S_o-\sigma_y$ (filled) $[\sigma_c]$")
     ax.axhline(0, color="0.7", lw=0.5)
     if n:
         handles, labels = ax.get_legend_handles_labels()
-        ax.legend(handles, labels, fontsize=6, frameon=False, loc="upper right", ncol=2)
+        ax.legend(handles, labels, fontsize=5, frameon=False, loc="upper right", ncol=2)
     else:
         note(ax, "no fits")
     return fig
