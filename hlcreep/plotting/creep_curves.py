@@ -153,7 +153,9 @@ def plot_figS1b(creep, scene, fits=None, creep_features=None, static_yield=None,
         t, g = positive(run["t"], run["gdot"])
         if t.size == 0:
             continue
-        sy = float(run["sigma_y"]) if "sigma_y" in run else np.nan
+        # per-run sigma_y (a cube may have broadcast it over t)
+        sy = float(np.nanmax(run["sigma_y"].values)) if "sigma_y" in run else \
+            direct_value(fits, static_yield, "sigma_y", a, s)
         below = np.isfinite(S_dir) and np.isfinite(sy) and sy + d < S_dir
         color = cmap(0.9 * i / max(len(dsig) - 1, 1))
         ax.loglog(t, g, "--" if below else "-", color=color, lw=0.9,
@@ -178,14 +180,14 @@ def plot_figS1b(creep, scene, fits=None, creep_features=None, static_yield=None,
             title += rf"; fit ${v:.3f}$"
     if nus:
         nu = float(np.median(nus))
-        t, g = tails[0]  # the lowest sub-threshold curve
+        t, g = tails[0]  # the lowest sub-threshold curve: the guide a factor 10 below it
         t1 = t[-1]
-        tt = np.array([t1 / 30.0, t1])
-        g1 = g[-1] * 3.0
-        ax.loglog(tt, g1 * (tt / t1) ** -nu, "k:", lw=1.0)
-        ax.text(tt[0], g1 * 30.0 ** nu, rf"$t^{{-\nu}}$, $\nu={nu:.2f}$" + "\n"
-                + rf"({len(nus)} curves, range {min(nus):.2f}-{max(nus):.2f})",
-                fontsize=6, ha="left", va="bottom")
+        tt = np.array([t1 / 100.0, t1])
+        g1 = g[-1] / 10.0
+        ax.loglog(tt, g1 * (tt / t1) ** -nu, "k:", lw=1.2)
+        ax.text(tt[0], g1 * 100.0 ** nu / 10.0, rf"$\propto t^{{-\nu}}$, $\nu={nu:.2f}$" + "\n"
+                + rf"(last decade of the {len(nus)} dashed curves: {min(nus):.2f}-{max(nus):.2f})",
+                fontsize=6, ha="left", va="top")
     ax.set_title(title, fontsize=8)
     ax.set_xlabel(LABEL["t"])
     ax.set_ylabel(LABEL["gdot"])
