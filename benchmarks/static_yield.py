@@ -11,8 +11,8 @@ Tiers (each writes its markdown table, netCDF and plot under results/benchmarks/
 * ``convergence`` (~10 min): sigma_y^S at tol 2e-5 for (0.4, 0.26), (0.3, 0.28),
   (0.3, 0.22) on a ladder of meshes (rtol 1e-4, mesh_scale 1 ... 0.1), of rtol at
   one mesh (1e-3 ... 1e-6) and at the solver's default mesh for rtol 1e-5, 1e-6;
-  the converged value is the Richardson extrapolation (error ~ mesh_scale^2) of the
-  two finest meshes, and the default search (tol 1e-4) is compared with it.
+  the reference is the finest mesh (its error ~2e-6 by the measured mesh_scale^2
+  law), and the default search (tol 1e-4) is compared with it.
   -> ``static_yield_convergence.{md,nc,png}``
 * ``deep`` (~20 min): the same nine points at tol 1e-5, so that tau_f is measured
   from sigma_ext - sigma_y^S = 1e-4 to 1e-1 (three decades, 16 stresses); the
@@ -178,20 +178,43 @@ def convergence(out, tol=2e-5):
                                            r.attrs["rtol"])
             print(a, s, kind, kw, res[(a, s, f"{kind} {kw}")], flush=True)
     load1 = _load()
+    import json
+
+    with open(os.path.join(out, "static_yield_convergence.json"), "w") as fh:
+        json.dump({"load": [load0, load1], "tol": tol,
+                   "rows": [[list(k), list(v)] for k, v in res.items()]}, fh, indent=1)
+    return render_convergence(out)
+
+
+def render_convergence(out):
+    """The convergence table and plot from static_yield_convergence.json."""
+    import json
+
+    with open(os.path.join(out, "static_yield_convergence.json")) as fh:
+        data = json.load(fh)
+    load0, load1 = data["load"]
+    tol = data["tol"]
+    res = {tuple(k): tuple(v) for k, v in data["rows"]}
     lines = ["# How the direct sigma_y^S moves with the solver tolerance and the mesh", "",
              f"Command: `python benchmarks/static_yield.py convergence`; load average "
-             f"{load0:.2f} at start, {load1:.2f} at end (2 cores; this process on one).", "",
+             f"{load0:.2f} at start, {load1:.2f} at end (2 cores; this process on one, the "
+             "other core and the machine shared).", "",
              f"Searches at tol {tol:g} (bracket width) except the default row (tol 1e-4). "
-             "Converged value: Richardson extrapolation in mesh_scale^2 of the two finest "
-             "meshes (0.14, 0.1) at rtol 1e-4.", ""]
+             "Reference: the finest mesh (mesh_scale 0.1, rtol 1e-4), whose mesh error is "
+             "~1.6e-4 x 0.1^2 = 2e-6 by the measured law and whose bisection leaves +-1e-5; "
+             "the Richardson extrapolation in mesh_scale^2 of mesh_scale 0.14 and 0.1 is "
+             "given beside it (it amplifies the bisection's +-1e-5).", ""]
     summary = []
-    for a, s in CASES:
+    cases = sorted({k[:2] for k in res}, key=lambda c: [tuple(x) for x in CASES].index(tuple(c)))
+    for a, s in cases:
         s14 = res[(a, s, f"mesh {dict(rtol=1e-4, mesh_scale=0.14)}")][0]
         s10 = res[(a, s, f"mesh {dict(rtol=1e-4, mesh_scale=0.1)}")][0]
-        ref = s10 + (s10 - s14) * 0.1**2 / (0.14**2 - 0.1**2)
-        lines += [f"## alpha {a:g}, s_d {s:g}: converged sigma_y^S - sigma_y = {ref:.6f}", "",
+        rich = s10 + (s10 - s14) * 0.1**2 / (0.14**2 - 0.1**2)
+        ref = s10
+        lines += [f"## alpha {a:g}, s_d {s:g}: reference sigma_y^S - sigma_y = {ref:.6f} "
+                  f"(Richardson {rich:.6f})", "",
                   "| settings | rtol | mesh_scale | sigma_y^S - sigma_y | bracket | err_num "
-                  "(estimate) | minus converged | status | time [s] |",
+                  "(estimate) | minus reference | status | time [s] |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for key, v in res.items():
             if key[:2] != (a, s):
@@ -201,8 +224,8 @@ def convergence(out, tol=2e-5):
         d = res[(a, s, "default tol 1e-4")]
         summary.append((a, s, d[0], ref, d[0] - ref, d[3]))
         lines.append("")
-    lines += ["## Default search (tol 1e-4) against the converged value", "",
-              "| alpha | s_d | default | converged | difference | search time [s] |",
+    lines += ["## Default search (tol 1e-4) against the reference", "",
+              "| alpha | s_d | default | reference | difference | search time [s] |",
               "|---|---|---|---|---|---|"]
     for a, s, d, ref, diff, w in summary:
         lines.append(f"| {a:g} | {s:g} | {d:.6f} | {ref:.6f} | {diff:+.1e} | {w:.1f} |")
@@ -217,11 +240,11 @@ def convergence(out, tol=2e-5):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(4.8, 3.6), layout="constrained")
-    for i, (a, s) in enumerate(CASES):
+    for i, (a, s) in enumerate(cases):
         ref = [x for x in summary if x[:2] == (a, s)][0][3]
         ms, dv = [], []
         for key, v in res.items():
-            if key[:2] == (a, s) and key[2].startswith("mesh"):
+            if key[:2] == (a, s) and key[2].startswith("mesh") and v[5] > 0.1:
                 ms.append(v[5])
                 dv.append(abs(v[0] - ref))
         ax.loglog(ms, np.maximum(dv, 1e-7), "o-", color=f"C{i}", label=rf"$\alpha={a:g}, s_d={s:g}$")
@@ -229,7 +252,7 @@ def convergence(out, tol=2e-5):
     ax.loglog(mm, 1.6e-4 * mm**2, "k:", lw=0.8, label=r"$1.6\times10^{-4}\,$mesh_scale$^2$")
     ax.axhline(1e-4, color="0.6", lw=0.6, ls="--")
     ax.set_xlabel("mesh_scale (rtol 1e-4)")
-    ax.set_ylabel(r"$|\sigma_y^S - \sigma_y^S{}_{\rm converged}|$")
+    ax.set_ylabel(r"$|\sigma_y^S - \sigma_y^S$(mesh_scale 0.1)$|$")
     ax.legend(fontsize=7, frameon=False)
     fig.savefig(os.path.join(out, "static_yield_convergence.png"), dpi=150, metadata={"Software": None})
     return res
@@ -281,7 +304,8 @@ def deep(out, tol=1e-5):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("tier", nargs="?", default="table", choices=["table", "convergence", "deep", "all"])
+    ap.add_argument("tier", nargs="?", default="table",
+                    choices=["table", "convergence", "deep", "all", "render-convergence"])
     ap.add_argument("--out", default=OUTDIR)
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
@@ -289,6 +313,8 @@ def main(argv=None):
         table(args.out)
     if args.tier in ("convergence", "all"):
         convergence(args.out)
+    if args.tier == "render-convergence":
+        render_convergence(args.out)
     if args.tier in ("deep", "all"):
         deep(args.out)
 

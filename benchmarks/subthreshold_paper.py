@@ -87,17 +87,18 @@ def run_fv(alpha, s_d, dsigma, rtol):
     return ds, time.perf_counter() - t0
 
 
-def run_paper(alpha, s_d, dsigma, N):
+def run_paper(alpha, s_d, dsigma, N, step_cells=None):
     from hlcreep.paper_scheme import PaperSchemeError
 
     dt = paper_dt(N)
+    extra = {} if step_cells is None else {"xi2": 1.0 / (step_cells * 2 * L_PAPER / N)}
     t_end = T_END.get(N, 1.0e3)
     times = hlcreep.solver.output_times(t_end, 50)
     t0 = time.perf_counter()
     status = "t_end"
     try:
         ds = hlcreep.creep(alpha, s_d, dsigma=dsigma, t_end=t_end, times=times, scheme="paper",
-                           N=N, dt=dt, L=L_PAPER)
+                           N=N, dt=dt, L=L_PAPER, **extra)
     except PaperSchemeError as err:  # keep what was computed before the guard stopped it
         import xarray as xr
 
@@ -125,6 +126,9 @@ def main(argv=None):
     ap.add_argument("--N", type=int, nargs="*", default=None,
                     help="paper-scheme grid sizes (default 1024 2048 4096 8192)")
     ap.add_argument("--quick", action="store_true", help="N = 1024, 2048 only")
+    ap.add_argument("--step-cells", type=float, default=None,
+                    help="width of the tanh step of theta in cells, xi2 = 1/(width ds) "
+                         "(default: the scheme's 2 cells, xi2 = 1/(2 ds)); 0.01 is a sharp step")
     ap.add_argument("--out", default=OUTDIR)
     args = ap.parse_args(argv)
     Ns = args.N or ([1024, 2048] if args.quick else [1024, 2048, 4096, 8192])
@@ -144,11 +148,13 @@ def main(argv=None):
                      g_at=dict()))
     curves = {"default": (t_fv, g_fv, fv.Gamma.values)}
     for N in Ns:
-        ds_p, w, dt, t_end, status = run_paper(a, s, d, N)
+        ds_p, w, dt, t_end, status = run_paper(a, s, d, N, args.step_cells)
         t, g, G = ds_p.t.values, ds_p.gdot.values, ds_p.Gamma.values
         cell = 2 * L_PAPER / N
         law = decay_law(t, g)
-        rows.append(dict(scheme="paper (explicit, smoothed)", N=N, ds=cell, dt=dt, t_end=t_end,
+        label = "paper (explicit, smoothed)" if args.step_cells is None else \
+            f"paper, theta step {args.step_cells:g} cells"
+        rows.append(dict(scheme=label, N=N, ds=cell, dt=dt, t_end=t_end,
                          wall=w, status=status, law=law,
                          t_cross=layer_crossing(t_fv, fv.Gamma.values, a, cell)))
         curves[f"paper N={N}"] = (t, g, G)
