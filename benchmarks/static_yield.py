@@ -14,6 +14,9 @@ Tiers (each writes its markdown table, netCDF and plot under results/benchmarks/
   the reference is the finest mesh (its error ~2e-6 by the measured mesh_scale^2
   law), and the default search (tol 1e-4) is compared with it.
   -> ``static_yield_convergence.{md,nc,png}``
+* ``overshoot`` (~1 min, after ``table``): the zero-rate overshoot sigma_o^S of
+  start-up (fit over gdot 1e-3 ... 10^-0.5) beside the direct sigma_y^S.
+  -> ``static_yield_overshoot.md``
 * ``deep`` (~20 min): the same nine points at tol 1e-5, so that tau_f is measured
   from sigma_ext - sigma_y^S = 1e-4 to 1e-1 (three decades, 16 stresses); the
   figure figX_power_law from it.  -> ``static_yield_power_law.{md,nc,png,pdf}``
@@ -302,10 +305,45 @@ def deep(out, tol=1e-5):
     return cube
 
 
+def overshoot(out):
+    """sigma_o^S (start-up overshoot extrapolated to gdot -> 0, fit_overshoot over the
+    figS2c rates 1e-3 ... 10^-0.5) beside the direct sigma_y^S of the table tier."""
+    _warm()
+    load0 = _load()
+    cube = xr.open_dataset(os.path.join(out, "static_yield_table.nc")).load()
+    rates = 10.0 ** np.arange(-3.0, -0.5 + 1e-9, 0.5)
+    lines = ["# Zero-rate stress overshoot against the direct static yield stress", "",
+             "", "sigma_o^S: `fit_overshoot` (sigma_o = sigma_o^S + B gdot^n) over start-up "
+             "runs at gdot = 1e-3 ... 10^-0.5 (step 10^0.5, default rtol, strain 5); "
+             "direct: `static_yield_point` (tol 1e-4). All values minus sigma_y.", "",
+             "| alpha | s_d | s_d/(sigma_c - sigma_y) | sigma_y^S direct | sigma_o^S | "
+             "sigma_o^S - sigma_y^S | n |", "|---|---|---|---|---|---|---|"]
+    for a in ALPHAS:
+        for s in SDS:
+            so = []
+            for g in rates:
+                so.append(float(hlcreep.overshoot(hlcreep.startup(a, s, float(g))).sigma_o))
+            fo = hlcreep.fit_overshoot(xr.DataArray(np.array(so), dims="gdot",
+                                                    coords={"gdot": rates}))
+            sy = hlcreep.yield_stress(a)
+            S = float(cube.sigma_y_s.sel(alpha=a, s_d=s))
+            oS = float(fo.sigma_o_s)
+            lines.append(f"| {a:g} | {s:g} | {s / (1 - sy):.3f} | {S - sy:.5f} | {oS - sy:.5f} "
+                         f"+- {float(fo.sigma_o_s_err):.5f} | {oS - S:+.5f} | {float(fo.n):.2f} |")
+            print(lines[-1], flush=True)
+    lines[2] = (f"Command: `python benchmarks/static_yield.py overshoot` (after the table tier); "
+                f"load average {load0:.2f} at start, {_load():.2f} at end.")
+    md = "\n".join(lines) + "\n"
+    with open(os.path.join(out, "static_yield_overshoot.md"), "w") as fh:
+        fh.write(md)
+    print(md)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("tier", nargs="?", default="table",
-                    choices=["table", "convergence", "deep", "all", "render-convergence"])
+                    choices=["table", "convergence", "deep", "overshoot", "all",
+                             "render-convergence"])
     ap.add_argument("--out", default=OUTDIR)
     args = ap.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)
@@ -313,6 +351,8 @@ def main(argv=None):
         table(args.out)
     if args.tier in ("convergence", "all"):
         convergence(args.out)
+    if args.tier in ("overshoot", "all"):
+        overshoot(args.out)
     if args.tier == "render-convergence":
         render_convergence(args.out)
     if args.tier in ("deep", "all"):

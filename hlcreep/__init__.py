@@ -37,6 +37,7 @@ _LAZY = {
     "static_yield_point": "hlcreep.static_yield",
     "power_law_stresses": "hlcreep.analysis",
     "fit_power_law": "hlcreep.analysis",
+    "merge_direct": "hlcreep.analysis",
     # results I/O
     "write_netcdf": "hlcreep.results",
     "open_results": "hlcreep.results",

@@ -3,7 +3,8 @@
 Every function works on one run (dim ``t``) or on a cube with extra parameter
 dims (alpha, s_d, dsigma | gdot, t), vectorised with ``xarray.apply_ufunc``;
 every output variable carries CF ``units``/``long_name`` and a ``description``
-giving its definition (DESIGN.md §3, refined in each module's docstring).
+giving its definition (each module's docstring; the static yield stress and the
+arrest rule: ``docs/static_yield.md``).
 Integer status variables carry CF ``flag_values``/``flag_meanings``;
 :func:`decode_flag` turns them into strings.
 """

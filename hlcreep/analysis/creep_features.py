@@ -1,6 +1,6 @@
 """Per-run creep observables: tau_m, gdot_min, tau_f, mu, gdot_inf, outcome.
 
-Definitions (DESIGN §3, refined here where the paper is loose)
+Definitions (where the paper is loose, the ones used here)
 ---------------------------------------------------------------
 Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
 
@@ -33,7 +33,7 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
   steady 2.06e-3 and never rises), which gave tau_f = 1222 from a slope
   maximum of 1.1e-7; such runs now give NaN with ``no_rising_inflection``.
   Refinement beyond the
-  DESIGN wording: when there is no minimum after ``t_min`` and the largest
+  basic definition: when there is no minimum after ``t_min`` and the largest
   slope after ``t_min`` is on its left edge (the run was already
   accelerating at ``t = 1``, large s_d or dsigma), the search is extended back
   to the last minimum of gdot before ``t_min`` (or the first sample), and
