@@ -17,6 +17,9 @@ Tiers (each writes its markdown table, netCDF and plot under results/benchmarks/
 * ``overshoot`` (~1 min, after ``table``): the zero-rate overshoot sigma_o^S of
   start-up (fit over gdot 1e-3 ... 10^-0.5) beside the direct sigma_y^S.
   -> ``static_yield_overshoot.md``
+* ``figures`` (~2 min, after ``table``): fig2c, fig2d, figX_static_yield, figS1b,
+  figS2d drawn with the direct values (creep and start-up sweeps at the pipeline's
+  default settings made here).  -> ``static_yield_<scene>.{png,pdf}``
 * ``deep`` (~20 min): the same nine points at tol 1e-5, so that tau_f is measured
   from sigma_ext - sigma_y^S = 1e-4 to 1e-1 (three decades, 16 stresses); the
   figure figX_power_law from it.  -> ``static_yield_power_law.{md,nc,png,pdf}``
@@ -339,10 +342,71 @@ def overshoot(out):
     print(md)
 
 
+def _creep_cube(alpha_sd, dsigmas, t_end=1e4):
+    """Per-run creep results over (alpha, s_d, dsigma) as the pipeline's cube holds them."""
+    runs = []
+    for a, s in alpha_sd:
+        for d in dsigmas:
+            ds = hlcreep.creep(a, s, dsigma=float(d), t_end=t_end, rtol=1e-5, estimate_error=False)
+            one = ds[["gdot", "dlngdot_dlnt", "gamma", "Gamma"]]
+            per = {k: ((), ds.attrs[k]) for k in ("stop_reason", "gdot_steady", "sigma_y")}
+            runs.append(one.assign(per).expand_dims(alpha=[a], s_d=[s], dsigma=[float(d)]))
+    return xr.combine_by_coords(runs, join="outer", combine_attrs="drop", data_vars="minimal")
+
+
+def figures(out):
+    """fig2c, fig2d, figX_static_yield, figS1b, figS2d with the direct values, from the
+    table tier's static-yield cube and creep / start-up sweeps made here (the pipeline's
+    inputs at its default settings)."""
+    from hlcreep import analysis
+    from hlcreep.plotting import plot_scene, save_figure
+
+    _warm()
+    syc = xr.open_dataset(os.path.join(out, "static_yield_table.nc")).load()
+    cube = _creep_cube([(a, s) for a in ALPHAS for s in SDS], DSIGMA_SWEEP)
+    feat = analysis.features(cube)
+    sy = xr.DataArray([hlcreep.yield_stress(a) for a in ALPHAS], dims="alpha",
+                      coords={"alpha": list(ALPHAS)}, attrs=dict(units="sigma_c", long_name="sigma_y"))
+    fits = analysis.fit_static_yield(feat.tau_f, sy)
+    fits["sigma_y"] = sy
+    rates = 10.0 ** np.arange(-3.0, -0.5 + 1e-9, 0.5)
+    so = np.array([[[float(hlcreep.overshoot(hlcreep.startup(a, s, float(g))).sigma_o)
+                     for g in rates] for s in SDS] for a in ALPHAS])
+    fo = analysis.fit_overshoot(xr.DataArray(so, dims=("alpha", "s_d", "gdot"),
+                                             coords={"alpha": list(ALPHAS), "s_d": list(SDS),
+                                                     "gdot": rates}))
+    fits = xr.merge([fits, fo[["sigma_o_s", "sigma_o_s_err"]]], combine_attrs="drop_conflicts")
+    fits = analysis.merge_direct(fits, syc)
+    sweep = {"protocol": "creep", "alpha": list(ALPHAS), "s_d": list(SDS),
+             "dsigma": [float(d) for d in DSIGMA_SWEEP]}
+    scenes = {
+        "fig2c": {"sweeps": [dict(sweep, alpha=[0.3])], "plot": {"panel_alpha": 0.3}},
+        "fig2d": {"sweeps": [sweep]},
+        "figX_static_yield": {"sweeps": [sweep]},
+        "figS2d": {"sweeps": [sweep, {"protocol": "startup", "alpha": list(ALPHAS),
+                                      "s_d": list(SDS), "gdot": list(rates)}]},
+    }
+    for name, scene in scenes.items():
+        fig = plot_scene(name, creep_features=feat, fits=fits, scene=scene, static_yield=syc)
+        save_figure(fig, os.path.join(out, f"static_yield_{name}.pdf"),
+                    os.path.join(out, f"static_yield_{name}.png"))
+    d1 = np.round(np.arange(0.10, 0.28 + 1e-9, 0.02), 10)
+    c1 = _creep_cube([(0.4, 0.26)], d1)
+    pt = hlcreep.static_yield_point(0.4, 0.26, n_power=0)
+    f1 = analysis.fit_static_yield(analysis.features(c1).tau_f, hlcreep.yield_stress(0.4))
+    f1["sigma_y"] = xr.full_like(f1.sigma_y_s, hlcreep.yield_stress(0.4))
+    f1 = analysis.merge_direct(f1, pt)
+    fig = plot_scene("figS1b", creep=c1, fits=f1, scene={"sweeps": [
+        {"protocol": "creep", "alpha": [0.4], "s_d": [0.26], "dsigma": [float(d) for d in d1]}]})
+    save_figure(fig, os.path.join(out, "static_yield_figS1b.pdf"),
+                os.path.join(out, "static_yield_figS1b.png"))
+    fits.to_netcdf(os.path.join(out, "static_yield_fits_direct.nc"))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("tier", nargs="?", default="table",
-                    choices=["table", "convergence", "deep", "overshoot", "all",
+                    choices=["table", "convergence", "deep", "overshoot", "figures", "all",
                              "render-convergence"])
     ap.add_argument("--out", default=OUTDIR)
     args = ap.parse_args(argv)
@@ -353,6 +417,8 @@ def main(argv=None):
         convergence(args.out)
     if args.tier in ("overshoot", "all"):
         overshoot(args.out)
+    if args.tier in ("figures", "all"):
+        figures(args.out)
     if args.tier == "render-convergence":
         render_convergence(args.out)
     if args.tier in ("deep", "all"):
