@@ -269,7 +269,7 @@ def deep(out, tol=1e-5):
     load0 = _load()
     pts = []
     lines = ["# The power law above the direct sigma_y^S over three decades", "",
-             "", "| alpha | s_d | sigma_y^S - sigma_y | bracket | err_num | beta_s direct | "
+             "", "", "| alpha | s_d | sigma_y^S - sigma_y | bracket | err_num | beta_s direct | "
              "beta_local min - max | dsigma_s range | time [s] |", "|---|---|---|---|---|---|---|---|---|"]
     for a in ALPHAS:
         for s in SDS:

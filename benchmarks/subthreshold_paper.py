@@ -240,7 +240,7 @@ def main(argv=None):
     ax.set_title(rf"$\alpha={a:g}$, $s_d={s:g}$, $\Delta\sigma={d:g}$ (below $\sigma_y^S$)",
                  fontsize=9)
     ax2.axhline(2.0, color="0.6", lw=0.6, ls=":")
-    ax2.set_ylim(0, 8)
+    ax2.set_ylim(0, 4)
     ax2.set_xlabel(r"$t\ [\tau]$")
     ax2.set_ylabel(r"$\nu=-d\ln\dot\gamma/d\ln t$")
     for ext in ("png", "pdf"):
