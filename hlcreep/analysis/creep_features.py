@@ -38,7 +38,7 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
   accelerating at ``t = 1``, large s_d or dsigma), the search is extended back
   to the last minimum of gdot before ``t_min`` (or the first sample), and
   ``tau_f_flag`` says ``inflection_before_t1``.
-* ``outcome`` (decided in this order):
+* ``outcome`` (the solver's ``stop_reason`` "steady" or "arrested" first, then):
 
   - ``fluidised`` if ``stop_reason == "steady"``, or the last gdot is within
     ``steady_rtol`` (1e-3) of ``gdot_steady``, or gdot stayed within
@@ -287,14 +287,14 @@ def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, stra
                                         gamma_floor=gamma_floor, strain_tol=strain_tol)
     fired = np.flatnonzero(floor | tail)
     out["t_arrest_rule"] = tt[fired[0]] if fired.size else nan
-    if sr == "steady":
+    if sr == "steady":  # the solver's verdicts first
         outcome = 0
+    elif sr == "arrested":
+        outcome, out["arrest_rule"] = 1, ARREST_RULE.index("solver_gamma_floor")
     elif np.isfinite(gs) and gs > 0 and abs(g_lin[-1] / gs - 1) <= steady_rtol:
         outcome = 0
     elif _reached_steady(g_lin, tt, gs, reach_rtol, steady_hold):
         outcome = 0
-    elif sr == "arrested":
-        outcome, out["arrest_rule"] = 1, ARREST_RULE.index("solver_gamma_floor")
     elif floor[-1]:
         outcome, out["arrest_rule"] = 1, ARREST_RULE.index("gamma_floor")
     elif tail[-1]:
