@@ -165,7 +165,7 @@ def main(argv=None):
     lines = [
         f"# Sub-threshold creep: paper scheme vs default solver (alpha {a:g}, s_d {s:g}, "
         f"dsigma {d:g})", "",
-        f"Command: `python benchmarks/subthreshold_paper.py{' --quick' if args.quick else ''}`; "
+        f"Command: `python benchmarks/subthreshold_paper.py {' '.join(sys.argv[1:] if argv is None else argv)}`; "
         f"load average at start {load[0]:.2f} (2 cores).", "",
         "Decay law over the last decade of each run: nu = -d ln gdot/d ln t at its start "
         "and end (a power law keeps nu constant, an exponential has nu = t/t_d); the OLS "
