@@ -113,7 +113,7 @@ def _local_and_fit(tau, x, delta):
     lx, ly = np.log(x[idx]), np.log(tau[idx])
     loc[idx] = -_d_parabola(lx, ly)
     coef, errs, rms = _ols(lx, ly)
-    sys_b = sys_l = nan
+    sys_b = nan
     if np.isfinite(delta) and delta > 0:
         b_pm, l_pm = [], []
         for sgn in (+1.0, -1.0):

@@ -112,7 +112,7 @@ def plot_figS2d(fits, scene, static_yield=None, **_):
     """sigma_o^S - sigma_y (start-up, filled) against the direct sigma_y^S - sigma_y (creep
     bisection, line with crosses) and the fitted sigma_y^S - sigma_y (open, faint), against
     s_d/(sigma_c - sigma_y); alpha 0.2 blue, 0.3 green, 0.4 red."""
-    from .fluidisation import _direct_static_yield, _has_direct, _static_yield
+    from .fluidisation import _direct_static_yield, _has_direct
 
     fig, ax = figure()
     crp = {"sweeps": [sw for sw in scene["sweeps"] if sw["protocol"] == "creep"]}
