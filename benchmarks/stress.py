@@ -36,6 +36,8 @@ import traceback
 
 import numpy as np
 
+from hlcreep.error_estimate import COMPANION_DIVISOR
+
 from _common import OUTDIR  # noqa: F401  (sets sys.path)
 
 MASS_TOL = 1e-9
@@ -175,9 +177,11 @@ def true_error(ds, ref, p):
 
 def own_estimate(ds, p):
     """The solver's own estimate of its relative error (companion run at 10 x rtol):
-    the larger of the series estimate and the feature (tau_f / sigma_o) estimate."""
+    the largest of the series estimates (the response and the strain) and the
+    feature (tau_f / sigma_o) estimate."""
     import hlcreep
 
+    strain = float(ds.attrs.get("err_est_gamma", np.nan))
     if p["protocol"] == "creep":
         series = float(ds.attrs.get("err_est_gdot", np.nan))
         feat = np.nan
@@ -191,8 +195,9 @@ def own_estimate(ds, p):
         if "sigma_companion" in ds:
             so = float(hlcreep.overshoot(ds).sigma_o)
             soc = float(hlcreep.overshoot(ds.assign(sigma=ds.sigma_companion)).sigma_o)
-            feat = abs(so - soc) / 3.0 / abs(so) if np.isfinite(so) and so != 0 else np.nan
-    vals = [v for v in (series, feat) if np.isfinite(v)]
+            feat = abs(so - soc) / COMPANION_DIVISOR / abs(so) if np.isfinite(so) and so != 0 \
+                else np.nan
+    vals = [v for v in (series, strain, feat) if np.isfinite(v)]
     return max(vals) if vals else np.nan
 
 

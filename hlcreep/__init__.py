@@ -48,6 +48,12 @@ _LAZY = {
     "first_activation_features": "hlcreep.analysis",
     "lambda_mapping": "hlcreep.analysis",
     "cycle_moduli": "hlcreep.analysis.oscillation",
+    "power_law_stresses": "hlcreep.analysis",
+    "fit_power_law": "hlcreep.analysis",
+    "merge_direct": "hlcreep.analysis",
+    # the static yield stress, measured directly
+    "static_yield_stress": "hlcreep.static_yield",
+    "static_yield_point": "hlcreep.static_yield",
     # measured curves and fits to them
     "read_curves": "hlcreep.curves",
     "fit_creep": "hlcreep.fitting",

@@ -6,10 +6,12 @@ the larger part) is invisible to it.  The companion repeats the run at
 ratio - 1 multiplied by sqrt(COMPANION_FACTOR) (:func:`hlcreep.solver.default_grid`,
 ``coarsen``; the widths capped to resolve an initial Gaussian are coarsened
 too, else their error would not show).  Both errors scale by 10 between the two
-runs (h^2 by 10, the time error ~ rtol), so |X - X_companion| ~ 9 |error of X|;
-dividing by ``COMPANION_DIVISOR`` = 6 keeps a margin: measured on the benchmark
-cases against converged references the estimate is 1.2-2x the true error of
-gdot(t) and sigma(t) at rtol 1e-3 to 1e-8 (dividing by 3 it was 2.4-4x).
+runs (h^2 by 10, the time error ~ rtol), so |X - X_companion| ~ 9 |error of X|
+where both are in their asymptotic range.  Dividing by ``COMPANION_DIVISOR`` = 4
+keeps a margin for where they are not: on the benchmark cases against converged
+references the estimate is 1.5-3x the true error of gdot(t) and sigma(t) at rtol
+1e-3 to 1e-8 (dividing by 3 it was 2.4-4x, by 6 it was 1.2-2x but understated a
+backward flow near alpha = 1/2 by 3.4x: creep(0.445, 0.484, dsigma=-0.2349)).
 
 The estimated quantity is each stage's response: the rate under stress
 control, the stress under rate control.  Rows of the two runs are matched by
@@ -22,7 +24,7 @@ import math
 import numpy as np
 
 COMPANION_FACTOR = 10.0
-COMPANION_DIVISOR = 6.0
+COMPANION_DIVISOR = 4.0
 #: relative errors are taken against max(|y(t)|, FLOOR max_t |y|): a rate that decays
 #: by ten decades (arrest) has no meaningful relative error at its tail
 FLOOR = 1.0e-6

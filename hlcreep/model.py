@@ -14,7 +14,13 @@ from dataclasses import dataclass
 
 
 def check_finite(name, value, *, positive=False, nonnegative=False):
-    """Return ``float(value)`` or raise a ValueError that names the parameter."""
+    """Return ``float(value)`` or raise a ValueError that names the parameter.
+
+    Strings and booleans are refused (``float("0.3")`` and ``float(True)`` would
+    pass): a quoted number in a config or a flag in the wrong place is a mistake
+    to report, not to run."""
+    if isinstance(value, (str, bytes, bool)) or type(value).__name__ == "bool_":
+        raise ValueError(f"{name} must be a real number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):

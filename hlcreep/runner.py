@@ -15,6 +15,8 @@ import math
 import time as _time
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from . import error_estimate as _est
 from . import solver as _solver
 from .initial import as_initial_state
@@ -301,8 +303,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                                           "0: not met within the refinements; -1: not checked "
                                           "(estimate_error=False)"),
                      tol_attempts=len(attempts), err_est_total=err,
-                     attempt_mesh_scales=[a[0] for a in attempts],
-                     attempt_n_cells=[a[1] for a in attempts])
+                     attempt_mesh_scales=np.array([a[0] for a in attempts]),
+                     attempt_n_cells=np.array([a[1] for a in attempts], dtype=np.int64))
         if met is False:
             warnings.warn(f"{protocol} run: tol = {plan.tol:g} not met after {len(attempts)} "
                           f"attempts (estimated error {err:.2e} at mesh scale {scale:.3g}, "

@@ -202,7 +202,8 @@ def test_a_dataset_without_a_final_state_cannot_be_continued():
 def test_a_step_the_mesh_cannot_represent_is_refused_before_any_step():
     # a Gaussian of width 1e-3 moved by 1.0 lands inside cells 40x wider than it
     with pytest.raises((ValueError, RuntimeError), match="cannot be represented|cannot carry"):
-        h.run(0.3, h.Gaussian(0.001, 0.22), [h.Stress(1.22, 1.0)], estimate_error=False)
+        h.run(0.3, h.Gaussian(0.001, 0.22), [h.Stress(1.22, 1.0)], estimate_error=False,
+              rtol=1e-5)
 
 
 def test_program_is_recorded_machine_readably():

@@ -302,7 +302,7 @@ def test_creep_that_goes_negative_is_repeated_on_a_finer_mesh():
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
-        ds = hlcreep.creep(0.05, 0.02, dsigma=1.5, t_end=20.0, estimate_error=False)
+        ds = hlcreep.creep(0.05, 0.02, dsigma=1.5, t_end=20.0, estimate_error=False, rtol=1e-5)
     assert ds.attrs["mesh_refinements"] >= 1
     assert ds.attrs["negativity"] >= -1e-12
     assert float(np.max(np.abs(ds.sigma.values - ds.attrs["sigma_ext"]))) < 1e-9

@@ -65,7 +65,8 @@ def remap(src_faces, P, dst_faces, out):
 @njit(cache=True, fastmath=FM)
 def subcell_shift(P, x, h, delta, tmp):
     """Shift P by a sub-cell distance so that its discrete mean sum h x P moves by
-    exactly ``delta``; returns False (P untouched) if the result would be negative.
+    exactly ``delta``; returns False (P untouched) if it would make P negative
+    anywhere (or a round-off-level negative value more negative).
 
     One upwind transport step of a uniform velocity: P_i -= e (F_{i+1/2} - F_{i-1/2})
     / h_i with the upwind face value (F_{j+1/2} = P_j for delta > 0, -P_{j+1} for
@@ -87,8 +88,8 @@ def subcell_shift(P, x, h, delta, tmp):
             inflow = P[i + 1] if i < n - 1 else 0.0
             outflow = P[i] if i > 0 else 0.0
         tmp[i] = P[i] + e * (inflow - outflow) / h[i]
-        if tmp[i] < 0.0:
-            return False
+        if tmp[i] < 0.0 and tmp[i] < P[i]:  # a new or deeper negative value (round-off
+            return False                    # level ones, >= -1e-12 max P, may exist)
     for i in range(n):
         P[i] = tmp[i]
     return True

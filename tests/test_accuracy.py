@@ -1,0 +1,81 @@
+"""tol: the relative accuracy of a run's outputs, met and checked against references
+much tighter than the run."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import hlcreep as h
+
+
+def _rel(y, ref):
+    return float(np.nanmax(np.abs(y - ref) / np.maximum(np.abs(ref), 1e-6 * np.nanmax(np.abs(ref)))))
+
+
+@pytest.mark.parametrize("tol", [1e-2, 1e-3])
+def test_creep_at_tol_is_within_tol_and_its_estimate_is_honest(tol):
+    kw = dict(dsigma=0.2, t_end=25.0, stop_on_steady=False)
+    run = h.creep(0.3, 0.28, tol=tol, **kw)
+    ref = h.creep(0.3, 0.28, tol=1e-5, times=run.t.values, estimate_error=False, **kw)
+    assert run.attrs["tol"] == tol and run.attrs["tol_met"] == 1
+    est = run.attrs["err_est_total"]
+    assert est <= tol
+    true = max(_rel(run.gdot.values, ref.gdot.values), _rel(run.gamma.values[1:], ref.gamma.values[1:]))
+    assert true <= tol, (true, est)
+    assert 0.1 <= true / est <= 3.0, (true, est)
+    f, fr = h.features(run), h.features(ref)
+    for name in ("tau_m", "tau_f", "gdot_min"):
+        assert abs(float(f[name]) / float(fr[name]) - 1) <= tol, name
+
+
+def test_startup_at_the_default_tol():
+    run = h.startup(0.2, 0.26, 1e-2, strain_end=1.5)
+    ref = h.startup(0.2, 0.26, 1e-2, strain_end=1.5, tol=1e-5, times=run.t.values,
+                    estimate_error=False)
+    assert run.attrs["tol"] == 1e-3 and run.attrs["tol_met"] == 1
+    true = _rel(run.sigma.values, ref.sigma.values)
+    assert true <= 1e-3
+    assert 0.1 <= true / run.attrs["err_est_total"] <= 3.0
+    o, orf = h.overshoot(run), h.overshoot(ref)
+    assert abs(float(o.sigma_o) / float(orf.sigma_o) - 1) <= 1e-3
+
+
+def test_a_long_creep_regime_is_refined_until_its_estimate_meets_tol():
+    """At the former default rtol = 1e-5 its gdot(t) was 14% off at the minimum."""
+    run = h.creep(0.3, 0.22, dsigma=0.23, t_end=80.0, stop_on_steady=False)
+    assert run.attrs["tol_met"] == 1 and run.attrs["tol_attempts"] >= 2
+    assert run.attrs["err_est_total"] <= 1e-3
+    assert run.attrs["n_cells"] > 3 * run.attrs["attempt_n_cells"][0]
+    assert run.attrs["discarded_kernel_time"] > 0
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(tol=1e-3, rtol=1e-5), "give tol or the expert settings"),
+    (dict(tol=1e-3, mesh_scale=0.5), "give tol or the expert settings"),
+    (dict(tol=1e-3, h_in=0.01), "give tol or the expert settings"),
+    (dict(tol=0.5), r"tol must be in \[1e-08, 0.1\]"),
+    (dict(tol=0.0), "tol must be > 0"),
+    (dict(tol="1e-3"), "tol must be a real number"),
+])
+def test_contradicting_or_bad_tolerances_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        h.creep(0.3, 0.28, dsigma=0.2, t_end=1.0, **kwargs)
+
+
+def test_a_tol_beyond_the_budget_is_flagged_not_silent(monkeypatch):
+    from hlcreep import accuracy
+
+    monkeypatch.setattr(accuracy, "MAX_CELLS", 4000)
+    with pytest.warns(RuntimeWarning, match="tol = 0.0001 not met"):
+        ds = h.creep(0.3, 0.22, dsigma=0.23, t_end=80.0, tol=1e-4)
+    assert ds.attrs["tol_met"] == 0
+    assert ds.attrs["err_est_total"] > 1e-4
+    assert ds.attrs["n_cells"] <= 4000
+
+
+def test_tol_is_recorded_when_the_estimate_is_off():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ds = h.creep(0.3, 0.28, dsigma=0.2, t_end=10.0, estimate_error=False)
+    assert ds.attrs["tol"] == 1e-3 and ds.attrs["tol_met"] == -1
