@@ -48,6 +48,8 @@ _LAZY = {
     "first_activation_features": "hlcreep.analysis",
     "lambda_mapping": "hlcreep.analysis",
     "cycle_moduli": "hlcreep.analysis.oscillation",
+    "stage_dataset": "hlcreep.analysis.histories",
+    "equivalent_s_d": "hlcreep.analysis.histories",
     # measured curves and fits to them
     "read_curves": "hlcreep.curves",
     "fit_creep": "hlcreep.fitting",

@@ -8,6 +8,8 @@ Figure; :func:`save_figure` writes the pdf (reproducible: no CreationDate) and p
 * :mod:`.fluidisation`  fig2a, fig2c, fig2d, figX_static_yield  (tau_f and sigma_y^S)
 * :mod:`.flow`          figS1a  (flow curves)
 * :mod:`.startup`       figS2a, figS2b, figS2c, figS2d  (start-up and overshoot)
+* :mod:`.histories`     figX_aging, figX_recovery, figX_relaxation, figX_laos
+  (loading programs beyond the paper)
 """
 
 from ._common import save_figure
@@ -26,6 +28,10 @@ SCENE_FUNCTIONS = {
     "figS2b": "startup",
     "figS2c": "startup",
     "figS2d": "startup",
+    "figX_aging": "histories",
+    "figX_recovery": "histories",
+    "figX_relaxation": "histories",
+    "figX_laos": "histories",
 }
 
 
