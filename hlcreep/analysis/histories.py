@@ -433,8 +433,7 @@ def stage_cube(runs, dims, *, stage=-1, per_run=(), variables=None, rtol=1e-9):
                 scalars[name] = np.full(shape[:-1], "" if kind is object else np.nan, dtype=kind)
             scalars[name][idx] = val
     out = xr.Dataset(coords={d: (d, axes[d], _axis_attrs(d)) for d in dims})
-    out = out.assign_coords({T_DIM: (T_DIM, t, {"units": "1", "units_scale": "tau",
-                                                 "long_name": "time since the stage started"})})
+    out = out.assign_coords({T_DIM: (T_DIM, t, dict(_T_ATTRS))})
     for v in variables:
         da = xr.DataArray(data[v], dims=(*dims, T_DIM), attrs=stages[0][v].attrs)
         out[v] = _cf_var(da)
@@ -477,6 +476,20 @@ def _scalar_meta(ds):
                 u, more = _cf(units)
                 ds[name].attrs.update(units=u, **more)
             ds[name].attrs["long_name"] = long_name
+
+
+_T_ATTRS = {"units": "1", "units_scale": "tau", "long_name": "time since the stage started"}
+
+
+def _coord_attrs(ds):
+    """Coordinate attributes of every sweep axis, t and cycle (arithmetic such as
+    xr.where drops them from the result it aligns)."""
+    for name in ds.coords:
+        if name == T_DIM:
+            ds[name].attrs.update(_T_ATTRS)
+        elif name in AXIS_META:
+            ds[name].attrs.update(_axis_attrs(name))
+    return ds
 
 
 def _as_cube(runs_or_cube, dims, stage, per_run=()):
@@ -541,7 +554,7 @@ def aging_observables(cube):
         "d ln tau_f / d ln t_w, centred differences on the t_w axis (one-sided at its ends)"))
     out.attrs.update(analysis="hlcreep.analysis.histories.aging_observables",
                      **{k: v for k, v in cube.attrs.items() if k in ("alpha", "protocol")})
-    return out
+    return _coord_attrs(out)
 
 
 def _first_valid(da):
@@ -749,7 +762,7 @@ def map_age_to_s_d(obs, cube=None, *, alpha=None, s_d_grid=S_D_GRID, xtol=5e-5, 
             "gdot(t) of hlcreep.creep(alpha, s_d_equivalent, sigma_ext), log-log interpolated "
             "onto the stage time grid"))
     out.attrs.update(s_d_grid=np.asarray(s_d_grid, float), s_d_xtol=float(xtol))
-    return out
+    return _coord_attrs(out)
 
 
 def _loglog_interp(t, ts, ys):
@@ -772,7 +785,7 @@ def aging_analysis(runs_or_cube, *, map_s_d=True, s_d_grid=S_D_GRID, creep_kw=No
     out = xr.merge(parts, combine_attrs="drop_conflicts")
     out.attrs.update(cube.attrs)
     out.attrs["analysis"] = "hlcreep.analysis.histories.aging_analysis"
-    return out
+    return _coord_attrs(out)
 
 
 # ----------------------------------------------------------------------------- recovery
@@ -846,7 +859,7 @@ def recovery_observables(cube, loading=None):
     out.attrs.update(analysis="hlcreep.analysis.histories.recovery_observables",
                      **{k: v for k, v in cube.attrs.items()
                         if k in ("alpha", "G0", "sigma_c", "tau", "protocol")})
-    return out
+    return _coord_attrs(out)
 
 
 def recovery_analysis(runs):
@@ -864,7 +877,7 @@ def recovery_analysis(runs):
         tf.loc[c] = float(features(stage_dataset(r, 0))["tau_f"])
     out = recovery_observables(rec, tf)
     out.attrs["analysis"] = "hlcreep.analysis.histories.recovery_analysis"
-    return out
+    return _coord_attrs(out)
 
 
 # ----------------------------------------------------------------------------- relaxation
@@ -941,7 +954,7 @@ def relaxation_observables(cube, *, zero_tol=1e-6):
     out.attrs.update(analysis="hlcreep.analysis.histories.relaxation_observables",
                      zero_tol=float(zero_tol),
                      **{k: v for k, v in cube.attrs.items() if k in ("sigma_c", "G0", "tau", "protocol")})
-    return out
+    return _coord_attrs(out)
 
 
 def relaxation_analysis(runs):
@@ -950,7 +963,7 @@ def relaxation_analysis(runs):
                       per_run=("sigma_start", "sigma_residual"))
     out = relaxation_observables(cube)
     out.attrs["analysis"] = "hlcreep.analysis.histories.relaxation_analysis"
-    return out
+    return _coord_attrs(out)
 
 
 # ----------------------------------------------------------------------------- oscillation
@@ -1063,7 +1076,7 @@ def laos_observables(runs, *, dims=("alpha", "gamma0")):
     out.attrs.update(analysis="hlcreep.analysis.histories.laos_observables", omega=omega,
                      cycles=float(runs[0].attrs.get("cycles", np.nan)),
                      **{k: v for k, v in cube.attrs.items() if k in ("sigma_c", "G0", "tau", "protocol")})
-    return out
+    return _coord_attrs(out)
 
 
 laos_analysis = laos_observables
