@@ -201,6 +201,10 @@ def test_laos_observables(laos):
     big = laos.sel(gamma0=2.0)
     assert float(big.G_storage_last.sel(alpha=0.3)) < 0.9
     assert np.all(big.I3_I1_last.values > 10 * small.I3_I1_last.values)
+    # the moduli's error estimate (from the companion run) covers the linear-response check
+    err = float(np.hypot(small.G_storage_err_est_last.sel(alpha=0.6),
+                         small.G_loss_err_est_last.sel(alpha=0.6)))
+    assert 0 < err and abs(G - G_lin) < 3 * err
 
 
 # ----------------------------------------------------------------------------- plots

@@ -969,7 +969,24 @@ def relaxation_analysis(runs):
 # ----------------------------------------------------------------------------- oscillation
 
 LINEAR_FLAG = ("rest_state_linear_response", "elastic_solid")
-_CYCLE_VARS = ("G_storage", "G_loss", "I3_I1", "change")
+_CYCLE_VARS = ("G_storage", "G_loss", "I3_I1", "change", "G_storage_err_est", "G_loss_err_est")
+
+
+def _moduli_error(run):
+    """|G - G_companion| / 3 per cycle (the solver's error-estimate convention): the
+    moduli of the companion run (10 x rtol, coarser mesh), whose stress the run
+    carries as ``sigma_companion``; under strain control the strain is imposed, so the
+    stress is all that differs.  NaN without a companion."""
+    from .oscillation import cycle_moduli
+
+    n = int(run.sizes.get("cycle", 0))
+    if "sigma_companion" not in run or run.attrs.get("control", "strain") != "strain":
+        return np.full(n, np.nan), np.full(n, np.nan)
+    comp = run.drop_vars([v for v in run.data_vars if "cycle" in run[v].dims])
+    comp["sigma"] = comp["sigma_companion"]
+    m = cycle_moduli(comp, control="strain", omega=float(run.attrs["omega"]))
+    return (np.abs(run["G_storage"].values - m["G_storage"].values) / 3.0,
+            np.abs(run["G_loss"].values - m["G_loss"].values) / 3.0)
 
 
 def laos_observables(runs, *, dims=("alpha", "gamma0")):
@@ -978,7 +995,9 @@ def laos_observables(runs, *, dims=("alpha", "gamma0")):
     ``runs``: Datasets of :func:`hlcreep.oscillatory` (their per-cycle moduli over
     ``cycle``).  Returns a Dataset with the oscillatory stage over (alpha, gamma0,
     t) (``sigma``, ``gamma``, ``gdot``), the per-cycle ``G_storage``, ``G_loss``,
-    ``I3_I1``, ``change`` over (alpha, gamma0, cycle), their last-cycle values
+    ``I3_I1``, ``change`` and the error estimates ``G_storage_err_est``,
+    ``G_loss_err_est`` (from the companion run's stress, the solver's convention
+    |X - X_companion| / 3) over (alpha, gamma0, cycle), their last-cycle values
     ``G_storage_last`` ..., ``periodic_from_cycle``; over alpha the small-amplitude
     limit ``G_storage_linear``, ``G_loss_linear`` with ``linear_flag`` (the linear
     response about the rest state on the run's mesh for alpha > 1/2; the elastic
@@ -997,8 +1016,10 @@ def laos_observables(runs, *, dims=("alpha", "gamma0")):
     faces = {}
     for r, c in zip(runs, coords):
         idx = tuple(int(np.searchsorted(cube[d].values, c[d])) for d in dims)
+        err_s, err_l = _moduli_error(r)
         for v in _CYCLE_VARS:
-            vals = np.asarray(r[v].values, float)
+            vals = {"G_storage_err_est": err_s, "G_loss_err_est": err_l}.get(v)
+            vals = np.asarray(r[v].values if vals is None else vals, float)
             per[v][idx + (slice(0, vals.size),)] = vals
         periodic[idx] = int(r.attrs.get("periodic_from_cycle", -1))
         # the linear response is taken on the mesh of the smallest amplitude's run
@@ -1015,6 +1036,10 @@ def laos_observables(runs, *, dims=("alpha", "gamma0")):
         "I3_I1": meta("1", "third- to first-harmonic ratio of the stress", "|s3| / |s1| of the cycle"),
         "change": meta("1", "relative change of G* from the previous cycle",
                        "|G*_n - G*_(n-1)| / |G*_n|"),
+        "G_storage_err_est": meta("sigma_c", "estimated error of G'",
+                                  "|G' - G' of the solver's companion run (10 x rtol)| / 3"),
+        "G_loss_err_est": meta("sigma_c", "estimated error of G''",
+                               "|G'' - G'' of the solver's companion run (10 x rtol)| / 3"),
     }
     for v in _CYCLE_VARS:
         out[v] = xr.DataArray(per[v], dims=(*dims, "cycle"), attrs=cyc_meta[v])

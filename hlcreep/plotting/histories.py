@@ -198,8 +198,9 @@ def plot_figX_recovery(recovery, scene=None, **_):
     a_del.set_yscale("symlog", linthresh=1e-4)
     a_del.axhline(0.0, color="0.6", lw=0.6)
     a_del.set_ylabel(r"delayed part $\gamma_{r,\infty}-\sigma/G_0$")
+    a_del.margins(y=0.1)
     if a_fin.has_data():
-        a_fin.legend(fontsize=6, frameon=False)
+        a_fin.legend(fontsize=6, frameon=False, loc="center right")
     a = ds.attrs
     fig.suptitle(rf"creep recovery: $\alpha={a.get('alpha', math.nan):g}$; dotted: $\tau_f$ of the "
                  "loading creep", fontsize=9)
@@ -275,9 +276,10 @@ def last_cycle(ds, omega):
 def plot_figX_laos(laos, scene=None, **_):
     """Lissajous curves of the last cycle at three amplitudes, sigma/sigma_max against
     (gamma - <gamma>)/gamma0 (top) and against gdot/(gamma0 omega) (bottom), one column per
-    alpha; right: G' (filled), G'' (open) of the last cycle against gamma0 with the
-    small-amplitude limit (dashed, G''_lin dotted) and the crossover G' = G'' (grey
-    line), and I3/I1."""
+    alpha; right: G' (filled), G'' (open) of the last cycle against gamma0 (error bars:
+    the solver's estimate, where it exceeds 10 % of the value) with the
+    small-amplitude limit (dashed, G''_lin dotted) and the crossover G' = G'' (thin
+    vertical line), and I3/I1."""
     ds = laos
     alphas = ds["alpha"].values
     omega = float(ds.attrs.get("omega", math.nan))
@@ -317,6 +319,16 @@ def plot_figX_laos(laos, scene=None, **_):
                     label=rf"$G'$, $\alpha={a:g}$", log=(True, True))
         _plot_valid(ax_g, g0, sub["G_loss_last"].values, "o--", color=color, ms=3, lw=0.8,
                     mfc="none", label=rf"$G''$", log=(True, True))
+        for name in ("G_storage", "G_loss"):
+            if f"{name}_err_est_last" not in sub:
+                continue
+            y, e = sub[f"{name}_last"].values, sub[f"{name}_err_est_last"].values
+            # error bars where the estimate is visible on the log axis (> 10 % of the value)
+            ok = np.isfinite(y) & np.isfinite(e) & (y > 0) & (e > 0.1 * np.abs(y))
+            if ok.any():
+                lo = np.minimum(e[ok], 0.9 * y[ok])
+                ax_g.errorbar(g0[ok], y[ok], yerr=[lo, e[ok]], fmt="none", ecolor=color,
+                              elinewidth=0.7, capsize=2)
         if "G_storage_linear" in sub:
             gs, gl = float(sub["G_storage_linear"]), float(sub["G_loss_linear"])
             if np.isfinite(gs) and gs > 0:
