@@ -156,7 +156,6 @@ def physics(name, ds):
 
 def check(lines):
     """Accuracy behind the choices (see the module docstring)."""
-    import hlcreep as h
     from hlcreep.analysis import histories as H
 
     lines += ["", "## Checks", ""]

@@ -126,7 +126,8 @@ def aging():
 
 @pytest.fixture(scope="module")
 def recovery():
-    runs = H.run_sweep(H.recovery_sweep(sigma_ext=[0.27, 0.47], t_load=[1.0, 30.0], t_recover=100.0))
+    runs = H.run_sweep(H.recovery_sweep(sigma_ext=[0.27, 0.47], t_load=[1.0, 30.0],
+                                        t_recover=100.0))
     return H.recovery_analysis(runs)
 
 

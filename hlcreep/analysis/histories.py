@@ -385,8 +385,9 @@ def stage_cube(runs, dims, *, stage=-1, per_run=(), variables=None, rtol=1e-9):
     grid); points not run and times after a run stopped are NaN, ``was_run`` says
     which points hold data.  Stages of different lengths add their end times to
     the grid, which are holes in the others (the analyses stop at a run's first
-    hole): cube only stages of one length (or runs that stop early).  ``per_run``: run attributes stored as variables over
-    ``dims`` (floats, or strings such as ``stop_reason``; the stage's own
+    hole): cube only stages of one length (or runs that stop early).
+    ``per_run``: run attributes stored as variables over ``dims`` (floats, or
+    strings such as ``stop_reason``; the stage's own
     ``stop_reason``, ``stage_sigma`` and ``gdot_steady`` come from
     :func:`stage_dataset`).  ``variables``: the time series to keep (default: all
     numeric ones every run has).  The model attributes (alpha unless it is a
@@ -476,6 +477,10 @@ def _scalar_meta(ds):
                 u, more = _cf(units)
                 ds[name].attrs.update(units=u, **more)
             ds[name].attrs["long_name"] = long_name
+
+
+def _model_attrs(ds):
+    return {k: v for k, v in ds.attrs.items() if k in ("sigma_c", "G0", "tau", "protocol")}
 
 
 _T_ATTRS = {"units": "1", "units_scale": "tau", "long_name": "time since the stage started"}
@@ -675,7 +680,8 @@ def equivalent_s_d(tau_f, *, alpha, sigma_ext, s_d_grid=S_D_GRID, xtol=5e-5, n_b
             f_mid = F(mid)
             finite_end_is_hi = math.isfinite(f_hi)
             f_fin = f_hi if finite_end_is_hi else f_lo
-            if math.isfinite(f_mid) and f_mid * f_fin <= 0:  # bracket between mid and the finite end
+            # a bracket between mid and the finite end
+            if math.isfinite(f_mid) and f_mid * f_fin <= 0:
                 hi, lo, f_hi, f_lo = ((hi, mid, f_hi, f_mid) if finite_end_is_hi
                                       else (mid, lo, f_mid, f_lo))
             elif math.isfinite(f_mid):  # same sign: the finite end moves towards the other
@@ -750,7 +756,8 @@ def map_age_to_s_d(obs, cube=None, *, alpha=None, s_d_grid=S_D_GRID, xtol=5e-5, 
         "s_d whose creep hlcreep.creep(alpha, s_d, sigma_ext) has the same tau_f as the "
         "aged sample (Brent root of ln tau_f(s_d) - ln tau_f)"))
     out["tau_f_equivalent"] = xr.DataArray(tfe, dims=dims, attrs=meta(
-        "tau", "fluidisation time of the equivalent Gaussian", "tau_f of the creep at s_d_equivalent"))
+        "tau", "fluidisation time of the equivalent Gaussian",
+        "tau_f of the creep at s_d_equivalent"))
     out["s_d_flag"] = xr.DataArray(fl, dims=dims, attrs={
         "units": "1", "long_name": "how s_d_equivalent was obtained",
         "description": "ok; no_tau_f: the aged run has no finite tau_f; outside_gaussian_range: "
@@ -837,7 +844,8 @@ def recovery_observables(cube, loading=None):
         "1", "change of the recovered strain over the last decade",
         "gamma_recovered(t'_end) - gamma_recovered(t'_end / 10)"))
     out["gamma_load"] = cube["gamma_load"].assign_attrs(meta(
-        "1", "strain at the end of the loading", "total strain at the release, elastic jump included"))
+        "1", "strain at the end of the loading",
+        "total strain at the release, elastic jump included"))
     creep = cube["gamma_load"] - elastic
     out["gamma_creep"] = creep.assign_attrs(meta(
         "1", "creep strain of the loading", "gamma_load - sigma_ext/G0"))
@@ -953,7 +961,7 @@ def relaxation_observables(cube, *, zero_tol=1e-6):
         **flag_attrs(RELAX_FLAG))
     out.attrs.update(analysis="hlcreep.analysis.histories.relaxation_observables",
                      zero_tol=float(zero_tol),
-                     **{k: v for k, v in cube.attrs.items() if k in ("sigma_c", "G0", "tau", "protocol")})
+                     **_model_attrs(cube))
     return _coord_attrs(out)
 
 
@@ -1031,9 +1039,12 @@ def laos_observables(runs, *, dims=("alpha", "gamma0")):
                                                      errors="ignore")
     out = out.assign_coords(cycle=("cycle", np.arange(n_cyc), _axis_attrs("cycle")))
     cyc_meta = {
-        "G_storage": meta("sigma_c", "storage modulus G' of the cycle", "first harmonic, s1/g1 real part"),
-        "G_loss": meta("sigma_c", "loss modulus G'' of the cycle", "first harmonic, s1/g1 imaginary part"),
-        "I3_I1": meta("1", "third- to first-harmonic ratio of the stress", "|s3| / |s1| of the cycle"),
+        "G_storage": meta("sigma_c", "storage modulus G' of the cycle",
+                          "first harmonic, s1/g1 real part"),
+        "G_loss": meta("sigma_c", "loss modulus G'' of the cycle",
+                       "first harmonic, s1/g1 imaginary part"),
+        "I3_I1": meta("1", "third- to first-harmonic ratio of the stress",
+                      "|s3| / |s1| of the cycle"),
         "change": meta("1", "relative change of G* from the previous cycle",
                        "|G*_n - G*_(n-1)| / |G*_n|"),
         "G_storage_err_est": meta("sigma_c", "estimated error of G'",
@@ -1094,13 +1105,14 @@ def laos_observables(runs, *, dims=("alpha", "gamma0")):
         k = int(k[0])
         return math.exp(g0[k] + (g0[k + 1] - g0[k]) * lr[k] / (lr[k] - lr[k + 1]))
 
-    out["gamma0_crossover"] = lift(crossing, [ratio], [["gamma0"]], 1, [float])[0].assign_attrs(meta(
+    cross = lift(crossing, [ratio], [["gamma0"]], 1, [float])[0]
+    out["gamma0_crossover"] = cross.assign_attrs(meta(
         "1", "crossover amplitude G' = G''",
         "first amplitude where ln(G'/G'') of the last cycle changes sign from + to -, "
         "log-linear interpolation in gamma0"))
     out.attrs.update(analysis="hlcreep.analysis.histories.laos_observables", omega=omega,
                      cycles=float(runs[0].attrs.get("cycles", np.nan)),
-                     **{k: v for k, v in cube.attrs.items() if k in ("sigma_c", "G0", "tau", "protocol")})
+                     **_model_attrs(cube))
     return _coord_attrs(out)
 
 

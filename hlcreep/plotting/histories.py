@@ -166,8 +166,10 @@ def plot_figX_recovery(recovery, scene=None, **_):
         ax.axhline(0.0, color="0.6", lw=0.6)
         ax.set_xlabel(r"$t'\ [\tau]$ since the release")
         ax.set_ylabel(r"$\gamma_r-\sigma/G_0$")
-        ax.set_title(rf"$\sigma={sig:g}$; elastic recoil $\sigma/G_0={float(sub['elastic_recoil'].max()):.3g}$"
-                     if "elastic_recoil" in sub else rf"$\sigma={sig:g}$", fontsize=8)
+        title = rf"$\sigma={sig:g}$"
+        if "elastic_recoil" in sub:
+            title += rf"; elastic recoil $\sigma/G_0={float(sub['elastic_recoil'].max()):.3g}$"
+        ax.set_title(title, fontsize=8)
     _colorbar(fig, top, sm, r"$t_{\rm load}\ [\tau]$")
     a_fin, a_frac, a_del = bottom
     markers = "os^vD"
@@ -227,9 +229,9 @@ def plot_figX_relaxation(relaxation, scene=None, **_):
                         log=(True, True))
         ax.set_xscale("log")
         ax.set_yscale("log")
-        top_s = np.nanmax(np.abs(sub["sigma"].values)) if np.isfinite(sub["sigma"].values).any() else 1.0
         # below ~1e-9 (the solver's absolute tolerance) a relaxed stress is round-off
         if ax.has_data():
+            top_s = np.nanmax(np.abs(sub["sigma"].values))
             ax.set_ylim(bottom=max(ax.get_ylim()[0], RELAX_FLOOR * top_s))
         ax.set_xlabel(r"$t'\ [\tau]$ at rest")
         ax.set_ylabel(r"$\sigma\ [\sigma_c]$")
@@ -257,8 +259,8 @@ def plot_figX_relaxation(relaxation, scene=None, **_):
 
 def _lissajous_amplitudes(ds, scene):
     g0 = ds["gamma0"].values
-    wanted = (scene or {}).get("plot", {}).get("lissajous_gamma0") if isinstance(scene, dict) else None
-    wanted = wanted or LISSAJOUS_GAMMA0
+    plot_opts = scene.get("plot", {}) if isinstance(scene, dict) else {}
+    wanted = plot_opts.get("lissajous_gamma0") or LISSAJOUS_GAMMA0
     picked = [float(g0[np.argmin(np.abs(np.log(g0 / w)))]) for w in wanted]
     return sorted(set(picked))
 
@@ -318,7 +320,7 @@ def plot_figX_laos(laos, scene=None, **_):
         _plot_valid(ax_g, g0, sub["G_storage_last"].values, "o-", color=color, ms=3, lw=0.8,
                     label=rf"$G'$, $\alpha={a:g}$", log=(True, True))
         _plot_valid(ax_g, g0, sub["G_loss_last"].values, "o--", color=color, ms=3, lw=0.8,
-                    mfc="none", label=rf"$G''$", log=(True, True))
+                    mfc="none", label=r"$G''$", log=(True, True))
         for name in ("G_storage", "G_loss"):
             if f"{name}_err_est_last" not in sub:
                 continue
