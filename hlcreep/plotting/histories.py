@@ -202,7 +202,7 @@ def plot_figX_recovery(recovery, scene=None, **_):
     a_del.set_ylabel(r"delayed part $\gamma_{r,\infty}-\sigma/G_0$")
     a_del.margins(y=0.1)
     if a_fin.has_data():
-        a_fin.legend(fontsize=6, frameon=False, loc="center right")
+        a_fin.legend(fontsize=6, frameon=False, loc="lower right", bbox_to_anchor=(1.0, 0.1))
     a = ds.attrs
     fig.suptitle(rf"creep recovery: $\alpha={a.get('alpha', math.nan):g}$; dotted: $\tau_f$ of the "
                  "loading creep", fontsize=9)
