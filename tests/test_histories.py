@@ -72,6 +72,9 @@ def test_stage_cube_has_the_sweep_dims_shared_grid_and_nan_after_a_stop():
     assert list(cube.stop_reason.values[0]) == ["steady", "steady"]
     with pytest.raises(ValueError, match="share the coordinates"):
         H.stage_cube(runs + runs[:1], ("sigma_ext", "t_w"))
+    # a cube over the global time is refused, not read as stage time
+    with pytest.raises(ValueError, match="not a stage cube"):
+        H.aging_observables(cube.drop_attrs())
 
 
 # ----------------------------------------------------------------------------- s_d mapping
@@ -153,6 +156,9 @@ def test_aging_observables(aging):
     ok = aging.s_d_flag.values == H.S_D_FLAG.index("ok")
     assert ok.all()
     np.testing.assert_allclose(aging.tau_f_equivalent.values, aging.tau_f.values, rtol=1e-3)
+    # the runs' companions give tau_f an error estimate, of the solver's size (~1e-3)
+    rel = (aging.tau_f_err_est / aging.tau_f).values
+    assert np.all((rel > 0) & (rel < 1e-2))
     # the stored Gaussian curve is the one at the root: its own tau_f is the target
     c = aging.isel(sigma_ext=0, t_w=1)
     curve = xr.Dataset({"gdot": c.gdot_equivalent.dropna("t")})

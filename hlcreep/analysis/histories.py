@@ -499,6 +499,11 @@ def _coord_attrs(ds):
 
 def _as_cube(runs_or_cube, dims, stage, per_run=()):
     if isinstance(runs_or_cube, xr.Dataset) and all(d in runs_or_cube.dims for d in dims):
+        if "stage_index" not in runs_or_cube.attrs:
+            # a cube over the runs' global time would give times since the program
+            # started, not since the stage did
+            raise ValueError("the cube is not a stage cube (no attribute 'stage_index'): build it "
+                             "with hlcreep.analysis.histories.stage_cube, in stage time")
         return runs_or_cube
     if isinstance(runs_or_cube, xr.Dataset):
         runs_or_cube = [runs_or_cube]
@@ -533,7 +538,8 @@ def aging_observables(cube):
     ``cube``: a stage cube over (sigma_ext, t_w, t) of the creep stage (or the
     runs, from which it is built).  Returns a Dataset over (sigma_ext, t_w):
     ``tau_f``, ``tau_f_flag``, ``tau_m``, ``gdot_min``, ``gdot_inf``, ``outcome``
-    (:func:`hlcreep.analysis.features` on the stage time), ``gdot_start`` (the
+    (:func:`hlcreep.analysis.features` on the stage time; ``tau_f_err_est`` when the
+    runs carry their error-estimate companion), ``gdot_start`` (the
     rate 1e-2 tau after the stress step), ``sigma_residual`` and the local aging
     exponent ``aging_exponent_tau_f`` = d ln tau_f / d ln t_w (centred differences
     on the t_w axis; one-sided at its ends).
@@ -543,8 +549,12 @@ def aging_observables(cube):
     cube = _as_cube(cube, ("sigma_ext", "t_w"), -1, per_run=("sigma_residual",))
     _check(cube, ["gdot", "sigma_residual"], "aging cube")
     f = features(cube)
-    out = f[["tau_f", "tau_f_flag", "tau_m", "gdot_min", "gdot_inf", "outcome"]].copy()
-    for name in ("tau_f", "tau_m", "gdot_min", "gdot_inf"):
+    keep = ["tau_f", "tau_f_flag", "tau_m", "gdot_min", "gdot_inf", "outcome"]
+    keep += [v for v in ("tau_f_err_est",) if v in f]  # with the runs' companion
+    out = f[keep].copy()
+    for name in ("tau_f", "tau_m", "gdot_min", "gdot_inf", "tau_f_err_est"):
+        if name not in out:
+            continue
         attrs = dict(out[name].attrs)
         u, more = _cf(attrs.get("units", "1"))
         out[name].attrs.update(units=u, **more)
