@@ -54,6 +54,8 @@ _LAZY = {
     # the static yield stress, measured directly
     "static_yield_stress": "hlcreep.static_yield",
     "static_yield_point": "hlcreep.static_yield",
+    "stage_dataset": "hlcreep.analysis.histories",
+    "equivalent_s_d": "hlcreep.analysis.histories",
     # measured curves and fits to them
     "read_curves": "hlcreep.curves",
     "fit_creep": "hlcreep.fitting",

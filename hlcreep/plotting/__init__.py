@@ -9,6 +9,8 @@ Figure; :func:`save_figure` writes the pdf (reproducible: no CreationDate) and p
 * :mod:`.flow`          figS1a  (flow curves)
 * :mod:`.startup`       figS2a, figS2b, figS2c, figS2d  (start-up and overshoot)
 * :mod:`.power_law`     figX_power_law  (local exponent above the direct sigma_y^S)
+* :mod:`.histories`     figX_aging, figX_recovery, figX_relaxation, figX_laos
+  (loading programs beyond the paper)
 """
 
 from ._common import save_figure
@@ -28,6 +30,10 @@ SCENE_FUNCTIONS = {
     "figS2c": "startup",
     "figS2d": "startup",
     "figX_power_law": "power_law",
+    "figX_aging": "histories",
+    "figX_recovery": "histories",
+    "figX_relaxation": "histories",
+    "figX_laos": "histories",
 }
 
 
