@@ -79,3 +79,26 @@ def test_tol_is_recorded_when_the_estimate_is_off():
         warnings.simplefilter("error")
         ds = h.creep(0.3, 0.28, dsigma=0.2, t_end=10.0, estimate_error=False)
     assert ds.attrs["tol"] == 1e-3 and ds.attrs["tol_met"] == -1
+
+
+def test_every_observable_carries_an_estimate_and_the_fits_split_their_error_bars():
+    run = h.creep(0.3, 0.22, dsigma=0.23, t_end=200.0)
+    f = h.features(run)
+    for name in ("tau_m", "tau_f", "gdot_min", "gdot_inf", "mu", "gamma_f"):
+        est = float(f[f"{name}_err_est"])
+        assert np.isfinite(est) and 0 <= est <= 1e-3 * abs(float(f[name])), name
+    su = h.startup(0.2, 0.26, 1e-2, strain_end=1.5)
+    o = h.overshoot(su)
+    assert 0 < float(o.sigma_o_err_est) <= 1e-3 * float(o.sigma_o)
+    assert np.isfinite(float(o.gamma_o_err_est))
+    # a fit over estimated inputs: the numerical part beside the statistical one
+    import xarray as xr
+
+    ds_ = np.array([0.2, 0.24, 0.28, 0.32, 0.36])
+    tau = xr.DataArray(8.0 * ds_ ** -1.5, dims="dsigma", coords={"dsigma": ds_}, name="tau_f")
+    fit = h.fit_beta(tau, tau_f_err=0.01 * tau)
+    assert fit.beta_err_num.attrs["error_kind"].startswith("numerical")
+    assert fit.beta_err.attrs["error_kind"].startswith("statistical")
+    assert float(fit.beta_err_num) < 1e-6  # a uniform relative shift leaves the exponent
+    fit2 = h.fit_beta(tau, tau_f_err=0.01 * tau * ds_ / ds_.mean())
+    assert float(fit2.beta_err_num) > 1e-3  # a shift that varies with dsigma does not

@@ -487,25 +487,37 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, reach_rtol=1
     return out
 
 
-def _companion_errors(out, ds, **kw):
-    """tau_m / tau_f error estimates from the solver's companion run (10 x rtol).
+#: observables that get an error estimate from the solver's companion run
+ESTIMATED = ("tau_m", "tau_f", "gdot_min", "gdot_inf", "mu", "gamma_f")
 
-    Same estimate as the solver's ``gdot_err_est``: |X - X_companion| / 3.
-    The companion has no Gamma or gamma of its own: its outcome uses gdot alone.
-    """
-    comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est", "Gamma", "gamma"],
-                        errors="ignore")
+
+def _companion_errors(out, ds, **kw):
+    """Error estimates of the observables from the solver's companion run (10 x rtol,
+    a coarser mesh): ``<name>_err_est`` = |X - X_companion| / COMPANION_DIVISOR, the
+    same estimate as the solver's ``gdot_err_est`` (:mod:`hlcreep.error_estimate`).
+    The companion's outcome uses its own gdot and strain (it has no Gamma)."""
+    from ..error_estimate import COMPANION_DIVISOR
+
+    comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est", "Gamma", "gamma",
+                         "gamma_err_est"], errors="ignore")
     comp = comp.rename({"gdot_companion": "gdot"})
-    if "dlngdot_dlnt_companion" in comp.variables:
-        comp = comp.rename({"dlngdot_dlnt_companion": "dlngdot_dlnt"})
+    for name in ("dlngdot_dlnt", "gamma"):
+        if f"{name}_companion" in comp.variables:
+            comp = comp.rename({f"{name}_companion": name})
     fc = features(comp, **kw)
-    for name in ("tau_m", "tau_f"):
+    for name in ESTIMATED:
+        if name not in out or name not in fc:
+            continue
         with np.errstate(invalid="ignore"):
-            err = np.abs(out[name] - fc[name]) / 3.0
-        out[f"{name}_err_est"] = err.where(np.isfinite(out[name]) & np.isfinite(fc[name]))
+            err = np.abs(out[name] - fc[name]) / COMPANION_DIVISOR
+        # +inf (arrested) in both: no error; finite in one only: unknown (NaN)
+        both_inf = np.isinf(out[name]) & np.isinf(fc[name]) & (out[name] == fc[name])
+        err = err.where(np.isfinite(out[name]) & np.isfinite(fc[name]))
+        err = err.where(~both_inf, 0.0)
+        out[f"{name}_err_est"] = err
         out[f"{name}_err_est"].attrs.update(
-            units=out[name].attrs.get("units", "tau"),
-            long_name=f"estimated error of {name}",
-            description=(f"|{name} - {name} of the solver's companion run at 10 x rtol| / 3 "
-                         "(mesh and time error; conservative)"))
+            units=out[name].attrs.get("units", "1"),
+            long_name=f"estimated numerical error of {name}",
+            description=(f"|{name} - {name} of the solver's companion run at 10 x rtol on a "
+                         f"sqrt(10) x coarser mesh| / {COMPANION_DIVISOR:g} (mesh and time error)"))
     return out

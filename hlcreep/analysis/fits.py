@@ -103,12 +103,21 @@ def _beta_kernel(tau, *, x):
             np.exp(0.5 * (lx[j] + lx[j + 1])), n, 0)
 
 
-def fit_beta(tau_f, dsigma_dim="dsigma") -> xr.Dataset:
+def fit_beta(tau_f, dsigma_dim="dsigma", *, tau_f_err=None) -> xr.Dataset:
     """Fit ``tau_f = A dsigma^-beta`` over ``dsigma_dim`` for every other index.
 
-    ``tau_f`` is a DataArray (or the Dataset returned by :func:`features`).
-    Returns ``beta, beta_err, A, ln_A_err, beta_eff, dsigma_eff, n_fit, beta_reason``.
+    ``tau_f`` is a DataArray (or the Dataset returned by :func:`features`, whose
+    ``tau_f_err_est`` is then used as ``tau_f_err``).  Returns ``beta, beta_err, A,
+    ln_A_err, beta_eff, dsigma_eff, n_fit, beta_reason`` and, with the inputs'
+    numerical errors, ``beta_err_num``, ``A_err_num``, ``beta_eff_err_num``.
     """
+    if isinstance(tau_f, xr.Dataset) and tau_f_err is None and "tau_f_err_est" in tau_f:
+        tau_f_err = tau_f["tau_f_err_est"]
+    return _with_numerical_error(_fit_beta, _as_da(tau_f, "tau_f"), tau_f_err,
+                                 ("beta", "A", "beta_eff"), dsigma_dim=dsigma_dim)
+
+
+def _fit_beta(tau_f, dsigma_dim="dsigma"):
     da = _as_da(tau_f, "tau_f")
     _check_dim(da, dsigma_dim, "fit_beta")
     x = np.asarray(da[dsigma_dim].values, float)
@@ -116,6 +125,37 @@ def fit_beta(tau_f, dsigma_dim="dsigma") -> xr.Dataset:
     res = lift(_beta_kernel, [da], [[dsigma_dim]], len(_BETA_NAMES), dt, {"x": x})
     return assemble(_BETA_NAMES, res, _BETA_META,
                     {"analysis": "hlcreep.analysis.fit_beta", "fit_dim": dsigma_dim})
+
+
+def _with_numerical_error(fit, y, y_err, params, **kw):
+    """``fit(y, **kw)`` with the numerical part of each parameter's error bar.
+
+    The inputs' numerical errors (the solver's companion estimates, ``y_err``) are
+    systematic and smooth across a sweep (neighbouring runs share their mesh
+    errors), so they are propagated coherently: the fit is repeated on y + y_err
+    and on y - y_err, and ``<p>_err_num`` is the larger change of p.  The fit's
+    own ``<p>_err`` (from its residuals) is the statistical part; both are kept
+    apart and the Dataset says which is which."""
+    out = fit(y, **kw)
+    if y_err is None:
+        return out
+    e = _as_da(y_err, y.name or "y")
+    with np.errstate(invalid="ignore"):
+        up = fit(y + e.fillna(0.0), **kw)
+        down = fit(y - e.fillna(0.0), **kw)
+    for p in params:
+        num = np.maximum(np.abs(up[p] - out[p]), np.abs(down[p] - out[p]))
+        out[f"{p}_err_num"] = num.assign_attrs(
+            units=out[p].attrs.get("units", "1"),
+            long_name=f"numerical part of the error of {p}",
+            description=(f"largest change of {p} when every input moves by its estimated "
+                         "numerical error (solver companion estimate), coherently up or down"))
+        if f"{p}_err" in out:
+            out[f"{p}_err"].attrs["error_kind"] = "statistical (fit residuals)"
+        out[f"{p}_err_num"].attrs["error_kind"] = "numerical (solver error of the inputs)"
+    out.attrs["error_bars"] = ("<p>_err: statistical (from the fit's residuals); "
+                               "<p>_err_num: numerical (the inputs' estimated solver error)")
+    return out
 
 
 # --------------------------------------------------------------- profiled 3-param fits
@@ -263,7 +303,19 @@ def _static_kernel(tau, sigma_y, *, x, min_points):
 
 
 def fit_static_yield(tau_f, sigma_y=None, *, dsigma_dim="dsigma", sigma_ext_dim=None,
-                     min_points=4) -> xr.Dataset:
+                     min_points=4, tau_f_err=None) -> xr.Dataset:
+    """:func:`_fit_static_yield` with the numerical part of the error bars
+    (``sigma_y_s_err_num``, ``beta_s_err_num``) from the inputs' estimated errors
+    (``tau_f_err``, or ``tau_f_err_est`` of a features Dataset)."""
+    if isinstance(tau_f, xr.Dataset) and tau_f_err is None and "tau_f_err_est" in tau_f:
+        tau_f_err = tau_f["tau_f_err_est"]
+    return _with_numerical_error(_fit_static_yield, _as_da(tau_f, "tau_f"), tau_f_err,
+                                 ("sigma_y_s", "beta_s"), sigma_y=sigma_y, dsigma_dim=dsigma_dim,
+                                 sigma_ext_dim=sigma_ext_dim, min_points=min_points)
+
+
+def _fit_static_yield(tau_f, sigma_y=None, *, dsigma_dim="dsigma", sigma_ext_dim=None,
+                      min_points=4) -> xr.Dataset:
     """Static yield stress sigma_y^S and beta_s from the best power-law shift.
 
     Parameters
@@ -353,8 +405,19 @@ def _overshoot_kernel(so, *, g, min_points, n_bounds):
             FIT_REASON.index("optimum_at_bound" if at_bound else "ok"))
 
 
-def fit_overshoot(sigma_o, gdot_dim="gdot", *, min_points=4, n_bounds=(0.01, 4.0)) -> xr.Dataset:
-    """Fit ``sigma_o = sigma_o_s + B gdot^n`` over ``gdot_dim`` for every other index."""
+def fit_overshoot(sigma_o, gdot_dim="gdot", *, min_points=4, n_bounds=(0.01, 4.0),
+                  sigma_o_err=None) -> xr.Dataset:
+    """Fit ``sigma_o = sigma_o_s + B gdot^n`` over ``gdot_dim`` for every other index,
+    with ``sigma_o_s_err_num`` from the inputs' numerical errors (``sigma_o_err``, or
+    ``sigma_o_err_est`` of an overshoot Dataset)."""
+    if isinstance(sigma_o, xr.Dataset) and sigma_o_err is None and "sigma_o_err_est" in sigma_o:
+        sigma_o_err = sigma_o["sigma_o_err_est"]
+    return _with_numerical_error(_fit_overshoot, _as_da(sigma_o, "sigma_o"), sigma_o_err,
+                                 ("sigma_o_s", "n"), gdot_dim=gdot_dim, min_points=min_points,
+                                 n_bounds=n_bounds)
+
+
+def _fit_overshoot(sigma_o, gdot_dim="gdot", *, min_points=4, n_bounds=(0.01, 4.0)):
     da = _as_da(sigma_o, "sigma_o")
     _check_dim(da, gdot_dim, "fit_overshoot")
     g = np.asarray(da[gdot_dim].values, float)

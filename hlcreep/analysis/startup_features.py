@@ -77,4 +77,30 @@ def overshoot(ds, *, min_drop=1e-6) -> xr.Dataset:
             rate = per_run(ds, "gdot", np.nan)
     res = lift(_kernel, [sig, gam, rate], [[T_DIM], [T_DIM], []], len(NAMES),
                [float, float, float, np.int32], {"t": t, "has_gamma": has_gamma, "min_drop": float(min_drop)})
-    return assemble(NAMES, res, _META, {"analysis": "hlcreep.analysis.overshoot"})
+    out = assemble(NAMES, res, _META, {"analysis": "hlcreep.analysis.overshoot"})
+    if "sigma_companion" in ds.variables:
+        out = _companion_errors(out, ds, min_drop)
+    return out
+
+
+def _companion_errors(out, ds, min_drop):
+    """sigma_o_err_est, gamma_o_err_est from the solver's companion run (10 x rtol, a
+    coarser mesh): |X - X_companion| / COMPANION_DIVISOR, as the solver's own
+    ``sigma_err_est`` (:mod:`hlcreep.error_estimate`)."""
+    from ..error_estimate import COMPANION_DIVISOR
+
+    comp = ds.drop_vars(["sigma", "gamma"], errors="ignore").rename({"sigma_companion": "sigma"})
+    if "gamma_companion" in ds.variables:
+        comp = comp.rename({"gamma_companion": "gamma"})
+    elif "gamma" in ds.variables:
+        comp["gamma"] = ds["gamma"]
+    oc = overshoot(comp, min_drop=min_drop)
+    for name in ("sigma_o", "gamma_o"):
+        with np.errstate(invalid="ignore"):
+            err = np.abs(out[name] - oc[name]) / COMPANION_DIVISOR
+        out[f"{name}_err_est"] = err.assign_attrs(
+            units=out[name].attrs.get("units", "1"),
+            long_name=f"estimated numerical error of {name}",
+            description=(f"|{name} - {name} of the solver's companion run at 10 x rtol on a "
+                         f"sqrt(10) x coarser mesh| / {COMPANION_DIVISOR:g}"))
+    return out
