@@ -54,6 +54,26 @@ def _match(raw, raw_c):
     return row_of_request[raw.request]
 
 
+def _reference_size(value, stage, on):
+    """What an error of ``value`` is relative to, per output: |value|, floored at
+    FLOOR x its largest size (a rate decaying by ten decades has no meaningful
+    relative error at its tail); on a stage where the value changes sign (an
+    oscillation, a backward recoil) its largest size on that stage: relative to
+    |value| every zero crossing would demand an absolute accuracy of 1e-6 of the
+    amplitude (a strain oscillation refined without end)."""
+    size = np.abs(value)
+    out = np.full(value.size, np.nan)
+    for k in np.unique(stage[on]):
+        sel = on & (stage == k)
+        vk = value[sel]
+        top = np.nanmax(np.abs(vk))
+        if np.nanmin(vk) < 0.0 < np.nanmax(vk):
+            out[sel] = top
+        else:
+            out[sel] = np.maximum(size[sel], FLOOR * top)
+    return out
+
+
 def estimate(raw, raw_c, controls, scale):
     """Companion values and estimated errors of each stage's response.
 
@@ -83,15 +103,15 @@ def estimate(raw, raw_c, controls, scale):
             slope[on] = raw_c.column("dlngdot_dlnt")[row[on]]
             columns["dlngdot_dlnt_companion"] = slope
         with np.errstate(invalid="ignore", divide="ignore"):
-            scale_ = np.nanmax(np.abs(value[on])) if np.any(on) else np.nan
-            rel = err / np.maximum(np.abs(value), FLOOR * scale_)
+            rel = err / _reference_size(value, raw.stage, on)
         rel = rel[np.isfinite(rel) & raw.is_output]
         attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
         attrs[f"err_est_{var}_description"] = (
             f"max over t of the estimated relative error of {var} (companion run at "
             f"{COMPANION_FACTOR:g} x rtol on a mesh coarser by sqrt({COMPANION_FACTOR:g}), "
             f"difference / {COMPANION_DIVISOR:g}, relative to max(|{var}|, "
-            f"{FLOOR:g} max |{var}|)): mesh and time error")
+            f"{FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign): "
+            "mesh and time error")
     attrs.update(companion_rtol=raw_c.rtol, companion_n_cells=raw_c.grid.n_cells,
                  companion_stop_reason=raw_c.stop_reason)
     return columns, attrs

@@ -279,7 +279,10 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         elif opts.h0 > 0.0:
             dt = opts.h0
         else:
-            dt = initial_dt(Ps, F0, h, geo.hsum, opts.rtol, opts.atol, duration)
+            # at least 1e-12 t: a stage starting late (a stress step at t = 300) must not
+            # begin below the step-size floor 1e-14 t, which reads as an underflow
+            dt = max(initial_dt(Ps, F0, h, geo.hsum, opts.rtol, opts.atol, duration),
+                     min(1e-12 * t, duration))
         pmin_cur, _ = min_and_finite(Ps)
         j = prog.out_lo[k]
         j_end = prog.out_hi[k]
