@@ -26,7 +26,7 @@ from .solution import run_dataset
 
 MESH_KEYS = ("L", "h_min", "ratio", "h_in", "h_out", "h_zero", "near", "h_far")
 KERNEL_KEYS = ("atol", "h0", "max_steps", "steady_tol", "steady_slope", "steady_hold",
-               "gamma_floor", "wall_tol")
+               "gamma_floor", "wall_tol", "strain_tol")
 #: options of the stages that impose a nonzero rate (fronts advected while D ~ 0)
 RATE_KEYS = ("limiter", "gamma_atol", "pos_tol")
 #: advective-face limiter of imposed-rate stages (stress control keeps central faces)

@@ -58,7 +58,7 @@ KernelOutputs = namedtuple("KernelOutputs", ["t", "snap"])
 #: scalar options of the kernel
 KernelOptions = namedtuple("KernelOptions", ["rtol", "atol", "h0", "max_steps", "steady_tol",
                                              "steady_slope", "steady_hold", "gamma_floor",
-                                             "wall_tol", "d_extra", "fixed_dt"])
+                                             "wall_tol", "d_extra", "fixed_dt", "strain_tol"])
 
 
 @dataclass(frozen=True)
@@ -270,12 +270,14 @@ def compile_program(stages, outputs):
 def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=True,
               rtol=DEFAULT_RTOL, atol=None, h0=0.0, max_steps=1_000_000, steady_tol=1.0e-2,
               steady_slope=1.0e-4, steady_hold=3.0, gamma_floor=1.0e-12, wall_tol=1.0e-10,
-              d_extra=0.0, fixed_dt=0.0, theta=None, is_output=None):
+              d_extra=0.0, fixed_dt=0.0, theta=None, is_output=None, strain_tol=1.0e-4):
     """Run the kernel once on dimensionless inputs; raise RuntimeError on a failed run.
 
     ``stages``: list of :class:`KernelStage`; ``outputs``: one :class:`StageOutputs`
     per stage; ``is_output`` (optional, one bool array per stage): which output
     times are time-series outputs (the others are snapshot-only).
+    ``strain_tol``: the arrest event's bound on the strain still to come of a
+    converging power-law tail (0: Gamma floor only; see kernels.program).
     ``theta`` overrides the yield indicator of the grid and ``d_extra`` adds a
     constant diffusion (both only for tests: theta = 0, g = 0 and d_extra > 0 is
     the pure diffusion equation); ``fixed_dt`` > 0 takes constant steps.
@@ -293,7 +295,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     th = grid.theta if theta is None else np.asarray(theta, dtype=np.float64)
     opts = KernelOptions(float(rtol), float(atol), float(h0), int(max_steps), float(steady_tol),
                          float(steady_slope), float(steady_hold), float(gamma_floor),
-                         float(wall_tol), float(d_extra), float(fixed_dt))
+                         float(wall_tol), float(d_extra), float(fixed_dt), float(strain_tol))
     t_start = _time.perf_counter()
     status = kp.run(P, float(gamma0), float(t0), grid.x, grid.h, th, grid.faces,
                     int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps, run_stats,

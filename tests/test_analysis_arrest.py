@@ -123,15 +123,17 @@ def test_bad_thresholds():
 @pytest.mark.slow
 def test_subthreshold_run_decided_by_its_tail():
     """alpha 0.4, s_d 0.26, dsigma 0.18 (sigma_y^S - sigma_y = 0.1962): gdot ~ t^-2."""
+    # strain_tol=0: the solver stops at its Gamma floor only, so the analysis decides
     long = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=1e8, estimate_error=False,
-                         rtol=1e-5)
+                         rtol=1e-5, strain_tol=0.0)
     fl = features(long)
     assert long.attrs["stop_reason"] == "arrested"
     assert decode_flag(fl.arrest_rule).item() == "solver_gamma_floor"
     assert float(fl.nu_end) == pytest.approx(2.0, abs=0.05)
     # the converging tail decides three decades before the solver's Gamma floor
     assert float(fl.t_arrest_rule) < 1e-2 * long.attrs["t_stop"]
-    short = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=2e3, estimate_error=False, rtol=1e-5)
+    short = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=2e3, estimate_error=False, rtol=1e-5,
+                          strain_tol=0.0)
     fs = features(short)
     assert short.attrs["stop_reason"] == "t_end"
     assert decode_flag(fs.outcome).item() == "arrested"
@@ -140,6 +142,14 @@ def test_subthreshold_run_decided_by_its_tail():
     # its extrapolated final strain agrees with the strain of the run to the floor
     assert abs(float(fs.gamma_inf) - float(long.gamma[np.isfinite(long.gamma)][-1])) \
         <= float(fs.gamma_inf_err)
+    # the solver's own arrest event applies the same rule while it runs
+    event = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=1e8, estimate_error=False, rtol=1e-5)
+    fe = features(event)
+    assert event.attrs["stop_reason"] == "arrested"
+    assert event.attrs["t_stop"] < 1e-2 * long.attrs["t_stop"]
+    assert decode_flag(fe.outcome).item() == "arrested"
+    assert abs(float(fe.gamma_inf) - float(long.gamma[np.isfinite(long.gamma)][-1])) \
+        <= 1e-4  # the strain still to come when it stopped was below strain_tol
 
 
 @pytest.mark.slow

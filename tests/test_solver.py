@@ -116,10 +116,19 @@ def test_default_creep_is_fast_and_stops_on_steady_flow():
 
 
 def test_arrest_is_detected():
-    ds = hlcreep.creep(0.4, 0.26, dsigma=0.05, t_end=1e6)
-    assert ds.attrs["stop_reason"] == "arrested"
-    assert ds.Gamma.values[-1] < 1e-10
-    assert ds.gdot.values[-1] < 1e-3 * ds.gdot.values[0]
+    # at its Gamma floor (strain_tol = 0), and earlier by the converging tail: the strain
+    # still to come, gdot t / (nu - 1), below strain_tol = 1e-4
+    floor = hlcreep.creep(0.4, 0.26, dsigma=0.05, t_end=1e6, strain_tol=0.0)
+    assert floor.attrs["stop_reason"] == "arrested"
+    assert floor.Gamma.values[-1] < 1e-10
+    assert floor.gdot.values[-1] < 1e-3 * floor.gdot.values[0]
+    tail = hlcreep.creep(0.4, 0.26, dsigma=0.05, t_end=1e6)
+    assert tail.attrs["stop_reason"] == "arrested"
+    assert tail.attrs["t_stop"] < floor.attrs["t_stop"]
+    t, g = tail.t.values[-1], tail.gdot.values[-1]
+    nu = -tail.dlngdot_dlnt.values[-1]
+    assert nu > 1 and g * t / (nu - 1) < 1e-4
+    assert abs(tail.gamma.values[-1] - floor.gamma.values[-1]) < 1e-4
 
 
 def test_first_activation_tracks_full_solution_early_and_decays():

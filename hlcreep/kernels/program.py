@@ -296,6 +296,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         neg_step = False
         err_prev = 1.0
         t_steady = -1.0
+        t_tail = 1.0  # start of the converging tail (no decision before t' = 10 tau)
         end = END_DURATION
         g_atol = prog.g_atol[k]
         gamma_atol = prog.gamma_atol[k]
@@ -432,6 +433,16 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                     and dGam < 0.0 and tr > 1.0:
                 end = END_ARRESTED
                 break
+            if (until & UNTIL_ARREST) and stress and opts.strain_tol > 0.0 and g > 0.0:
+                # the converging tail: nu = -d ln g / d ln t' > 1 (the strain converges)
+                # with Gamma falling, held for a decade, and the remaining strain of the
+                # power law, g t' / (nu - 1), below strain_tol (sigma_c / G0)
+                nu = -tr * dot(c, F0) / (g * dot(h, P))
+                if nu <= 1.0 or dGam > 0.0:
+                    t_tail = tr
+                elif tr >= 10.0 * t_tail and g * tr / (nu - 1.0) < opts.strain_tol:
+                    end = END_ARRESTED
+                    break
             if opts.fixed_dt > 0.0:
                 dt = opts.fixed_dt
             else:
