@@ -1,17 +1,11 @@
-"""hlcreep.analysis on real solver runs (a few seconds in all, after numba's cache is warm).
-
-Skipped while the solver or the exact stationary solution (which the protocols
-use for sigma_y and gdot_steady) is not on the branch.
-"""
+"""hlcreep.analysis on real solver runs (a few seconds in all, after numba's cache is warm)."""
 
 import numpy as np
 import pytest
 import xarray as xr
 
-pytest.importorskip("hlcreep.stationary", reason="hlcreep.stationary not merged yet")
-protocols = pytest.importorskip("hlcreep.protocols", reason="solver not merged yet")
-
-from hlcreep.analysis import (  # noqa: E402
+from hlcreep import protocols
+from hlcreep.analysis import (
     decode_flag,
     features,
     first_activation_features,
