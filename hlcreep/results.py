@@ -1,25 +1,57 @@
-"""Result Datasets: CF attributes, provenance, and atomic netCDF I/O.
+"""Metadata and netCDF I/O: the one place where hlcreep's files get their
+CF attributes and are written.
 
-netCDF attributes cannot hold dicts, None or bools: provenance goes in as
-str, int and float (dicts as JSON strings).  Writes go to a temporary file in
-the target directory, are flushed, and then renamed, so a killed job never
-leaves a half-written file under the final name.
+* :data:`VARIABLES` is the table of every variable, coordinate and per-run
+  quantity hlcreep writes: name -> (model units, long_name).  Model units name
+  the scales of the HL model (``tau``, ``sigma_c``, ...).
+* :func:`annotate` attaches those to an in-memory Dataset (model units kept).
+* :func:`to_cf` turns a Dataset into its on-disk form, CF-1.8 with units
+  UDUNITS accepts: a quantity in model units is dimensionless, so it is written
+  with ``units = "1"`` and the scale in ``units_scale`` (``"1/tau"``,
+  ``"sigma_c^2"``...); coordinates carry no ``_FillValue``; every variable has a
+  ``long_name``; flag variables are integers whose ``flag_values`` have the
+  variable's type; the global attributes carry ``Conventions``, ``title``,
+  ``history``, ``source``, ``references`` and the package version.
+* :func:`write_netcdf` writes atomically and refuses to replace what it should
+  not: a symbolic link, a device, a directory or any other non-regular file is
+  never replaced, and an existing regular file only with ``overwrite=True``.
+
+netCDF attributes cannot hold dicts, None or bools: :func:`netcdf_safe` maps
+those to str and int (dicts and lists as JSON).
 """
 
+from __future__ import annotations
+
+import datetime as _dt
+import errno
 import json
 import os
+import re
+import secrets
+import stat
 import threading
+from pathlib import Path
 
 import numpy as np
 
 from ._version import __version__
 
-# HDF5 (under netCDF4) is not thread-safe: the pipeline writes from two threads of
-# one process (it segfaulted in libhdf5 without this lock).
-NETCDF_LOCK = threading.Lock()
+# HDF5 (under netCDF4) is not thread-safe, and the pipeline runs its jobs in
+# threads of one process (it segfaulted in libhdf5 without this lock): every
+# open, read and write of a netCDF file in hlcreep goes through this lock.
+NETCDF_LOCK = threading.RLock()
 
-#: CF metadata of every variable a run can hold: name -> (units, long_name)
+CONVENTIONS = "CF-1.8"
+REFERENCES = (
+    "C. Liu, K. Martens, J.-L. Barrat, Mean-field scenario for the athermal creep "
+    "dynamics of yield stress fluids, Phys. Rev. Lett. 120, 028004 (2018), "
+    "doi:10.1103/PhysRevLett.120.028004"
+)
+
+#: name -> (units in the model's scales, long_name), for run variables, cube
+#: coordinates and per-run quantities alike
 VARIABLES = {
+    # time series of a run
     "t": ("tau", "time since the protocol started"),
     "gdot": ("1/tau", "strain rate"),
     "gdot_q": ("1/tau", "strain rate of the never-activated sites (first-activation split, paper Eq. 4)"),
@@ -38,63 +70,352 @@ VARIABLES = {
     "P": ("1/sigma_c", "probability density of local stress (cell average)"),
     "s": ("sigma_c", "local stress (cell centre)"),
     "t_snap": ("tau", "snapshot time"),
+    # sweep parameters (cube coordinates)
+    "alpha": ("1", "mechanical coupling strength alpha"),
+    "s_d": ("sigma_c", "standard deviation of the initial stress distribution s_d"),
+    "dsigma": ("sigma_c", "applied stress above the dynamic yield stress, sigma_ext - sigma_y"),
+    "strain": ("1", "imposed strain"),
+    # per-run quantities
+    "sigma_ext": ("sigma_c", "applied stress"),
+    "sigma_y": ("sigma_c", "dynamic yield stress sigma_y(alpha)"),
+    "sigma_steady": ("sigma_c", "exact stationary stress at the imposed rate"),
+    "stop_reason": (None, "why the run stopped (t_end, steady, arrested)"),
+    "t_stop": ("tau", "time at which the run stopped"),
+    "gdot_steady": ("1/tau", "exact stationary strain rate at sigma_ext"),
+    "n_steps": ("1", "accepted time steps"),
+    "n_rejected": ("1", "rejected time steps"),
+    "err_est": ("1", "largest local error estimate of the step controller, in units of the tolerance"),
+    "wall_time": ("s", "wall time of the run (solver, error-estimate companion and set-up)"),
+    "kernel_time": ("s", "wall time of the compiled time loop"),
+    "h_min": ("sigma_c", "smallest cell width"),
+    "h_in": ("sigma_c", "cell width inside the yield surface"),
+    "h_out": ("sigma_c", "cell width beyond the yield surface"),
+    "L": ("sigma_c", "half-width of the stress domain"),
+    "n_cells": ("1", "number of cells"),
+    "rtol": ("1", "relative tolerance of the solver"),
+    "atol": ("1", "absolute tolerance of the solver"),
+    "ell_min": ("sigma_c", "thinnest absorbing layer beyond sigma_c met during the run"),
+    "negativity": ("1", "most negative density over the run, relative to the largest"),
+    "err_est_gdot": ("1", "estimated relative error of gdot (companion run at 10 x rtol)"),
+    "err_est_sigma": ("1", "estimated relative error of sigma (companion run at 10 x rtol)"),
+    "was_run": (None, "point was run (False: padding of a sweep union that is not a full grid)"),
+    "point_key": (None, "hash of the point's parameters, options and code version"),
+}
+
+#: the HL model's unit scales; a units string built from these alone is dimensionless
+_MODEL_UNIT = re.compile(r"^(?=.*(?:tau|sigma_c|G0))(?:tau|sigma_c|G0|\^n|[\s()*/^.\-0-9])+$")
+
+#: name suffixes the pipeline and the error estimate add to a base variable
+_SUFFIXES = {
+    "_companion": "{} of the error-estimate companion run (10 x rtol, coarser mesh)",
+    "_err_est": "estimated error of {} (|run - companion| / 3)",
+    "_min": "minimum over the run of {}",
+    "_max": "maximum over the run of {}",
 }
 
 
 def netcdf_safe(value):
-    """Convert an attribute value to something netCDF accepts (str, int, float)."""
+    """Convert an attribute value to something netCDF accepts (str, int, float, arrays)."""
     if value is None:
         return ""
     if isinstance(value, (bool, np.bool_)):
         return int(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.ndarray):
+        return value
     if isinstance(value, (dict, list, tuple)):
         return json.dumps(value, sort_keys=True, default=float)
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating,)):
-        return float(value)
     return value
 
 
+def describe(name):
+    """(model units, long_name) of a variable name, also for suffixed names such as
+    ``gdot_companion``; (None, None) when the table does not know it."""
+    if name in VARIABLES:
+        return VARIABLES[name]
+    for suffix, fmt in _SUFFIXES.items():
+        base = name[: -len(suffix)] if name.endswith(suffix) else None
+        if base and base in VARIABLES:
+            units, long_name = VARIABLES[base]  # an absolute error has its quantity's units
+            return units, fmt.format(long_name)
+    return None, None
+
+
 def annotate(ds):
-    """Attach CF units/long_name to every known variable and coordinate (in place)."""
+    """Attach units/long_name to every known variable and coordinate (in place), make
+    the global attributes netCDF-safe and stamp the package version."""
     # ds.variables[name] is the Variable itself; ds[name] would build a DataArray each time
     for name, var in ds.variables.items():
-        if name in VARIABLES and "units" not in var.attrs:
-            units, long_name = VARIABLES[name]
-            var.attrs.update(units=units, long_name=long_name)
+        units, long_name = describe(name)
+        if long_name is not None and "long_name" not in var.attrs:
+            var.attrs["long_name"] = long_name
+        if units is not None and "units" not in var.attrs:
+            var.attrs["units"] = units
     ds.attrs = {k: netcdf_safe(v) for k, v in ds.attrs.items()}
     ds.attrs.setdefault("hlcreep_version", __version__)
-    ds.attrs.setdefault("Conventions", "CF-1.10")
+    ds.attrs.setdefault("Conventions", CONVENTIONS)
     return ds
 
 
-def write_netcdf(ds, path, *, compress=True):
-    """Write ``ds`` to ``path`` atomically (temporary file + rename)."""
-    path = os.fspath(path)
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    ds = annotate(ds.copy())
-    encoding = {}
-    if compress:
-        for name, var in ds.data_vars.items():
-            if var.dtype.kind in "fiu":
-                encoding[name] = {"zlib": True, "complevel": 4}
-    # One fixed temporary name per target, which must not look like a result (*.nc)
-    # to anything that globs: the rerun of a killed job overwrites and renames the
-    # half-written file the kill left behind instead of leaving it there for good.
-    tmp = os.path.join(directory, f".{os.path.basename(path)}.part")
+def cf_units(units):
+    """(UDUNITS units, units_scale or None) for a units string: model units -> ("1", scale)."""
+    if units is None:
+        return None, None
+    units = str(units).strip()
+    if _MODEL_UNIT.match(units):
+        return "1", units
+    return units, None
+
+
+def _flag_fix(var):
+    """Flag variables as int32 with int32 flag_values; NaN (no data) becomes a
+    ``no_data`` code, appended to the meanings when missing."""
+    meanings = str(var.attrs["flag_meanings"]).split()
+    values = np.asarray(var.attrs.get("flag_values", np.arange(len(meanings))), dtype=np.int32)
+    data = np.asarray(var.values)
+    if data.dtype.kind == "f":
+        missing = ~np.isfinite(data)
+        if missing.any():
+            if "no_data" not in meanings:
+                meanings.append("no_data")
+                values = np.append(values, np.int32(values.max(initial=-1) + 1))
+            code = values[meanings.index("no_data")]
+            data = np.where(missing, code, data)
+        var = var.copy(data=data.astype(np.int32))
+    elif data.dtype != np.int32:
+        var = var.copy(data=data.astype(np.int32))
+    var.attrs["flag_values"] = values
+    var.attrs["flag_meanings"] = " ".join(meanings)
+    return var
+
+
+def flags_as_int(ds):
+    """Every flag variable of ``ds`` (it has ``flag_meanings``) as int32 with a no_data code."""
+    for name in list(ds.variables):
+        var = ds.variables[name]
+        if "flag_meanings" in var.attrs:
+            ds[name] = _flag_fix(var)
+    return ds
+
+
+def history_line(what):
+    """One ``history`` entry: UTC time, package version, what was written."""
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return f"{now} hlcreep {__version__}: {what}"
+
+
+def to_cf(ds, *, history=None, title=None):
+    """The on-disk form of ``ds`` (a new Dataset; ``ds`` is left as it is)."""
+    out = ds.copy(deep=False)
+    for name in list(out.variables):
+        var = out.variables[name]
+        attrs = dict(var.attrs)
+        units, long_name = describe(name)
+        attrs.setdefault("long_name", long_name or name.replace("_", " "))
+        if "units" not in attrs and units is not None and "flag_meanings" not in attrs:
+            attrs["units"] = units
+        if "units" in attrs:
+            u, scale = cf_units(attrs["units"])
+            attrs["units"] = u
+            if scale is not None:
+                attrs["units_scale"] = scale
+            elif attrs.get("units_scale") is None:
+                attrs.pop("units_scale", None)
+        if "flag_meanings" in attrs:
+            attrs.pop("units", None)  # CF: flags are not quantities
+            attrs.pop("units_scale", None)
+        attrs = {k: netcdf_safe(v) for k, v in attrs.items()}
+        var.attrs = attrs
+    flags_as_int(out)
+    for name in list(out.variables):
+        var = out.variables[name]
+        if var.dtype.kind in "iu" and var.dtype.itemsize == 8:  # CF 1.8: no 64-bit integers
+            vals = np.asarray(var.values)
+            if vals.size == 0 or (vals.min() >= -2**31 and vals.max() < 2**31):
+                out[name] = var.copy(data=vals.astype(np.int32))
+    attrs = {k: netcdf_safe(v) for k, v in ds.attrs.items()}
+    attrs["Conventions"] = CONVENTIONS
+    attrs.setdefault("title", title or f"hlcreep {attrs.get('protocol', 'result')}")
+    attrs.setdefault("source", f"hlcreep {__version__}")
+    attrs.setdefault("references", REFERENCES)
+    attrs.setdefault("hlcreep_version", __version__)
+    line = history_line(history or "written by hlcreep.results.write_netcdf")
+    old = str(attrs.get("history", "")).strip()
+    attrs["history"] = f"{line}\n{old}" if old else line
+    out.attrs = attrs
+    return out
+
+
+_COMPRESS_MIN = 512
+
+
+def encoding_for(ds, *, compress=True, complevel=4, chunks=None):
+    """netCDF encoding: zlib + shuffle for numeric data, no ``_FillValue`` on
+    coordinates (CF), optional chunk sizes per variable."""
+    enc = {}
+    for name, var in ds.variables.items():
+        e = {}
+        if name in ds.dims or name in ds.coords:
+            e["_FillValue"] = None
+        # a compressed variable costs ~3 kB of HDF5 chunk index, a contiguous one
+        # ~0.7 kB: small per-run vectors are stored contiguous
+        if compress and var.dtype.kind in "fiu" and var.ndim and var.size >= _COMPRESS_MIN:
+            e.update(zlib=True, complevel=complevel, shuffle=True)
+        if chunks and name in chunks:
+            e["chunksizes"] = chunks[name]
+        if e:
+            enc[name] = e
+    return enc
+
+
+# ----------------------------------------------------------------------------- safe targets
+def check_target(path, *, overwrite=False):
+    """The resolved target of a write, or an error if it must not be replaced.
+
+    A new path is fine; an existing regular file only with ``overwrite``; a
+    symbolic link, a directory, a device, a FIFO or a socket never (replacing
+    the directory entry would destroy what it stood for).  The directory is
+    resolved (symbolic links in it are followed), the last component is not.
+    """
+    path = Path(os.fspath(path))
+    directory = Path(os.path.realpath(path.parent if str(path.parent) else "."))
+    target = directory / path.name
+    if not path.name or path.name in (".", ".."):
+        raise IsADirectoryError(f"{path}: not a file name")
+    try:
+        st = os.lstat(target)
+    except FileNotFoundError:
+        return target
+    mode = st.st_mode
+    if stat.S_ISLNK(mode):
+        raise FileExistsError(f"{path} is a symbolic link; refusing to replace it (remove it first)")
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(f"{path} is a directory; refusing to replace it")
+    if not stat.S_ISREG(mode):
+        kind = ("character device" if stat.S_ISCHR(mode) else "block device" if stat.S_ISBLK(mode)
+                else "FIFO" if stat.S_ISFIFO(mode) else "socket" if stat.S_ISSOCK(mode)
+                else "special file")
+        raise FileExistsError(f"{path} is a {kind}, not a regular file; refusing to replace it")
+    if not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True (command line: --force) to replace it")
+    return target
+
+
+_TMP = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)\.[0-9a-f]{8}\.tmp$")
+
+
+def temp_name(target):
+    """A temporary name beside ``target``, unique per writer (pid + random), hidden
+    and not ending in .nc, so that nothing that globs for results picks it up."""
+    target = Path(target)
+    return target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+
+
+def _pid_alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_temps(target):
+    """Remove temporary files of ``target`` left by writers that were killed (their
+    pid no longer runs on this machine).  Returns the paths removed."""
+    target = Path(target)
+    removed = []
+    try:
+        entries = os.listdir(target.parent)
+    except FileNotFoundError:
+        return removed
+    for entry in entries:
+        m = _TMP.match(entry)
+        if m and m["name"] == target.name and not _pid_alive(int(m["pid"])):
+            try:
+                os.unlink(target.parent / entry)
+                removed.append(target.parent / entry)
+            except FileNotFoundError:
+                pass
+    return removed
+
+
+def _fsync_dir(directory):
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def publish(tmp, target, *, overwrite):
+    """Move the finished ``tmp`` to ``target`` atomically.
+
+    Without ``overwrite`` the move cannot clobber a file that appeared meanwhile
+    (a hard link fails if the name exists); with it the target is checked again
+    right before the rename.
+    """
+    tmp, target = Path(tmp), Path(target)
+    if not overwrite:
+        try:
+            os.link(tmp, target)
+        except FileExistsError:
+            raise FileExistsError(f"{target} appeared while it was being written; not replaced") from None
+        except OSError as exc:  # file systems without hard links
+            if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV,
+                                 errno.EMLINK, errno.ENOSYS):
+                raise
+            check_target(target, overwrite=False)
+            os.replace(tmp, target)
+        else:
+            os.unlink(tmp)
+    else:
+        check_target(target, overwrite=True)
+        os.replace(tmp, target)
+    _fsync_dir(target.parent)
+
+
+def write_netcdf(ds, path, *, overwrite=False, compress=True, history=None, title=None,
+                 chunks=None, cf=True):
+    """Write ``ds`` to ``path`` atomically, in its CF form (:func:`to_cf`).
+
+    The target is checked before anything is written (:func:`check_target`):
+    a new path, or an existing regular file with ``overwrite=True``.  The data go
+    to a temporary file beside it (unique per writer), are flushed to disk and
+    renamed; on any failure the temporary file is removed, so a killed or failed
+    writer never leaves a half-written file under the final name.  ``history``
+    says what was written (one line is added to the ``history`` attribute).
+    Returns the path written, as a string.
+    """
+    target = check_target(path, overwrite=overwrite)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    if cf:
+        ds = to_cf(annotate(ds.copy(deep=False)), history=history, title=title)
+    enc = encoding_for(ds, compress=compress, chunks=chunks)
+    remove_stale_temps(target)
+    tmp = temp_name(target)
     try:
         with NETCDF_LOCK:
-            ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+            ds.to_netcdf(tmp, engine="netcdf4", encoding=enc)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        publish(tmp, target, overwrite=overwrite)
     except BaseException:
-        if os.path.exists(tmp):
+        try:
             os.unlink(tmp)
+        except FileNotFoundError:
+            pass
         raise
-    return path
+    return str(target)
 
 
 def open_results(path, **kwargs):
@@ -103,3 +424,18 @@ def open_results(path, **kwargs):
 
     with NETCDF_LOCK:
         return xr.open_dataset(path, engine="netcdf4", **kwargs)
+
+
+def load_results(path):
+    """Read a whole results file into memory and close it."""
+    import xarray as xr
+
+    with NETCDF_LOCK, xr.open_dataset(path, engine="netcdf4") as ds:
+        return ds.load()
+
+
+__all__ = [
+    "CONVENTIONS", "NETCDF_LOCK", "VARIABLES", "annotate", "check_target", "cf_units",
+    "describe", "encoding_for", "flags_as_int", "history_line", "load_results", "netcdf_safe",
+    "open_results", "publish", "remove_stale_temps", "temp_name", "to_cf", "write_netcdf",
+]
