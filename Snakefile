@@ -38,4 +38,4 @@ report: "workflow/report/workflow.rst"
 rule all:
     default_target: True
     input:
-        all_products(),
+        PLAN.products(),

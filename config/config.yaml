@@ -1,38 +1,42 @@
 # hlcreep pipeline configuration: the paper (Liu, Martens, Barrat, PRL 120, 028004, 2018)
 # plus one scene beyond it (figX_static_yield).
 #
-# Config as data: every scene (figure panel) names the sweeps it needs. A sweep is
-# a protocol plus parameter lists; a list is either explicit numbers or a range
-#   {start, stop, step}              linear, both ends included
+# Config as data: every scene (figure) names the sweeps it needs. A sweep is a
+# protocol plus parameter lists; a list is either explicit numbers or a range
+#   {start, stop, step}                     linear, both ends included
 #   {log10_start, log10_stop, log10_step}   log-spaced, both ends included
 # Parameter points shared by several scenes are run once (the union of all sweeps).
-# YAML note: write 1.0e-5 and 1.0e+4, never 1e-5 / 1.0e4 (PyYAML reads those as strings;
-# the schema rejects them).
+# The schema (workflow/schemas/config.schema.yaml, generated from the protocol and
+# scene tables in hlcreep/workflow/) lists every key; unknown keys are refused.
 
-# Solver defaults: the one place they live. A sweep may override t_end / rtol /
-# strain_end; a point used by several sweeps runs with the largest t_end and the
-# smallest rtol any of them asks for.
+# Solver defaults per protocol (hlcreep/workflow/protocols.py has the same values
+# for keys left out). A sweep may override any of them; a point used by several
+# sweeps runs with the largest t_end / strain_end / ppd / n_out and the smallest
+# rtol any of them asks for.
 defaults:
   creep:
-    t_end: 1.0e+4
-    rtol: 1.0e-5
+    t_end: 1e4
+    rtol: 1e-5
     ppd: 50
     scheme: fv
   startup:
     strain_end: 5.0
-    rtol: 1.0e-5
-    ppd: 50
+    rtol: 1e-5
+    n_out: 1000
     scheme: fv
   first_activation:
-    t_end: 1.0e+4
-    rtol: 1.0e-5
+    t_end: 1e4
+    rtol: 1e-5
     ppd: 50
-    scheme: fv
+  flow_curve:
+    # the rates of the exact stationary flow curves sigma(gdot) (hlcreep.stationary)
+    gdot: {log10_start: -6.0, log10_stop: 1.0, log10_step: 0.1}
 
-# Exact stationary flow curves sigma(gdot) (hlcreep.stationary), one job per alpha.
-flow_curve:
-  alpha: [0.1, 0.2, 0.3, 0.4]
-  gdot: {log10_start: -6.0, log10_stop: 1.0, log10_step: 0.1}
+# The run stage: one job per row of a sweep (all parameters fixed but the last),
+# at most batch_size points per job; the store keeps float32 time series.
+runs:
+  batch_size: 64
+  dtype: float32
 
 analysis:
   # fits of tau_f need at least this many fluidised points per (alpha, s_d)

@@ -1,25 +1,26 @@
 # Tiny configuration for CI: every protocol and a representative set of scenes,
-# a few dozen jobs, short runs. `snakemake --configfile config/test.yaml -j2`
+# a few dozen points, short runs. `snakemake --configfile config/test.yaml -j2`
 defaults:
   creep:
-    t_end: 1.0e+3
-    rtol: 1.0e-5
+    t_end: 1e3
+    rtol: 1e-5
     ppd: 50
     scheme: fv
   startup:
     strain_end: 3.0
-    rtol: 1.0e-5
-    ppd: 50
+    rtol: 1e-5
+    n_out: 1000
     scheme: fv
   first_activation:
-    t_end: 1.0e+3
-    rtol: 1.0e-5
+    t_end: 1e3
+    rtol: 1e-5
     ppd: 50
-    scheme: fv
+  flow_curve:
+    gdot: {log10_start: -5.0, log10_stop: 0.0, log10_step: 0.5}
 
-flow_curve:
-  alpha: [0.3]
-  gdot: {log10_start: -5.0, log10_stop: 0.0, log10_step: 0.5}
+runs:
+  batch_size: 64
+  dtype: float32
 
 analysis:
   min_points: 4

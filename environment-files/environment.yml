@@ -15,6 +15,12 @@ dependencies:
   - snakemake=9.27.1
   - snakemake-executor-plugin-slurm=2.8.0
   - jsonschema=4.26.0
+  - distributed=2026.11.0
+  - compliance-checker=6.1.0
+  - cf-units=3.3.1
+  - snakefmt=2.1.0
+  - black=26.12.0
+  - psutil=7.2.2
   - pytest=9.2.0
   - pip
   - pip:

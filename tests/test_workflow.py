@@ -1,13 +1,15 @@
-"""The Snakemake pipeline on config/test.yaml: end to end, rerun, bad config, kill/restart,
-lint, SLURM dry run, report.
+"""The Snakemake pipeline on config/test.yaml: end to end, CF compliance, reruns of
+what changed only, a bad store file, kill safety, concurrent invocations, the
+dask.distributed run stage, lint and formatting, the SLURM profile, bad configs.
 
-Each workflow runs in a temporary working directory with ``--directory`` (the Snakefile,
-rules and hlcreep package stay in the checkout). Runs share the numba cache of the
-checkout, so only the first test pays the compilation.
+Each workflow runs in a temporary working directory with ``--directory`` (the
+Snakefile, rules and hlcreep package stay in the checkout). Runs share the numba
+cache of the checkout, so only the first one pays the compilation.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -18,48 +20,57 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SNAKEFILE = ROOT / "Snakefile"
 TEST_CONFIG = ROOT / "config" / "test.yaml"
 PROFILE = ROOT / "workflow" / "profiles" / "default"
+SNAKEMAKE = [str(Path(sys.executable).with_name("snakemake"))]
 
 
-def _snakemake_exe():
-    exe = Path(sys.executable).with_name("snakemake")
-    if exe.exists():
-        return [str(exe)]
-    found = shutil.which("snakemake")
-    if found:
-        return [found]
-    pytest.skip("snakemake is not installed (pip install '.[workflow]')")
+def _cmd(workdir, *args, configfile=TEST_CONFIG):
+    cmd = [*SNAKEMAKE, "-s", str(SNAKEFILE), "--directory", str(workdir),
+           "--workflow-profile", str(PROFILE)]
+    if configfile is not None:
+        cmd += ["--configfile", str(configfile)]
+    return cmd + list(args)
 
 
 def snakemake(workdir, *args, configfile=TEST_CONFIG, check=True, timeout=600, env=None):
-    cmd = [
-        *_snakemake_exe(),
-        "-s", str(SNAKEFILE),
-        "--directory", str(workdir),
-        "--workflow-profile", str(PROFILE),
-    ]
-    if configfile is not None:
-        cmd += ["--configfile", str(configfile)]
-    cmd += list(args)
     env = dict(os.environ if env is None else env)
     env.setdefault("NUMBA_NUM_THREADS", "1")
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    res = subprocess.run(_cmd(workdir, *args, configfile=configfile), capture_output=True,
+                         text=True, timeout=timeout, env=env)
     if check and res.returncode != 0:
-        raise AssertionError(
-            f"snakemake {' '.join(args)} failed ({res.returncode}):\n"
-            f"{res.stdout[-4000:]}\n{res.stderr[-6000:]}"
-        )
+        raise AssertionError(f"snakemake {' '.join(args)} failed ({res.returncode}):\n"
+                             f"{res.stdout[-4000:]}\n{res.stderr[-6000:]}")
     return res
 
 
-def _scenes():
-    """The scene names the test config renders."""
-    import yaml
+def _job_counts(res):
+    counts = {}
+    for ln in (res.stdout + res.stderr).splitlines():
+        parts = ln.split()
+        if len(parts) == 2 and parts[1].isdigit():
+            counts[parts[0]] = int(parts[1])
+    return counts
 
+
+def _config(tmp_path, mutate, name="config.yaml"):
+    cfg = yaml.safe_load(TEST_CONFIG.read_text())
+    mutate(cfg)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(cfg))
+    return path
+
+
+def _copy_workdir(src, dst):
+    shutil.copytree(src, dst, symlinks=True, dirs_exist_ok=True)
+    return dst
+
+
+def _scenes():
     return sorted(yaml.safe_load(TEST_CONFIG.read_text())["scenes"])
 
 
@@ -73,13 +84,17 @@ def done(tmp_path_factory):
     return wd, res
 
 
+def _load(path):
+    from hlcreep.results import load_results
+
+    return load_results(path)
+
+
 # ------------------------------------------------------------------ end to end
 
 
 @pytest.mark.slow
 def test_cubes_dims_units_provenance(done):
-    import xarray as xr
-
     wd, _ = done
     expect = {
         "creep": ("alpha", "s_d", "dsigma", "t"),
@@ -88,55 +103,66 @@ def test_cubes_dims_units_provenance(done):
         "flow_curve": ("alpha", "gdot"),
     }
     for name, dims in expect.items():
-        path = wd / "results" / "cubes" / f"{name}.nc"
-        assert path.exists(), path
-        with xr.open_dataset(path) as ds:
-            assert set(ds.dims) == set(dims), (name, ds.dims)
-            for d in dims:
-                assert "units" in ds[d].attrs and "long_name" in ds[d].attrs, (name, d)
-                assert np.all(np.diff(ds[d].values) > 0), (name, d)
-            for v in ds.data_vars:
-                if v != "was_run" and ds[v].dtype.kind == "f":
-                    assert "long_name" in ds[v].attrs, (name, v)
-            for key in ("hlcreep_version", "git_commit", "solver_version", "config_hash"):
-                assert key in ds.attrs and str(ds.attrs[key]), (name, key)
-            assert ds.attrs["Conventions"].startswith("CF")
-            assert ds["was_run"].dtype == bool
-            assert int(ds.attrs["n_runs"]) == int(ds["was_run"].sum())
-            enc = ds[next(v for v in ds.data_vars if ds[v].ndim == len(dims))].encoding
-            assert enc.get("zlib") is True
-            if name == "creep":
-                main = [v for v in ("gdot", "gamma", "Gamma", "D") if v in ds]
-                assert len(main) == 4
-                assert ds["gdot"].attrs["units"] == "1/tau"
-                # users select exact points; a neighbour within tolerance is refused
-                run = ds.gdot.sel(alpha=0.3, s_d=0.30, dsigma=0.20, method="nearest",
-                                  tolerance=1e-9)
-                assert np.isfinite(run).any()
-                with pytest.raises(KeyError):
-                    ds.gdot.sel(alpha=0.33, method="nearest", tolerance=1e-9)
-                assert set(np.unique(ds["stop_reason"].values)) <= {
-                    "t_end", "steady", "arrested", ""}
-    # lazily with dask
-    with xr.open_dataset(wd / "results" / "cubes" / "creep.nc", chunks={}) as ds:
-        assert ds["gdot"].chunks is not None
+        ds = _load(wd / "results" / "cubes" / f"{name}.nc")
+        assert set(ds.dims) == set(dims), (name, ds.dims)
+        for d in dims:
+            assert "units" in ds[d].attrs and "long_name" in ds[d].attrs, (name, d)
+            assert np.all(np.diff(ds[d].values) > 0), (name, d)
+        for v in ds.data_vars:
+            assert "long_name" in ds[v].attrs, (name, v)
+        for key in ("hlcreep_version", "git_commit", "config_hash", "version_cube", "history"):
+            assert key in ds.attrs and str(ds.attrs[key]), (name, key)
+        assert ds.attrs["Conventions"] == "CF-1.8"
+        assert ds["was_run"].dtype == bool
+        assert int(ds.attrs["n_runs"]) == int(ds["was_run"].sum())
+    creep = _load(wd / "results" / "cubes" / "creep.nc")
+    assert {"gdot", "gamma", "Gamma", "dlngdot_dlnt", "gdot_companion"} <= set(creep.data_vars)
+    assert creep["gdot"].dtype == np.float32  # the store's precision
+    assert creep["gdot"].attrs["units"] == "1" and creep["gdot"].attrs["units_scale"] == "1/tau"
+    # the invariants stay checkable: mass and mean stress over each run
+    run = creep.sel(alpha=0.3, s_d=0.30, dsigma=0.20, method="nearest", tolerance=1e-9)
+    assert abs(float(run["mass_max"]) - 1) < 1e-9 and abs(float(run["mass_min"]) - 1) < 1e-9
+    assert float(run["sigma_max"]) - float(run["sigma_min"]) < 1e-9
+    assert np.isfinite(run.gdot).any()
+    import xarray as xr
+
+    with pytest.raises(KeyError):
+        creep.gdot.sel(alpha=0.33, method="nearest", tolerance=1e-9)
+    assert set(np.unique(creep["stop_reason"].values)) <= {"t_end", "steady", "arrested", ""}
+    with xr.open_dataset(wd / "results" / "cubes" / "creep.nc", chunks={}) as lazy:
+        assert lazy["gdot"].chunks is not None
 
 
 @pytest.mark.slow
-def test_analysis_products(done):
-    import xarray as xr
-
+def test_analysis_products_keep_attributes_and_integer_flags(done):
     wd, _ = done
-    with xr.open_dataset(wd / "results" / "analysis" / "creep_features.nc") as f:
-        assert {"tau_f", "tau_m", "mu", "outcome", "was_run"} <= set(f.data_vars)
-        assert set(f["tau_f"].dims) == {"alpha", "s_d", "dsigma"}
-    with xr.open_dataset(wd / "results" / "analysis" / "fits.nc") as f:
-        for v in ("beta", "beta_s", "sigma_y_s", "sigma_o_s", "sigma_y"):
-            assert v in f, v
-        assert set(f["beta"].dims) == {"alpha", "s_d"}
-        assert np.isfinite(f["beta"].values).any()
-    with xr.open_dataset(wd / "results" / "analysis" / "startup_features.nc") as f:
-        assert "sigma_o" in f
+    feat = _load(wd / "results" / "analysis" / "creep_features.nc")
+    assert {"tau_f", "tau_m", "mu", "outcome", "was_run"} <= set(feat.data_vars)
+    assert set(feat["tau_f"].dims) == {"alpha", "s_d", "dsigma"}
+    fits = _load(wd / "results" / "analysis" / "fits.nc")
+    for v in ("beta", "beta_s", "sigma_y_s", "sigma_o_s", "sigma_y"):
+        assert v in fits, v
+    assert set(fits["beta"].dims) == {"alpha", "s_d"}
+    assert np.isfinite(fits["beta"].values).any()
+    for ds in (feat, fits, _load(wd / "results" / "analysis" / "startup_features.nc")):
+        for name, var in ds.data_vars.items():
+            assert "long_name" in var.attrs, name
+            if "flag_meanings" in var.attrs:
+                assert var.dtype == np.int32, name
+                assert var.attrs["flag_values"].dtype == np.int32, name
+                assert "no_data" in var.attrs["flag_meanings"].split(), name
+                assert len(var.attrs["flag_meanings"].split()) == len(var.attrs["flag_values"])
+            elif var.dtype.kind == "f" and name != "was_run":
+                assert "units" in var.attrs, name
+    from hlcreep.analysis import decode_flag
+
+    reasons = set(decode_flag(fits["beta_reason"]).values.ravel())
+    assert reasons <= set(fits["beta_reason"].attrs["flag_meanings"].split())
+    # points of the outer grid that were never run are no_data, not a float NaN
+    unrun = ~feat["was_run"].values
+    if unrun.any():
+        codes = feat["outcome"].values[unrun]
+        assert set(codes) == {feat["outcome"].attrs["flag_meanings"].split().index("no_data")}
 
 
 @pytest.mark.slow
@@ -152,14 +178,13 @@ def test_figures_are_valid(done):
 
 
 @pytest.mark.slow
-def test_every_run_has_log_and_benchmark(done):
+def test_every_batch_has_a_log_and_no_temporary_file_is_left(done):
     wd, _ = done
     runs = sorted((wd / "results" / "runs").rglob("*.nc"))
-    assert runs
+    assert len(runs) == 5  # 2 creep rows, 1 start-up row, 1 first-activation row, flow curves
     for nc in runs:
         rel = str(nc.relative_to(wd / "results" / "runs"))[: -len(".nc")]
         assert (wd / "results" / "logs" / "runs" / f"{rel}.log").exists(), rel
-        assert (wd / "results" / "benchmarks" / "runs" / f"{rel}.tsv").exists(), rel
     assert not list((wd / "results").rglob(".*tmp*")), "temporary files left behind"
 
 
@@ -171,38 +196,249 @@ def test_second_invocation_does_nothing(done):
 
 
 @pytest.mark.slow
-def test_report_has_captions(done):
+def test_report_has_captions_from_the_scene_table(done):
+    from hlcreep.workflow.scenes import SCENES
+
     wd, _ = done
     snakemake(wd, "--report", str(wd / "report.zip"))
     import zipfile
 
     with zipfile.ZipFile(wd / "report.zip") as z:
-        text = "".join(
-            z.read(n).decode("utf8", "replace") for n in z.namelist()
-            if n.endswith((".html", ".js"))
-        )
+        text = "".join(z.read(n).decode("utf8", "replace") for n in z.namelist()
+                       if n.endswith((".html", ".js")))
     assert "fig1a" in text and "creep curves" in text.lower()
+    assert "first activations" in SCENES["fig2b"].caption and "first activations" in text
 
 
 @pytest.mark.slow
 def test_solver_version_change_reruns_runs(done):
-    """The run rules' params carry the solver version (hash of the numerical core):
-    a new version reruns every run, and nothing else changes without it."""
+    """The run rules' params carry the run stage's code version: a new one reruns every
+    run job (and what follows), nothing else changes without it."""
     wd, _ = done
     env = dict(os.environ, HLCREEP_SOLVER_VERSION="a-new-solver")
-    res = snakemake(wd, "-n", "--quiet", "rules", env=env)
-    out = res.stdout + res.stderr
-    assert "run_creep" in out and "run_startup" in out, out
+    counts = _job_counts(snakemake(wd, "-n", "--quiet", "rules", env=env))
+    assert counts["run_creep"] == 2 and counts["run_startup"] == 1, counts
+
+
+@pytest.mark.slow
+def test_every_netcdf_passes_the_cf_checker(done):
+    """IOOS compliance-checker, cf:1.8: no high-priority failure in any file the test
+    config writes. The one medium-priority note allowed is CF 2.3's recommendation
+    that names differ in more than case (gamma is the strain, Gamma the plastic
+    activity: the paper's and the package's names)."""
+    from compliance_checker.runner import CheckSuite, ComplianceChecker
+
+    wd, _ = done
+    suite = CheckSuite()
+    suite.load_all_available_checkers()
+    files = sorted((wd / "results").rglob("*.nc"))
+    assert len(files) >= 12
+    allowed_medium = {"Variables are not case sensitive. Duplicate variables named: gamma"}
+    for f in files:
+        out = wd / "cc.json"
+        ComplianceChecker.run_checker(str(f), ["cf:1.8"], 0, "normal", output_filename=str(out),
+                                      output_format="json")
+        rep = json.loads(out.read_text())["cf:1.8"]
+        high = [m for r in rep["high_priorities"] for m in r["msgs"]]
+        medium = {m for r in rep["medium_priorities"] for m in r["msgs"]}
+        assert not high, (f, high)
+        assert medium <= allowed_medium, (f, medium)
+
+
+# ------------------------------------------------------------------ reruns of what changed
+
+
+@pytest.mark.slow
+def test_a_new_point_solves_only_that_point(done, tmp_path):
+    wd = _copy_workdir(done[0], tmp_path / "wd")
+    cfg = _config(tmp_path, lambda c: c["scenes"]["fig2a"]["sweeps"][0].update(
+        dsigma={"start": 0.12, "stop": 0.32, "step": 0.04}))
+    res = snakemake(wd, "-j2", configfile=cfg)
+    counts = _job_counts(res)
+    assert counts.get("run_creep") == 2 and "run_startup" not in counts, counts
+    assert "cube_startup" not in counts and "figure_figS2b" not in counts, counts
+    for row in ("s_d0.2600", "s_d0.3000"):
+        log = (wd / "results" / "logs" / "runs" / "creep" / "alpha0.3000" / f"{row}.log").read_text()
+        assert "reusing 5 stored point(s), solving 1" in log, log
+    cube = _load(wd / "results" / "cubes" / "creep.nc")
+    assert 0.32 in np.round(cube["dsigma"].values, 9)
+    # the reused points are the stored ones, unchanged
+    old = _load(done[0] / "results" / "cubes" / "creep.nc")
+    pt = dict(alpha=0.3, s_d=0.26, dsigma=0.2)
+    np.testing.assert_array_equal(
+        cube.gdot.sel(pt, method="nearest", tolerance=1e-9).dropna("t").values,
+        old.gdot.sel(pt, method="nearest", tolerance=1e-9).dropna("t").values)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damage", ["truncated", "foreign"])
+def test_a_bad_run_file_is_removed_and_its_batch_rerun(done, tmp_path, damage):
+    wd = _copy_workdir(done[0], tmp_path / "wd")
+    runs = wd / "results" / "runs" / "creep" / "alpha0.3000"
+    bad = runs / "s_d0.2600.nc"
+    if damage == "truncated":
+        data = bad.read_bytes()
+        bad.write_bytes(data[: len(data) // 2])
+    else:  # a valid file of another batch: its provenance does not match the job
+        shutil.copy(runs / "s_d0.3000.nc", bad)
+    res = snakemake(wd, "-j2", "results/cubes/creep.nc")
+    log = (wd / "results" / "logs" / "cubes" / "creep.log").read_text()
+    assert "bad run file results/runs/creep/alpha0.3000/s_d0.2600.nc" in log, log
+    assert "removed, its batch is solved again" in log
+    assert "run_creep" not in _job_counts(res)
+    from hlcreep.results import load_results
+
+    fixed = load_results(bad)
+    assert fixed.attrs["batch"] == "alpha0.3000/s_d0.2600"
+    cube = _load(wd / "results" / "cubes" / "creep.nc")
+    assert int(cube["was_run"].sum()) == 10
+    assert "Nothing to be done" in snakemake(wd, "-n", "results/cubes/creep.nc").stdout
+
+
+@pytest.mark.slow
+def test_float32_store_changes_features_far_below_their_error_estimate(done, tmp_path):
+    cfg = _config(tmp_path, lambda c: c["runs"].update(dtype="float64"))
+    wd = tmp_path / "wd"
+    snakemake(wd, "-j2", "results/analysis/creep_features.nc", configfile=cfg)
+    f64 = _load(wd / "results" / "analysis" / "creep_features.nc")
+    f32 = _load(done[0] / "results" / "analysis" / "creep_features.nc")
+    assert _load(wd / "results" / "cubes" / "creep.nc")["gdot"].dtype == np.float64
+    for name in ("tau_f", "tau_m"):
+        a, b = f32[name].values, f64[name].values
+        err = f64[f"{name}_err_est"].values
+        ok = np.isfinite(b) & np.isfinite(err)
+        assert ok.sum() >= 4, name
+        np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b))
+        # measured: |float32 - float64| <= 4e-7 tau_f, the estimate >= 2e-4 tau_f
+        assert np.all(np.abs(a[ok] - b[ok]) <= 1e-2 * err[ok]), name
+    for name in ("outcome", "tau_f_flag", "mu_reason"):
+        np.testing.assert_array_equal(f32[name].values, f64[name].values)
+
+
+# ------------------------------------------------------------------ kill safety, locks
+
+
+def _processes_in(wd):
+    import psutil
+
+    out = []
+    for p in psutil.process_iter(["pid", "cwd", "cmdline"]):
+        try:
+            if p.info["cwd"] and Path(p.info["cwd"]).resolve() == Path(wd).resolve():
+                out.append(p.info)
+        except (psutil.Error, OSError):
+            pass
+    return out
+
+
+def _wait_for(path, timeout=120):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if Path(path).exists():
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.slow
+def test_kill_leaves_no_orphan_and_nothing_written_after_it(tmp_path):
+    """SIGKILL to Snakemake while its cube job runs (held at the cube's lock by this
+    test): no process of the workflow survives and the cube is never written by one;
+    the restart builds everything, with no half-written file."""
+    from hlcreep.workflow.locks import output_lock
+
+    wd = tmp_path / "wd"
+    cube = wd / "results" / "cubes" / "creep.nc"
+    with output_lock(cube):
+        proc = subprocess.Popen(_cmd(wd, "-j2", "results/cubes/creep.nc"),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                start_new_session=True)
+        try:
+            assert _wait_for(wd / "results" / "logs" / "cubes" / "creep.log"), "cube never started"
+            time.sleep(0.5)
+            assert proc.poll() is None
+        finally:
+            os.kill(proc.pid, signal.SIGKILL)  # Snakemake only, not its process group
+            proc.wait()
+        time.sleep(1.0)
+        assert not _processes_in(wd), _processes_in(wd)
+    time.sleep(1.0)
+    assert not cube.exists(), "a job wrote the cube after Snakemake was killed"
+    snakemake(wd, "--unlock", "results/cubes/creep.nc")
+    snakemake(wd, "-j2", "results/cubes/creep.nc")
+    for nc in sorted((wd / "results").rglob("*.nc")):
+        _load(nc)
+    assert not list((wd / "results").rglob(".*tmp*"))
+    assert "Nothing to be done" in snakemake(wd, "-n", "results/cubes/creep.nc").stdout
+
+
+@pytest.mark.slow
+def test_concurrent_invocations_cannot_interleave_writes_to_one_output(done, tmp_path):
+    """Invocation A builds the creep cube while B builds a disjoint target and C the
+    creep cube again without Snakemake's lock (which does not keep C out once B has
+    finished: B removes the whole lock directory; measured by
+    benchmarks/pipeline_scale.py --locks). Our output lock holds A and C until the
+    test releases it, and they then write the cube one after the other."""
+    from hlcreep.workflow.locks import output_lock
+
+    wd = _copy_workdir(done[0], tmp_path / "wd")
+    for f in (wd / "results" / "cubes").glob("*.nc"):
+        f.unlink()
+    cube = wd / "results" / "cubes" / "creep.nc"
+    log = wd / "results" / "logs" / "cubes" / "creep.log"
+    log.unlink()
+    with output_lock(cube):
+        a = subprocess.Popen(_cmd(wd, "-j1", "results/cubes/creep.nc"), stdout=subprocess.PIPE,
+                             stderr=subprocess.STDOUT, text=True)
+        assert _wait_for(log), "A's cube job never started"
+        snakemake(wd, "-j1", "results/cubes/startup.nc")  # B, disjoint
+        c = subprocess.Popen(_cmd(wd, "-j1", "--nolock", "results/cubes/creep.nc"),
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        time.sleep(3.0)
+        assert a.poll() is None and not cube.exists(), "a writer passed the lock"
+    out_a, _ = a.communicate(timeout=300)
+    out_c, _ = c.communicate(timeout=300)
+    assert a.returncode == 0, out_a[-3000:]
+    assert c.returncode == 0, out_c[-3000:]
+    ds = _load(cube)
+    assert int(ds.attrs["n_runs"]) == 10
+    assert not list((wd / "results").rglob(".*tmp*"))
+
+
+# ------------------------------------------------------------------ dask.distributed
+
+
+@pytest.mark.slow
+def test_dask_run_stage_gives_the_same_store(done, tmp_path):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        cfg = _config(tmp_path, lambda c: c["runs"].update(dask_scheduler=cluster.scheduler_address))
+        wd = tmp_path / "wd"
+        snakemake(wd, "-j4", "results/cubes/creep.nc", "results/cubes/startup.nc", configfile=cfg)
+        logs = list((wd / "results" / "logs" / "runs" / "creep").rglob("*.log"))
+        assert logs and all("executor dask tcp://" in p.read_text() for p in logs)
+    for name in ("creep", "startup"):
+        a, b = _load(wd / "results" / "cubes" / f"{name}.nc"), _load(done[0] / "results" / "cubes" / f"{name}.nc")
+        main = "gdot" if name == "creep" else "sigma"
+        np.testing.assert_array_equal(a[main].values, b[main].values)
+        np.testing.assert_array_equal(a["n_steps"].values, b["n_steps"].values)
 
 
 # ------------------------------------------------------------------ bad config
 
 BAD = {
     "negative s_d": ("s_d: [0.30]", "s_d: [-0.30]", "s_d"),
+    "negative s_d in a range": ("s_d: [0.30]", "s_d: {start: -0.1, stop: 0.3, step: 0.1}", "s_d"),
     "alpha at 1/2": ("alpha: [0.3]\n        s_d: [0.30]\n        dsigma: {start",
                      "alpha: [0.5]\n        s_d: [0.30]\n        dsigma: {start", "alpha"),
-    "string number": ("rtol: 1.0e-5", "rtol: 1e-5", "rtol"),
     "unknown key": ("  min_points: 4", "  min_points: 4\n  bogus_option: 1", "bogus_option"),
+    "empty list": ("s_d: [0.30]", "s_d: []", "s_d"),
+    "paper scheme without one": ("  first_activation:\n    t_end: 1e3",
+                                 "  first_activation:\n    scheme: paper\n    t_end: 1e3",
+                                 "defaults.first_activation.scheme"),
+    "too fine for the names": ("s_d: [0.30]", "s_d: [0.30001]", "finer than the file-name"),
 }
 
 
@@ -220,37 +456,11 @@ def test_bad_config_fails_before_any_job(case, tmp_path):
     assert not (tmp_path / "results").exists(), "a job ran despite the bad config"
 
 
-# ------------------------------------------------------------------ kill and restart
-
-
-@pytest.mark.slow
-def test_kill_and_restart_leaves_no_truncated_netcdf(tmp_path, done):
-    import xarray as xr
-
-    cmd = [*_snakemake_exe(), "-s", str(SNAKEFILE), "--directory", str(tmp_path),
-           "--workflow-profile", str(PROFILE), "--configfile", str(TEST_CONFIG), "-j2",
-           "results/cubes/creep.nc"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            if len(list((tmp_path / "results").rglob("*.nc"))) >= 3:
-                break
-            time.sleep(0.2)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)  # the whole group: snakemake and its jobs
-        proc.wait()
-    # a SIGKILLed Snakemake leaves its lock: the documented restart is unlock + rerun
-    snakemake(tmp_path, "--unlock")
-    snakemake(tmp_path, "-j2", "results/cubes/creep.nc")
-    files = sorted((tmp_path / "results").rglob("*.nc"))
-    assert files
-    for nc in files:
-        with xr.open_dataset(nc) as ds:
-            ds.load()
-    assert not list((tmp_path / "results").rglob(".*tmp*"))
-    assert "Nothing to be done" in snakemake(tmp_path, "-n", "results/cubes/creep.nc").stdout
+def test_exponents_without_a_dot_are_numbers(tmp_path):
+    text = TEST_CONFIG.read_text()
+    assert "rtol: 1e-5" in text and "t_end: 1e3" in text
+    res = snakemake(tmp_path, "-n", "--quiet", "rules")
+    assert _job_counts(res)["run_creep"] == 2
 
 
 # ------------------------------------------------------------------ static checks
@@ -258,17 +468,24 @@ def test_kill_and_restart_leaves_no_truncated_netcdf(tmp_path, done):
 
 def test_lint_only_conda_lints():
     """--lint: the only lint left is 'Specify a conda environment or container for each
-    rule' -- by design: all rules share the project environment (environment-files/)."""
+    rule' on the benchmark shell rules -- by design: all rules share the project
+    environment (environment-files/)."""
     res = snakemake(ROOT, "--lint", configfile=None, check=False)
     out = res.stdout + res.stderr
     lints = {ln.strip() for ln in out.splitlines() if ln.strip().startswith("* ")}
     assert lints <= {"* Specify a conda environment or container for each rule.:"}, lints
 
 
+def test_snakefmt_is_clean():
+    exe = Path(sys.executable).with_name("snakefmt")
+    res = subprocess.run([str(exe), "--check", "Snakefile", "workflow/rules"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
 def test_slurm_profile_dry_run(tmp_path):
-    pytest.importorskip("snakemake_executor_plugin_slurm")
     res = subprocess.run(
-        [*_snakemake_exe(), "-s", str(SNAKEFILE), "--directory", str(tmp_path),
+        [*SNAKEMAKE, "-s", str(SNAKEFILE), "--directory", str(tmp_path),
          "--configfile", str(TEST_CONFIG), "-n",
          "--profile", str(ROOT / "workflow" / "profiles" / "slurm")],
         capture_output=True, text=True, timeout=300,
@@ -286,13 +503,7 @@ def test_paper_config_dry_run_has_every_scene(tmp_path):
 
 
 def test_shared_points_run_once(tmp_path):
-    """fig1a and figS1a share their creep points: one job each."""
-    res = snakemake(tmp_path, "-n", "--quiet", "rules")
-    counts = {}
-    for ln in (res.stdout + res.stderr).splitlines():
-        parts = ln.split()
-        if len(parts) == 2 and parts[1].isdigit():
-            counts[parts[0]] = int(parts[1])
-    # union of fig1a (3 points) within fig2a/fig2d (2 x 5), figS1a = fig1a
-    assert counts["run_creep"] == 10, counts
-    assert counts["run_startup"] == 4
+    """fig1a and figS1a share their creep points with fig2a: one batch per row."""
+    counts = _job_counts(snakemake(tmp_path, "-n", "--quiet", "rules"))
+    assert counts["run_creep"] == 2, counts  # rows s_d = 0.26, 0.30 of 5 points each
+    assert counts["run_startup"] == 1

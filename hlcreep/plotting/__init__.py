@@ -12,29 +12,21 @@ Figure; :func:`save_figure` writes the pdf (reproducible: no CreationDate) and p
 
 from ._common import save_figure
 
-SCENE_FUNCTIONS = {
-    "fig1a": "creep_curves",
-    "fig1b": "creep_curves",
-    "fig2b": "creep_curves",
-    "figS1b": "creep_curves",
-    "fig2a": "fluidisation",
-    "fig2c": "fluidisation",
-    "fig2d": "fluidisation",
-    "figX_static_yield": "fluidisation",
-    "figS1a": "flow",
-    "figS2a": "startup",
-    "figS2b": "startup",
-    "figS2c": "startup",
-    "figS2d": "startup",
-}
+
+def __getattr__(name):
+    # the registry is derived from the scene table (hlcreep.workflow.scenes)
+    if name == "SCENE_FUNCTIONS":
+        from ..workflow.scenes import SCENES
+
+        return {s.name: s.plot.split(":")[0].rsplit(".", 1)[1] for s in SCENES.values()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def plot_scene(name, /, **kwargs):
-    """Dispatch to ``hlcreep.plotting.<module>.plot_<name>(**kwargs)``."""
-    from importlib import import_module
+    """Draw scene ``name`` of the scene table (:data:`hlcreep.workflow.scenes.SCENES`)."""
+    from ..workflow.scenes import SCENES
 
-    mod = import_module(f"{__name__}.{SCENE_FUNCTIONS[name]}")
-    return getattr(mod, f"plot_{name}")(**kwargs)
+    return SCENES[name].plot_function()(**kwargs)
 
 
 __all__ = ["SCENE_FUNCTIONS", "plot_scene", "save_figure"]

@@ -1,53 +1,25 @@
-# Observables per run and fits per (alpha, s_d).
+# Observables per run and fits per (alpha, s_d): one rule per entry of
+# hlcreep.workflow.analyses.ANALYSES.
 
 
-rule creep_features:
-    input:
-        "results/cubes/creep.nc",
-    output:
-        "results/analysis/creep_features.nc",
-    log:
-        "results/logs/analysis/creep_features.log",
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=30,
-    params:
-        provenance=provenance(),
-    script:
-        "../scripts/analyse.py"
+for _name in ANALYSES:
 
-
-rule startup_features:
-    input:
-        "results/cubes/startup.nc",
-    output:
-        "results/analysis/startup_features.nc",
-    log:
-        "results/logs/analysis/startup_features.log",
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=30,
-    params:
-        provenance=provenance(),
-    script:
-        "../scripts/analyse.py"
-
-
-rule fits:
-    input:
-        unpack(fits_inputs),
-    output:
-        "results/analysis/fits.nc",
-    log:
-        "results/logs/analysis/fits.log",
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=30,
-    params:
-        provenance=provenance(),
-        min_points=config.get("analysis", {}).get("min_points", 4),
-    script:
-        "../scripts/analyse.py"
+    rule:
+        name:
+            _name
+        input:
+            **PLAN.analysis_inputs(_name),
+        output:
+            f"results/analysis/{_name}.nc",
+        log:
+            f"results/logs/analysis/{_name}.log",
+        threads: 1
+        resources:
+            mem_mb=4000,
+            runtime=30,
+        params:
+            name=_name,
+            version=VERSIONS["analysis"],
+            options=CONFIG.get("analysis", {}),
+        run:
+            JOBS.analysis(params.name, input, output[0], log[0])

@@ -1,22 +1,25 @@
-# Combine the per-run files into one cube per protocol.
+# One cube per protocol from its batch files (checked first: a bad file is removed
+# and its batch solved again).
 
 
-rule cube:
-    input:
-        lambda wc: run_files(wc.protocol),
-    output:
-        "results/cubes/{protocol}.nc",
-    log:
-        "results/logs/cubes/{protocol}.log",
-    wildcard_constraints:
-        protocol="|".join(CUBE_DIMS),
-    threads: 1
-    resources:
-        mem_mb=4000,
-        runtime=30,
-    params:
-        param_dims=lambda wc: CUBE_DIMS[wc.protocol][0],
-        sample_dim=lambda wc: CUBE_DIMS[wc.protocol][1],
-        provenance=provenance(),
-    script:
-        "../scripts/make_cube.py"
+for _protocol in PROTOCOLS:
+
+    rule:
+        name:
+            f"cube_{_protocol}"
+        input:
+            PLAN.batch_files(_protocol),
+        output:
+            f"results/cubes/{_protocol}.nc",
+        log:
+            f"results/logs/cubes/{_protocol}.log",
+        threads: 1
+        resources:
+            mem_mb=4000,
+            runtime=30,
+        params:
+            protocol=_protocol,
+            version=VERSIONS["cube"],
+            run_version=VERSIONS[f"run:{_protocol}"],
+        run:
+            JOBS.cube(params.protocol, input, output[0], log[0])

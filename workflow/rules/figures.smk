@@ -1,16 +1,18 @@
-# One rule per scene: results/figures/<scene>.pdf and .png, captioned in the report.
+# One rule per scene of the config: results/figures/<scene>.pdf and .png, captioned
+# in the report from the scene table (hlcreep.workflow.scenes).
 
-for _scene in SCENES:
+
+for _scene in PLAN.scenes:
 
     rule:
         name:
             f"figure_{_scene}"
         input:
-            **scene_inputs(_scene),
+            **PLAN.scene_inputs(_scene),
         output:
             pdf=report(
                 f"results/figures/{_scene}.pdf",
-                caption=f"../report/{_scene}.rst",
+                caption="../report/scene.rst",
                 category="Figures",
                 labels={"scene": _scene},
             ),
@@ -23,6 +25,8 @@ for _scene in SCENES:
             runtime=10,
         params:
             scene=_scene,
-            spec=SCENES[_scene],
-        script:
-            "../scripts/plot_scene.py"
+            spec=PLAN.scenes[_scene],
+            caption=SCENES[_scene].caption,
+            version=VERSIONS["figure"],
+        run:
+            JOBS.figure(params.scene, input, output.pdf, output.png, log[0])

@@ -3,4 +3,4 @@
 
 rule cubes:
     input:
-        [f"results/cubes/{p}.nc" for p in CUBE_DIMS if POINTS[p]],
+        [PLAN.path(f"cube:{p}") for p in PROTOCOLS if PLAN.points[p]],

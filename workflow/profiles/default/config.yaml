@@ -6,10 +6,11 @@ printshellcmds: true
 show-failed-logs: true
 latency-wait: 5
 max-jobs-per-second: 100
-# run: jobs (the solver runs, hlcreep.pipeline.run_point) execute in threads of the
+# every job is a run: block (hlcreep.workflow.jobs) executed in a thread of the
 # Snakemake process instead of a new interpreter each: the ~3 s of interpreter
-# start, imports and numba-cache load are paid once per workflow, not per job.
+# start, imports and numba-cache load are paid once per workflow, not per job,
+# and no job process can outlive a killed Snakemake.
 force-use-threads: true
-# the ILP scheduler costs seconds per decision on a ~1000-job DAG; jobs here are
+# the ILP scheduler costs seconds per decision on a large DAG; jobs here are
 # independent and uniform, so greedy scheduling loses nothing
 scheduler: greedy

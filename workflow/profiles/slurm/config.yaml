@@ -1,9 +1,10 @@
 # SLURM profile (snakemake-executor-plugin-slurm):
-#   pip install snakemake-executor-plugin-slurm
+#   pip install -c environment-files/requirements.txt -e '.[slurm]'
 #   snakemake --profile workflow/profiles/slurm
-# The small run jobs (milliseconds of solver time each) are grouped so that one
-# SLURM job runs many points in one allocation; cubes, analysis and figures are
-# single jobs. Adjust slurm_partition / slurm_account to the cluster.
+# A run job is one batch (a row of a sweep, <= runs.batch_size points, seconds of
+# solver time); the run jobs are grouped so that one SLURM job runs several
+# batches in one allocation. Cubes, analyses and figures are single jobs with the
+# resources their rules declare. Adjust slurm_partition / slurm_account to the cluster.
 executor: slurm
 jobs: 50
 rerun-incomplete: true
@@ -14,42 +15,13 @@ default-resources:
   mem_mb: 1000
   runtime: 20
   cpus_per_task: 1
-set-resources:
-  run_creep:
-    mem_mb: 500
-    runtime: 10
-  run_startup:
-    mem_mb: 500
-    runtime: 10
-  run_first_activation:
-    mem_mb: 500
-    runtime: 10
-  run_flow_curve:
-    mem_mb: 500
-    runtime: 10
-  cube:
-    mem_mb: 4000
-    runtime: 30
-  creep_features:
-    mem_mb: 4000
-    runtime: 30
-  startup_features:
-    mem_mb: 2000
-    runtime: 30
-  fits:
-    mem_mb: 2000
-    runtime: 30
-# the run rules form group "runs" on the cluster only (locally a group would spawn
-# one interpreter per job); bundle 100 independent points per SLURM job
+# the run rules (run_<protocol>, one per protocol of hlcreep/workflow/protocols.py)
+# form group "runs" on the cluster only (locally a group would spawn one
+# interpreter per job); bundle 20 batches per SLURM job
 groups:
   run_creep: runs
   run_startup: runs
   run_first_activation: runs
   run_flow_curve: runs
 group-components:
-  runs: 100
-set-threads:
-  run_creep: 1
-  run_startup: 1
-  run_first_activation: 1
-  run_flow_curve: 1
+  runs: 20

@@ -1,0 +1,360 @@
+"""The run store: one netCDF file per batch (a row of a sweep), written and checked.
+
+A batch file holds the batch's points along the row's last axis and the
+protocol's sample dimension (``t``, ``gamma`` or ``gdot``), the variables the
+store keeps (:attr:`hlcreep.workflow.protocols.Protocol.store`, float32 unless
+listed as float64: the solver's own error is ~1e-4 relative, float32 rounds at
+6e-8), the minimum and maximum of every other time series (``mass_min``,
+``sigma_max``...: invariants stay checkable), the runs' attributes (constant
+ones as global attributes, the others as variables over the row) and for every
+point its ``point_key``: a hash of its parameters, options, store format and
+code version.
+
+* :func:`run_batch` solves the points whose key is not already in the batch's
+  previous file (a changed sweep reruns only its new points), locally or on a
+  dask.distributed cluster, and writes the file atomically under a lock.
+* :func:`check_batch` validates a file against the plan: readable, the format,
+  protocol and batch expected, every point's key and the stored variables.
+* :func:`checked_batches` is what a cube runs first: a bad file is removed and
+  its batch solved again before the cube reads it.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from hlcreep.cubes import round_sample
+
+from .protocols import PROTOCOLS
+from .sweeps import point_key
+
+STORE_FORMAT = "hlcreep-batch-1"
+
+#: run attributes that describe one run, stored per point even when a batch agrees on them
+PER_POINT = ("stop_reason", "t_stop", "n_steps", "n_rejected", "err_est", "wall_time",
+             "kernel_time", "h_min", "n_cells", "sigma_ext", "sigma_y", "gdot_steady",
+             "sigma_steady", "mesh_refinements", "ell_min", "negativity", "err_est_gdot",
+             "err_est_sigma")
+
+
+# ----------------------------------------------------------------------------- one point
+def compact(protocol, coords, opts, ds, store, key):
+    """The stored record of one solved point."""
+    p = PROTOCOLS[protocol]
+    sd = p.sample_dim
+    if sd not in ds.dims:  # e.g. start-up: the strain gamma becomes the dimension
+        old = ds[sd].dims[0]
+        ds = ds.set_coords(sd).swap_dims({old: sd}).reset_coords(old)
+    sample = np.asarray(ds[sd].values, dtype=np.float64)
+    variables, var_attrs = {}, {}
+    for name in store["variables"]:
+        if name not in ds.variables or ds[name].dims != (sd,):
+            raise KeyError(f"{protocol} run has no variable {name!r} over {sd!r} "
+                           f"(has {sorted(map(str, ds.data_vars))}); fix runs.variables")
+        dtype = np.float64 if (store["dtype"] == "float64" or name in store["float64"]) else np.float32
+        variables[name] = np.asarray(ds[name].values).astype(dtype)
+        var_attrs[name] = {k: v for k, v in ds[name].attrs.items() if k in ("units", "long_name")}
+    summary = {}
+    for name in store.get("summaries", ()):
+        var = ds.get(name)
+        if var is None or var.dims != (sd,) or var.dtype.kind not in "fiu":
+            continue
+        vals = np.asarray(var.values, dtype=np.float64)
+        ok = np.isfinite(vals)
+        summary[f"{name}_min"] = float(vals[ok].min()) if ok.any() else np.nan
+        summary[f"{name}_max"] = float(vals[ok].max()) if ok.any() else np.nan
+        for stat_name, what in (("min", "minimum"), ("max", "maximum")):
+            var_attrs[f"{name}_{stat_name}"] = {
+                "units": var.attrs.get("units", "1"), "summary_of": name, "summary": what,
+                "long_name": f"{what} over the run of {var.attrs.get('long_name', name)}"}
+    attrs = {}
+    for k, v in ds.attrs.items():
+        if k in p.axis_names:
+            continue
+        if isinstance(v, (bool, np.bool_)):
+            v = int(v)
+        if isinstance(v, np.generic):
+            v = v.item()
+        if isinstance(v, (str, int, float)):
+            attrs[k] = v
+    return {"coords": tuple(coords), "key": key, "sample": sample, "variables": variables,
+            "summary": summary, "attrs": attrs, "var_attrs": var_attrs}
+
+
+def solve_record(protocol, coords, opts, store, key):
+    """Solve one point and return its record (the unit of work of every executor)."""
+    p = PROTOCOLS[protocol]
+    point = dict(zip(p.axis_names, coords))
+    try:
+        ds = p.solve(point, dict(opts))
+        return compact(protocol, coords, opts, ds, store, key)
+    except Exception as exc:
+        raise RuntimeError(f"{protocol} point {point} (options {opts}) failed: "
+                           f"{type(exc).__name__}: {exc}") from exc
+
+
+# ----------------------------------------------------------------------------- batch files
+def _split(values_per_point, always):
+    """Constant values -> global, varying (or ``always``) -> per point."""
+    keys = []
+    for d in values_per_point:
+        keys += [k for k in d if k not in keys]
+    glob, per = {}, {}
+    for k in keys:
+        vals = [d.get(k) for d in values_per_point]
+        first = vals[0]
+        same = all(_same(v, first) for v in vals)
+        if same and k not in always and first is not None:
+            glob[k] = first
+        else:
+            per[k] = vals
+    return glob, per
+
+
+def _same(a, b):
+    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
+        return True
+    return type(a) is type(b) and a == b
+
+
+def _per_point_array(vals):
+    present = [v for v in vals if v is not None]
+    if present and all(isinstance(v, str) for v in present):
+        return np.array(["" if v is None else v for v in vals], dtype=object)
+    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present) \
+            and len(present) == len(vals) and all(abs(v) < 2**31 for v in present):
+        return np.array(vals, dtype=np.int32)  # CF 1.8 has no 64-bit integers
+    out = np.full(len(vals), np.nan)
+    for i, v in enumerate(vals):
+        if v is None:
+            continue
+        try:
+            out[i] = float(v)
+        except (TypeError, ValueError):
+            return np.array(["" if v is None else str(v) for v in vals], dtype=object)
+    return out
+
+
+def assemble(protocol, batch, records, version):
+    """The batch file's Dataset from its points' records (in batch order)."""
+    import xarray as xr
+
+    from hlcreep.results import describe
+
+    p = PROTOCOLS[protocol]
+    last, sd = p.axes[-1].name, p.sample_dim
+    rounded = [round_sample(r["sample"]) for r in records]
+    allr = np.concatenate(rounded)
+    union, first = np.unique(allr, return_index=True)
+    sample = np.concatenate([r["sample"] for r in records])[first]
+    n, m = len(records), union.size
+    data = {}
+    var_attrs = {}
+    for r in records:
+        for k, v in r["var_attrs"].items():
+            var_attrs.setdefault(k, v)
+    for name in records[0]["variables"]:
+        dtype = records[0]["variables"][name].dtype
+        arr = np.full((n, m), np.nan, dtype=dtype)
+        for i, (r, rr) in enumerate(zip(records, rounded)):
+            pos = np.searchsorted(union, rr)
+            arr[i, pos] = r["variables"][name]
+        data[name] = ((last, sd), arr, var_attrs.get(name, {}))
+    # a point reused from an older file carries that file's sample grid: columns no
+    # point of this batch has are dropped
+    keep = np.zeros(m, bool)
+    for _, arr, _ in data.values():
+        keep |= np.isfinite(arr).any(axis=0)
+    if not keep.all():
+        sample = sample[keep]
+        data = {k: (d, arr[:, keep], a) for k, (d, arr, a) in data.items()}
+    summary_keys = []
+    for r in records:
+        summary_keys += [k for k in r["summary"] if k not in summary_keys]
+    for k in summary_keys:
+        vals = np.array([r["summary"].get(k, np.nan) for r in records], dtype=np.float64)
+        data[k] = ((last,), vals, var_attrs.get(k, {}))
+    glob, per = _split([r["attrs"] for r in records], PER_POINT)
+    for k, vals in per.items():
+        name = k if k not in data else f"run_{k}"
+        units, long_name = describe(k)
+        attrs = {"long_name": long_name or f"run attribute {k}"}
+        if units:
+            attrs["units"] = units
+        data[name] = ((last,), _per_point_array(vals), attrs)
+    data["point_key"] = ((last,), np.array([r["key"] for r in records], dtype=object),
+                         {"long_name": "hash of the point's parameters, options, store format "
+                                       "and code version"})
+    coords = {last: np.array([r["coords"][-1] for r in records], dtype=np.float64),
+              sd: sample}
+    for i, a in enumerate(p.axes[:-1]):
+        coords[a.name] = ((), np.float64(records[0]["coords"][i]))
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs.update(glob)
+    ds.attrs.update(protocol=protocol, batch=batch, store_format=STORE_FORMAT,
+                    run_version=version, n_points=int(n))
+    return ds
+
+
+_KEPT_ATTRS = ("units", "units_scale", "long_name", "summary_of", "summary")
+
+
+def records_from_file(ds, protocol, wanted):
+    """Records of the points of a batch file whose key is in ``wanted`` (key -> coords)."""
+    p = PROTOCOLS[protocol]
+    last, sd = p.axes[-1].name, p.sample_dim
+    keys = [str(k) for k in ds["point_key"].values]
+    out = {}
+    stored = [v for v in ds.data_vars if ds[v].dims == (last, sd)]
+    scalars = [v for v in ds.data_vars if ds[v].dims == (last,) and v != "point_key"]
+    summaries = {v for v in scalars if "summary_of" in ds[v].attrs}
+    glob = {k: v.item() if isinstance(v, np.generic) else v for k, v in ds.attrs.items()
+            if k not in ("protocol", "batch", "store_format", "run_version", "n_points",
+                         "history", "Conventions", "title", "source", "references")}
+    sample = np.asarray(ds[sd].values, dtype=np.float64)
+    for i, k in enumerate(keys):
+        if k not in wanted:
+            continue
+        attrs, summary = dict(glob), {}
+        for v in scalars:
+            val = ds[v].values[i]
+            val = val.item() if isinstance(val, np.generic) else val
+            if v in summaries:
+                summary[v] = float(val)
+            else:
+                if isinstance(val, float) and np.isnan(val):
+                    continue
+                attrs[v[4:] if v.startswith("run_") else v] = val
+        out[k] = {
+            "coords": wanted[k], "key": k, "sample": sample,
+            "variables": {v: np.asarray(ds[v].values[i]) for v in stored},
+            "summary": summary, "attrs": attrs,
+            "var_attrs": {v: {a: ds[v].attrs[a] for a in _KEPT_ATTRS if a in ds[v].attrs}
+                          for v in stored + list(summary)},
+        }
+    return out
+
+
+def expected_keys(plan, batch, version):
+    store = plan.store_spec(batch.protocol)
+    return [point_key(batch.protocol, c, o, store, version) for c, o in batch.points]
+
+
+def check_batch(path, plan, batch, version):
+    """None if the file at ``path`` is the batch as the plan asks for it, else why not."""
+    from hlcreep.results import load_results
+
+    p = PROTOCOLS[batch.protocol]
+    last, sd = p.axes[-1].name, p.sample_dim
+    try:
+        ds = load_results(path)
+    except FileNotFoundError:
+        return "missing"
+    except Exception as exc:  # noqa: BLE001 - any failure to read is a bad file
+        return f"unreadable ({type(exc).__name__}: {exc})"
+    a = ds.attrs
+    if a.get("store_format") != STORE_FORMAT:
+        return f"store format {a.get('store_format')!r}, expected {STORE_FORMAT!r}"
+    if a.get("protocol") != batch.protocol or a.get("batch") != batch.name:
+        return f"holds {a.get('protocol')}/{a.get('batch')}, expected {batch.protocol}/{batch.name}"
+    if "point_key" not in ds:
+        return "no point_key"
+    keys = [str(k) for k in ds["point_key"].values]
+    want = expected_keys(plan, batch, version)
+    if keys != want:
+        n_bad = len(set(want) ^ set(keys))
+        return f"{n_bad} point key(s) differ from the plan (other parameters, options or code version)"
+    coords = np.array([c[-1] for c, _ in batch.points])
+    if ds.sizes.get(last) != coords.size or not np.allclose(ds[last].values, coords, rtol=0, atol=1e-12):
+        return f"{last} coordinate differs from the plan"
+    for v in plan.store_spec(batch.protocol)["variables"]:
+        if v not in ds or ds[v].dims != (last, sd):
+            return f"no variable {v!r} over ({last}, {sd})"
+    s = np.asarray(ds[sd].values, dtype=float)
+    if s.size == 0 or not np.all(np.isfinite(s)) or np.any(np.diff(s) <= 0):
+        return f"sample coordinate {sd!r} is not finite and increasing"
+    return None
+
+
+def _log(fh, t0, msg):
+    if fh is not None:
+        fh.write(f"[{time.perf_counter() - t0:8.3f} s] {msg}\n")
+        fh.flush()
+
+
+def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler=None):
+    """Solve batch ``name`` of ``protocol`` and write it to ``output`` (atomically, locked).
+
+    Points already in the previous file under the same key are reused; the rest
+    are solved here, or on the dask.distributed scheduler at ``scheduler``.
+    Returns (solved, reused) counts.
+    """
+    from hlcreep.results import load_results, write_netcdf
+
+    from .executors import solve_points
+    from .locks import output_lock
+
+    t0 = time.perf_counter()
+    batch = plan.batch(protocol, name)
+    store = plan.store_spec(protocol)
+    keys = expected_keys(plan, batch, version)
+    fh = open(log_path, "w", buffering=1) if log_path else None
+    try:
+        _log(fh, t0, f"{protocol} batch {name}: {len(keys)} points, store {store}, "
+                     f"version {version}, executor {'dask ' + scheduler if scheduler else 'local'}")
+        with output_lock(output):
+            reused = {}
+            if Path(output).exists():
+                try:
+                    old = load_results(output)
+                    if old.attrs.get("store_format") == STORE_FORMAT and "point_key" in old:
+                        wanted = {k: c for k, (c, _) in zip(keys, batch.points)}
+                        reused = records_from_file(old, protocol, wanted)
+                except Exception as exc:  # noqa: BLE001 - an unreadable old file is recomputed
+                    _log(fh, t0, f"previous file unreadable, not reused: {exc}")
+            todo = [(c, o, k) for (c, o), k in zip(batch.points, keys) if k not in reused]
+            _log(fh, t0, f"reusing {len(reused)} stored point(s), solving {len(todo)}")
+            solved = solve_points(protocol, todo, store, scheduler=scheduler)
+            for r in solved:
+                a = r["attrs"]
+                _log(fh, t0, f"solved {r['coords']}: stop_reason={a.get('stop_reason', '-')} "
+                             f"n_steps={a.get('n_steps', '-')} wall_time={a.get('wall_time', '-')}")
+            by_key = {**reused, **{r["key"]: r for r in solved}}
+            records = [by_key[k] for k in keys]
+            ds = assemble(protocol, name, records, version)
+            write_netcdf(ds, output, overwrite=True, title=f"hlcreep {protocol} runs, batch {name}",
+                         history=f"{protocol} batch {name}: {len(solved)} solved, "
+                                 f"{len(reused)} reused")
+        _log(fh, t0, f"wrote {output}")
+        return len(solved), len(reused)
+    except BaseException:
+        _log(fh, t0, "FAILED\n" + traceback.format_exc())
+        raise
+    finally:
+        if fh is not None:
+            fh.close()
+
+
+def checked_batches(plan, protocol, paths, version, log=None):
+    """Validate every batch file of a cube; remove a bad one and solve its batch
+    again (the same job, run here).  Returns the paths, all valid."""
+    import os
+
+    for path in paths:
+        batch = plan.batch_of_path(path)
+        reason = check_batch(path, plan, batch, version)
+        if reason is None:
+            continue
+        if log is not None:
+            log.write(f"bad run file {path}: {reason}; removed, its batch is solved again\n")
+        if reason != "missing":
+            os.unlink(path)
+        run_batch(plan, protocol, batch.name, path, version=version)
+        reason = check_batch(path, plan, batch, version)
+        if reason is not None:
+            raise RuntimeError(f"{path}: still bad after a rerun: {reason}")
+    return list(paths)

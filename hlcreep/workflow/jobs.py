@@ -1,0 +1,114 @@
+"""The pipeline's jobs, as the rules call them.
+
+Every job runs inside the Snakemake process (``run:`` blocks in threads): no
+interpreter start, import or numba-cache load per job, and no child process
+that could outlive a killed Snakemake and write after it is gone.  Each job
+holds the lock of its output (:mod:`hlcreep.workflow.locks`) from before it
+reads its inputs until its output is published, and writes atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import subprocess
+import time
+from functools import lru_cache
+from pathlib import Path
+
+from .protocols import PROTOCOLS
+
+
+@lru_cache(maxsize=None)
+def git_commit(root):
+    try:
+        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        return out.stdout.strip() if out.returncode == 0 else "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def provenance(root, config, versions, stage):
+    """Global attributes that say where a product comes from (not rerun triggers)."""
+    blob = json.dumps(config, sort_keys=True, default=str).encode()
+    out = {"git_commit": git_commit(str(root)),
+           "config_hash": hashlib.sha256(blob).hexdigest()[:16]}
+    out.update({f"version_{k.replace(':', '_')}": v for k, v in versions.items()
+                if k == stage or k.startswith(stage + ":")})
+    return out
+
+
+class Jobs:
+    """The jobs of one workflow: its root, validated config, plan and code versions."""
+
+    def __init__(self, root, config, plan, versions):
+        self.root, self.config, self.plan, self.versions = Path(root), config, plan, versions
+        self.scheduler = config.get("runs", {}).get("dask_scheduler")
+
+    def provenance(self, stage):
+        return provenance(self.root, self.config, self.versions, stage)
+
+    def run(self, protocol, batch, output, log):
+        """Rule ``run_<protocol>``: one batch of points -> its store file."""
+        from .batches import run_batch
+
+        run_batch(self.plan, protocol, batch, output, log,
+                  version=self.versions[f"run:{protocol}"], scheduler=self.scheduler)
+
+    def cube(self, protocol, inputs, output, log):
+        """Rule ``cube_<protocol>``: the checked batch files -> the protocol's cube."""
+        from hlcreep.cubes import combine_batches, cube_chunks
+        from hlcreep.results import write_netcdf
+
+        from .batches import checked_batches
+        from .locks import output_lock
+
+        t0 = time.perf_counter()
+        p = PROTOCOLS[protocol]
+        with open(log, "w", buffering=1) as fh, output_lock(output):
+            paths = checked_batches(self.plan, protocol, list(inputs),
+                                    self.versions[f"run:{protocol}"], log=fh)
+            cube = combine_batches(paths, p.axis_names, p.sample_dim,
+                                   provenance={**self.provenance("cube"), "protocol": protocol},
+                                   title=f"hlcreep {protocol} cube")
+            write_netcdf(cube, output, overwrite=True, chunks=cube_chunks(cube),
+                         history=f"{protocol} cube of {cube.attrs['n_runs']} runs from "
+                                 f"{len(paths)} batch files")
+            fh.write(f"{len(paths)} batch files -> {output} dims {dict(cube.sizes)} "
+                     f"full_grid={cube.attrs['full_grid']} in {time.perf_counter() - t0:.2f} s\n")
+
+    def analysis(self, name, inputs, output, log):
+        """Analysis rule ``name``: its input products (keyword -> path) -> one netCDF file."""
+        from hlcreep.results import load_results, write_netcdf
+
+        from .analyses import ANALYSES
+        from .locks import output_lock
+
+        t0 = time.perf_counter()
+        inputs = dict(inputs.items())
+        with open(log, "w", buffering=1) as fh, output_lock(output):
+            data = {k: load_results(v) for k, v in inputs.items()}
+            kwargs = dict(data)
+            if name == "fits":
+                kwargs["min_points"] = int(self.config.get("analysis", {}).get("min_points", 4))
+            out = ANALYSES[name].run(**kwargs)
+            src = next(iter(data.values())).attrs if data else {}
+            for k in ("hlcreep_version", "scheme", "rtol"):
+                if k in src:
+                    out.attrs[k if k == "hlcreep_version" else f"source_{k}"] = src[k]
+            out.attrs.update(self.provenance("analysis"))
+            out.attrs["analysis"] = name
+            write_netcdf(out, output, overwrite=True, title=f"hlcreep {name}",
+                         history=f"{name} from {', '.join(sorted(inputs))}")
+            fh.write(f"{name}: wrote {output} dims {dict(out.sizes)} "
+                     f"vars {sorted(out.data_vars)} in {time.perf_counter() - t0:.2f} s\n")
+
+    def figure(self, scene, inputs, pdf, png, log):
+        """Rule ``figure_<scene>``: its products -> pdf + png."""
+        from .figures import render_scene
+        from .locks import output_lock
+
+        Path(pdf).parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "w", buffering=1) as fh, output_lock(pdf):
+            render_scene(scene, self.plan.scenes[scene], dict(inputs.items()), pdf, png, log=fh)

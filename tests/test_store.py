@@ -1,0 +1,117 @@
+"""The run store: batch files, reuse of stored points, validation, bytes per point."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from hlcreep.results import load_results
+from hlcreep.workflow import config as wconfig
+from hlcreep.workflow import sweeps
+from hlcreep.workflow.batches import check_batch, run_batch
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _plan(dsigma, t_end=10.0, **runs):
+    cfg = yaml.safe_load((ROOT / "config" / "test.yaml").read_text())
+    cfg["defaults"]["creep"]["t_end"] = t_end
+    cfg["runs"].update(runs)
+    cfg["scenes"] = {"fig1a": {"sweeps": [{"protocol": "creep", "alpha": [0.3], "s_d": [0.28],
+                                           "dsigma": dsigma}]}}
+    return sweeps.plan(wconfig.load(cfg))
+
+
+def _only(plan):
+    (batch,) = plan.batches["creep"].values()
+    return batch
+
+
+def test_a_batch_file_is_checked_against_the_plan(tmp_path):
+    plan = _plan([0.2, 0.24])
+    b = _only(plan)
+    out = tmp_path / b.path
+    assert check_batch(out, plan, b, "v1") == "missing"
+    assert run_batch(plan, "creep", b.name, out, version="v1") == (2, 0)
+    assert check_batch(out, plan, b, "v1") is None
+    assert "point key" in check_batch(out, plan, b, "v2")          # other code version
+    other = _plan([0.2, 0.24], t_end=20.0)                          # other options
+    assert "point key" in check_batch(out, other, _only(other), "v1")
+    wide = _plan([0.2, 0.24, 0.28])
+    assert "point key" in check_batch(out, wide, _only(wide), "v1")
+    more = _plan([0.2, 0.24], variables={"creep": ["gdot", "K"]})   # other stored variables
+    assert "point key" in check_batch(out, more, _only(more), "v1")
+    data = out.read_bytes()
+    out.write_bytes(data[: len(data) // 3])
+    assert check_batch(out, plan, b, "v1").startswith("unreadable")
+
+
+def test_stored_points_are_reused_and_only_new_ones_solved(tmp_path):
+    plan = _plan([0.2, 0.24])
+    b = _only(plan)
+    out = tmp_path / b.path
+    run_batch(plan, "creep", b.name, out, version="v1")
+    first = load_results(out)
+    plan2 = _plan([0.16, 0.2, 0.24])
+    b2 = _only(plan2)
+    log = tmp_path / "log.txt"
+    assert run_batch(plan2, "creep", b2.name, out, log, version="v1") == (1, 2)
+    assert "reusing 2 stored point(s), solving 1" in log.read_text()
+    second = load_results(out)
+    assert check_batch(out, plan2, b2, "v1") is None
+    for name in ("gdot", "gamma", "dlngdot_dlnt_companion"):
+        np.testing.assert_array_equal(second[name].sel(dsigma=[0.2, 0.24]).values,
+                                      first[name].values)
+    for name in ("n_steps", "stop_reason", "wall_time", "mass_max"):
+        np.testing.assert_array_equal(second[name].sel(dsigma=[0.2, 0.24]).values,
+                                      first[name].values)
+    assert run_batch(plan2, "creep", b2.name, out, version="v2") == (3, 0)
+
+
+def test_float32_is_the_default_precision_and_float64_on_request(tmp_path):
+    for dtype, expect in (("float32", np.float32), ("float64", np.float64)):
+        plan = _plan([0.2], dtype=dtype)
+        b = _only(plan)
+        out = tmp_path / dtype / b.path
+        run_batch(plan, "creep", b.name, out, version="v1")
+        ds = load_results(out)
+        assert ds["gdot"].dtype == expect
+        assert ds["t"].dtype == np.float64 and ds["mass_min"].dtype == np.float64
+
+
+def test_a_failing_point_fails_its_batch_naming_the_point(tmp_path, monkeypatch):
+    from hlcreep.workflow import protocols as wprot
+
+    plan = _plan([0.2, 0.24])
+    b = _only(plan)
+
+    def broken(point, opts):
+        raise ValueError("unrepresentable initial mean")
+
+    import dataclasses
+
+    monkeypatch.setitem(wprot.PROTOCOLS, "creep",
+                        dataclasses.replace(wprot.PROTOCOLS["creep"], solve=broken))
+    with pytest.raises(RuntimeError, match=r"creep point \{'alpha': 0.3, 's_d': 0.28, 'dsigma': 0.2\}"):
+        run_batch(plan, "creep", b.name, tmp_path / b.path, version="v1")
+    assert not (tmp_path / b.path).exists()
+
+
+@pytest.mark.slow
+def test_store_costs_below_10_kb_per_creep_point_at_the_default_outputs(tmp_path):
+    """One row of the paper's sweeps at the default outputs (t_end 1e4, 50 per decade)."""
+    cfg = yaml.safe_load((ROOT / "config" / "config.yaml").read_text())
+    cfg["scenes"] = {"fig2a": {"sweeps": [{"protocol": "creep", "alpha": [0.3], "s_d": [0.26],
+                                           "dsigma": {"start": 0.02, "stop": 0.40, "step": 0.02}}]}}
+    plan = sweeps.plan(wconfig.load(cfg))
+    b = _only(plan)
+    out = tmp_path / b.path
+    run_batch(plan, "creep", b.name, out, version="v1")
+    ds = load_results(out)
+    assert ds.sizes["t"] == 301
+    per_point = os.path.getsize(out) / len(b.points)
+    assert per_point < 10_000, per_point  # measured 7.9 kB (20 points; float64: 13.0 kB)

@@ -1,0 +1,410 @@
+"""The pipeline's logic without Snakemake: config schema and validation, sweep
+expansion and naming, option merging, batching, the tables, code versions, locks."""
+
+from __future__ import annotations
+
+import copy
+import multiprocessing as mp
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from hlcreep.workflow import config as wconfig
+from hlcreep.workflow import protocols as wprot
+from hlcreep.workflow import sweeps, versions
+from hlcreep.workflow.analyses import ANALYSES
+from hlcreep.workflow.scenes import SCENES
+
+ROOT = Path(__file__).resolve().parents[1]
+TEST_CONFIG = ROOT / "config" / "test.yaml"
+PAPER_CONFIG = ROOT / "config" / "config.yaml"
+
+
+def _cfg(path=TEST_CONFIG):
+    return yaml.safe_load(path.read_text())
+
+
+def _plan(cfg):
+    return sweeps.plan(wconfig.load(cfg))
+
+
+def _error(cfg):
+    with pytest.raises(wconfig.ConfigError) as exc:
+        _plan(cfg)
+    return exc.value
+
+
+# ------------------------------------------------------------------ config and schema
+
+def test_config_accepts_yaml_1_1_exponents():
+    cfg = _cfg()
+    cfg["defaults"]["creep"]["rtol"] = "1e-5"     # what PyYAML makes of `rtol: 1e-5`
+    cfg["defaults"]["creep"]["t_end"] = "1.0e4"
+    out = wconfig.load(cfg)
+    assert out["defaults"]["creep"]["rtol"] == 1e-5
+    assert out["defaults"]["creep"]["t_end"] == 1e4
+    assert yaml.safe_load("rtol: 1e-5")["rtol"] == "1e-5"  # the trap this handles
+
+
+@pytest.mark.parametrize("mutate, key", [
+    (lambda c: c["analysis"].update(bogus=1), "analysis"),
+    (lambda c: c["scenes"]["fig1a"]["sweeps"][0].update(s_d=[-0.3]), "scenes.fig1a.sweeps[0].s_d[0]"),
+    (lambda c: c["scenes"]["fig1a"]["sweeps"][0].update(s_d={"start": -0.1, "stop": 0.3, "step": 0.1}),
+     "scenes.fig1a.sweeps[0].s_d.start"),
+    (lambda c: c["scenes"]["fig1a"]["sweeps"][0].update(alpha={"start": 0.3, "stop": 0.6, "step": 0.1}),
+     "scenes.fig1a.sweeps[0].alpha.stop"),
+    (lambda c: c["scenes"]["fig1a"]["sweeps"][0].update(dsigma={"start": 0.1, "stop": 5, "step": 0.1}),
+     "scenes.fig1a.sweeps[0].dsigma.stop"),
+    (lambda c: c["scenes"]["fig1a"]["sweeps"][0].update(alpha=[]), "scenes.fig1a.sweeps[0].alpha"),
+    (lambda c: c["scenes"]["fig1a"].update(sweeps=[]), "scenes.fig1a.sweeps"),
+    (lambda c: c["defaults"]["first_activation"].update(scheme="paper"),
+     "defaults.first_activation.scheme"),
+    (lambda c: c["scenes"]["fig2b"]["sweeps"][0].update(scheme="paper"),
+     "scenes.fig2b.sweeps[0].scheme"),
+    (lambda c: c["defaults"]["startup"].update(ppd=50), "defaults.startup"),
+    (lambda c: c["scenes"].update(figZ={"sweeps": c["scenes"]["fig1a"]["sweeps"]}), "scenes"),
+    (lambda c: c["scenes"]["figS2b"]["sweeps"][0].update(dsigma=[0.2]),
+     "scenes.figS2b.sweeps[0]"),
+    (lambda c: c["scenes"]["figS2b"]["sweeps"][0].pop("gdot"), "scenes.figS2b.sweeps[0]"),
+    (lambda c: c["scenes"]["fig1a"]["sweeps"][0].update(protocol="startup"),
+     "scenes.fig1a.sweeps[0].protocol"),
+])
+def test_schema_refuses_naming_the_key(mutate, key):
+    cfg = _cfg()
+    mutate(cfg)
+    err = _error(cfg)
+    assert err.key == key, (err.key, err.message)
+    assert str(err).startswith(f"Invalid config at key '{key}'")
+
+
+def test_the_schema_file_is_the_generated_schema():
+    text = (ROOT / "workflow" / "schemas" / "config.schema.yaml").read_text()
+    assert text == wconfig.schema_yaml(), "regenerate: python -m hlcreep.workflow.config"
+
+
+def test_schema_is_derived_from_the_tables():
+    s = wconfig.schema()
+    assert set(s["properties"]["scenes"]["properties"]) == set(SCENES)
+    assert set(s["properties"]["defaults"]["properties"]) == set(wprot.PROTOCOLS)
+    for name, scene in SCENES.items():
+        sweep = s["properties"]["scenes"]["properties"][name]["properties"]["sweeps"]["items"]
+        assert sweep["properties"]["protocol"]["enum"] == list(scene.protocols)
+    for p in wprot.PROTOCOLS.values():
+        schemes = s["properties"]["defaults"]["properties"][p.name]["properties"].get("scheme")
+        if schemes is not None:
+            assert schemes["enum"] == list(p.schemes)
+
+
+def test_both_configs_are_valid_and_every_scene_has_a_caption():
+    for path in (TEST_CONFIG, PAPER_CONFIG):
+        plan = _plan(_cfg(path))
+        assert plan.scenes
+    for s in SCENES.values():
+        assert len(s.caption) > 40 and s.caption.startswith("**"), s.name
+        assert callable(s.plot_function()), s.name
+        for product in s.inputs.values():
+            kind, name = product.split(":")
+            assert name in (wprot.PROTOCOLS if kind == "cube" else ANALYSES), product
+
+
+def test_plotting_registry_is_derived_from_the_scene_table():
+    from hlcreep import plotting
+
+    assert set(plotting.SCENE_FUNCTIONS) == set(SCENES)
+    assert plotting.SCENE_FUNCTIONS["figS1a"] == "flow"
+
+
+# ------------------------------------------------------------------ expansion and naming
+
+def test_shared_points_run_once_with_merged_options():
+    cfg = _cfg()
+    cfg["scenes"]["fig1a"]["sweeps"][0].update(t_end=5e3, rtol=1e-6)
+    plan = _plan(cfg)
+    # fig1a (0.30 x 3 dsigma) lies inside fig2a (2 s_d x 5 dsigma)
+    assert plan.n_points("creep") == 10
+    shared = plan.points["creep"][(0.3, 0.3, 0.2)]
+    assert shared["t_end"] == 5e3 and shared["rtol"] == 1e-6
+    alone = plan.points["creep"][(0.3, 0.26, 0.2)]
+    assert alone["t_end"] == 1e3 and alone["rtol"] == 1e-5
+
+
+def test_conflicting_equal_options_are_refused_naming_both_sweeps():
+    cfg = _cfg()
+    cfg["limits"] = {"paper_scheme_core_hours": 1e9}
+    cfg["scenes"]["fig1a"]["sweeps"][0]["scheme"] = "paper"
+    err = _error(cfg)
+    assert "conflicting 'scheme'" in err.message
+    assert "scenes.fig" in err.key and " and scenes.fig" in err.key
+
+
+def test_values_finer_than_the_file_names_are_refused():
+    cfg = _cfg()
+    cfg["scenes"]["fig1a"]["sweeps"][0]["alpha"] = [0.40001]
+    err = _error(cfg)
+    assert err.key == "scenes.fig1a.sweeps[0].alpha[0]"
+    assert "finer than the file-name resolution" in err.message
+    cfg["scenes"]["fig1a"]["sweeps"][0]["alpha"] = [0.4]
+    cfg["scenes"]["fig1a"]["sweeps"][0]["dsigma"] = {"start": 0.1, "stop": 0.1001, "step": 0.00005}
+    assert _error(cfg).key == "scenes.fig1a.sweeps[0].dsigma"
+
+
+def test_log_ranges_are_named_to_five_digits_and_cannot_collide():
+    cfg = _cfg()
+    plan = _plan(cfg)
+    gd = sorted({k[2] for k in plan.points["startup"]})
+    assert gd == [0.01, 0.031623, 0.1, 0.31623]
+    cfg["scenes"]["figS2b"]["sweeps"][0]["gdot"] = {"log10_start": -2.0, "log10_stop": -1.99999,
+                                                     "log10_step": 0.000001}
+    err = _error(cfg)
+    assert "same file name" in err.message and err.key.endswith(".gdot")
+
+
+def test_range_must_contain_its_stop():
+    cfg = _cfg()
+    cfg["scenes"]["fig1a"]["sweeps"][0]["dsigma"] = {"start": 0.1, "stop": 0.25, "step": 0.1}
+    assert "does not contain its stop" in _error(cfg).message
+
+
+def test_axis_labels_round_trip():
+    for axis, value, label in ((wprot.ALPHA, 0.30000000000000004, "0.3000"),
+                               (wprot.DSIGMA, -0.0, "0.0000"), (wprot.DSIGMA, -0.02, "-0.0200"),
+                               (wprot.GDOT, 10 ** -2.5, "3.1623e-03")):
+        assert axis.label(value) == label
+        import re
+
+        assert re.fullmatch(axis.regex, label)
+
+
+def test_a_scene_without_its_inputs_is_refused():
+    cfg = _cfg()
+    cfg["scenes"] = {"figS1a": {"sweeps": [{"protocol": "flow_curve", "alpha": [0.3]}]}}
+    err = _error(cfg)
+    assert err.key == "scenes.figS1a" and "creep_features" in err.message
+
+
+def test_paper_scheme_is_costed_before_anything_runs():
+    cfg = _cfg()
+    cfg["defaults"]["creep"]["scheme"] = "paper"
+    err = _error(cfg)  # 10 points x 1e8 steps x 12 us: ~3 core-hours at t_end = 1e3
+    assert err.key == "scheme" and "core-hours" in err.message
+    assert "limits.paper_scheme_core_hours" in err.message
+    cfg["defaults"]["creep"]["t_end"] = 1.0
+    plan = _plan(cfg)
+    assert plan.warnings and "scheme 'paper'" in plan.warnings[0]
+
+
+def test_options_reach_every_solver_call(monkeypatch):
+    """Each option a protocol declares arrives in its solver call (ppd as per_decade)."""
+    import hlcreep.protocols as hp
+    import hlcreep.stationary as hs
+
+    calls = {}
+
+    def recorder(name):
+        def f(*args, **kwargs):
+            calls[name] = (args, kwargs)
+            return None
+        return f
+
+    for name in ("creep", "startup", "first_activation"):
+        monkeypatch.setattr(hp, name, recorder(name))
+    monkeypatch.setattr(hs, "flow_curve", recorder("flow_curve"))
+    special = {"ppd": 37, "n_out": 123, "t_end": 77.0, "strain_end": 2.5, "rtol": 3e-6,
+               "mesh_scale": 0.7, "scheme": "fv",
+               "gdot": {"log10_start": -2.0, "log10_stop": 0.0, "log10_step": 1.0}}
+    for p in wprot.PROTOCOLS.values():
+        opts = {k: special[k] for k in p.option_names}
+        point = {a: 0.3 if a != "gdot" else 0.01 for a in p.axis_names}
+        p.solve(point, opts)
+        args, kwargs = calls[p.name]
+        for k in p.option_names:
+            if k == "scheme" and p.name == "first_activation":
+                continue  # fv only: the schema refuses anything else
+            if k == "ppd":
+                assert kwargs["per_decade"] == 37, p.name
+            elif k == "gdot":
+                np.testing.assert_allclose(args[1], [0.01, 0.1, 1.0])
+            else:
+                assert kwargs[k] == special[k], (p.name, k)
+
+
+# ------------------------------------------------------------------ batching
+
+def test_batches_are_rows_split_at_the_batch_size():
+    cfg = _cfg()
+    plan = _plan(cfg)
+    assert sorted(plan.batches["creep"]) == ["alpha0.3000/s_d0.2600", "alpha0.3000/s_d0.3000"]
+    assert [len(b.points) for b in plan.batches["creep"].values()] == [5, 5]
+    assert list(plan.batches["flow_curve"]) == ["all"]
+    cfg["runs"]["batch_size"] = 2
+    plan = _plan(cfg)
+    names = sorted(plan.batches["creep"])
+    assert names[:3] == ["alpha0.3000/s_d0.2600_part000", "alpha0.3000/s_d0.2600_part001",
+                         "alpha0.3000/s_d0.2600_part002"]
+    assert sum(len(b.points) for b in plan.batches["creep"].values()) == 10
+    import re
+
+    rx = wprot.PROTOCOLS["creep"].batch_regex()
+    assert all(re.fullmatch(rx, n) for n in names)
+    for b in plan.batches["creep"].values():
+        assert plan.batch_of_path(b.path) is b
+
+
+def test_batch_digest_changes_with_its_points_only():
+    cfg = _cfg()
+    plan = _plan(cfg)
+    d0 = {n: b.digest(plan.store_spec("creep")) for n, b in plan.batches["creep"].items()}
+    cfg2 = copy.deepcopy(cfg)
+    cfg2["scenes"]["fig2a"]["sweeps"][0]["s_d"] = [0.26, 0.30, 0.34]  # a new row
+    plan2 = _plan(cfg2)
+    d2 = {n: b.digest(plan2.store_spec("creep")) for n, b in plan2.batches["creep"].items()}
+    assert all(d2[n] == d for n, d in d0.items())
+    assert set(d2) - set(d0) == {"alpha0.3000/s_d0.3400"}
+
+
+def test_the_10k_sweep_plans_fast():
+    """The pure-Python part of planning 10^4 points (Snakemake adds its DAG)."""
+    cfg = _cfg()
+    cfg["scenes"] = {"fig1a": {"sweeps": [{
+        "protocol": "creep", "alpha": {"start": 0.1, "stop": 0.46, "step": 0.04},
+        "s_d": {"start": 0.1, "stop": 0.34, "step": 0.01},
+        "dsigma": {"start": 0.01, "stop": 0.40, "step": 0.01}}]}}
+    t = time.perf_counter()
+    plan = _plan(cfg)
+    dt = time.perf_counter() - t
+    assert plan.n_points("creep") == 10 * 25 * 40
+    assert len(plan.batches["creep"]) == 250
+    assert dt < 2.0, dt  # measured 0.1 s
+
+
+# ------------------------------------------------------------------ a new protocol
+
+def test_a_new_protocol_is_one_table_entry_and_one_solve_function(monkeypatch, tmp_path):
+    """A toy relaxation protocol with a fourth axis: schema, plan, batches, store and cube
+    follow from its entry alone."""
+    import xarray as xr
+
+    from hlcreep.cubes import combine_batches
+    from hlcreep.workflow import scenes as wscenes
+    from hlcreep.workflow.batches import check_batch, run_batch
+
+    def solve(point, opts):
+        t = np.geomspace(0.1, opts["t_relax"], 30)
+        sigma = point["strain"] * np.exp(-point["alpha"] * t) + point["s_d"] * point["gdot"]
+        return xr.Dataset({"sigma": ("t", sigma, {"units": "sigma_c", "long_name": "stress"})},
+                          coords={"t": t}, attrs={"stop_reason": "t_end", "wall_time": 1e-3})
+
+    relax = wprot.Protocol(
+        "relaxation", axes=(wprot.ALPHA_ANY, wprot.S_D, wprot.GDOT, wprot.STRAIN),
+        options=(wprot.RTOL, wprot.Option("t_relax", wprot.POSITIVE, "max")),
+        defaults={"rtol": 1e-5, "t_relax": 10.0}, solve=solve, modules=("hlcreep.stationary",),
+        sample_dim="t", store=("sigma",))
+    monkeypatch.setitem(wprot.PROTOCOLS, "relaxation", relax)
+    monkeypatch.setitem(wscenes.SCENES, "figX_relaxation", wscenes.Scene(
+        "figX_relaxation", ("relaxation",), {"relaxation": "cube:relaxation"},
+        "hlcreep.plotting.creep_curves:plot_fig1a", "**Relaxation.** A toy scene for the test."))
+    cfg = _cfg()
+    cfg["scenes"] = {"figX_relaxation": {"sweeps": [{
+        "protocol": "relaxation", "alpha": [0.3, 0.6], "s_d": [0.26], "gdot": [0.1],
+        "strain": [0.1, 0.5, 1.0], "t_relax": 20.0}]}}
+    sch = wconfig.schema()
+    assert "sweep_relaxation" in sch["$defs"] and "relaxation" in sch["properties"]["defaults"]["properties"]
+    plan = _plan(cfg)
+    assert sorted(plan.batches["relaxation"]) == [
+        "alpha0.3000/s_d0.2600_gdot1.0000e-01", "alpha0.6000/s_d0.2600_gdot1.0000e-01"]
+    paths = []
+    for b in plan.batches["relaxation"].values():
+        out = tmp_path / b.path
+        run_batch(plan, "relaxation", b.name, out, version="v1")
+        assert check_batch(out, plan, b, "v1") is None
+        paths.append(out)
+    cube = combine_batches(paths, relax.axis_names, "t")
+    assert cube["sigma"].dims == ("alpha", "s_d", "gdot", "strain", "t")
+    assert int(cube["was_run"].sum()) == 6
+    bad = copy.deepcopy(cfg)
+    bad["scenes"]["figX_relaxation"]["sweeps"][0]["strain"] = [-1.0]
+    assert _error(bad).key == "scenes.figX_relaxation.sweeps[0].strain[0]"
+
+
+# ------------------------------------------------------------------ code versions
+
+def _package_copy(tmp_path):
+    dst = tmp_path / "hlcreep"
+    shutil.copytree(ROOT / "hlcreep", dst, ignore=shutil.ignore_patterns("__pycache__"))
+    return tmp_path
+
+
+def _run_hash(root):
+    return versions._hash_files(versions.closure(
+        ("hlcreep.protocols", "hlcreep.stationary"), versions.RUN_EXCLUDE, root=root))
+
+
+def test_run_version_ignores_docstrings_and_comments_but_not_code(tmp_path):
+    root = _package_copy(tmp_path)
+    before = _run_hash(root)
+    fv = root / "hlcreep" / "kernels" / "fv.py"
+    src = fv.read_text()
+    fv.write_text(src.replace('"""', '"""Edited docstring. ', 1) + "\n# a new comment\n\n\n")
+    grid = root / "hlcreep" / "grid.py"
+    grid.write_text(grid.read_text().replace("\n", "\n# reformatted\n", 3))
+    assert _run_hash(root) == before
+    solver = root / "hlcreep" / "solver.py"
+    text = solver.read_text()
+    assert "_H_FAR = 0.5" in text
+    solver.write_text(text.replace("_H_FAR = 0.5", "_H_FAR = 0.6"))
+    assert _run_hash(root) != before
+
+
+def test_run_closure_follows_imports_and_leaves_out_metadata():
+    files = versions.closure(("hlcreep.protocols", "hlcreep.stationary"), versions.RUN_EXCLUDE)
+    for needed in ("hlcreep.kernels.fv", "hlcreep.solver", "hlcreep.grid", "hlcreep.initial",
+                   "hlcreep.model", "hlcreep.stationary", "hlcreep.kernels.stationary"):
+        assert needed in files, needed
+    for other in ("hlcreep.results", "hlcreep.plotting", "hlcreep.analysis", "hlcreep.cli",
+                  "hlcreep.workflow.sweeps"):
+        assert other not in files, other
+
+
+def test_versions_cover_every_stage_and_the_env_override(monkeypatch):
+    v = versions.versions()
+    assert {f"run:{p}" for p in wprot.PROTOCOLS} | {"cube", "analysis", "figure"} == set(v)
+    versions.run_version.cache_clear()
+    monkeypatch.setenv("HLCREEP_SOLVER_VERSION", "forced")
+    try:
+        assert versions.run_version(("hlcreep.protocols",)) == "forced"
+    finally:
+        versions.run_version.cache_clear()
+
+
+# ------------------------------------------------------------------ locks
+
+def _hold(path, started, seconds):
+    from hlcreep.workflow.locks import output_lock
+
+    with output_lock(path):
+        started.set()
+        time.sleep(seconds)
+
+
+def test_output_lock_excludes_other_processes_and_dies_with_its_holder(tmp_path):
+    from hlcreep.workflow.locks import is_locked, output_lock
+
+    target = tmp_path / "cube.nc"
+    ctx = mp.get_context("fork")
+    started = ctx.Event()
+    holder = ctx.Process(target=_hold, args=(target, started, 30.0))
+    holder.start()
+    assert started.wait(10)
+    assert is_locked(target)
+    with pytest.raises(TimeoutError):
+        with output_lock(target, timeout=0.3):
+            pass
+    holder.kill()  # SIGKILL: the kernel releases the lock
+    holder.join()
+    with output_lock(target, timeout=5):
+        assert True
+    assert not is_locked(target)
