@@ -33,7 +33,10 @@ defaults:
     gdot: {log10_start: -6.0, log10_stop: 1.0, log10_step: 0.1}
 
 # The run stage: one job per row of a sweep (all parameters fixed but the last),
-# at most batch_size points per job; the store keeps float32 time series.
+# at most batch_size points per job; the store keeps float32 time series. The
+# points are solved by as many worker processes as Snakemake has cores (-j);
+# `workers: 0` solves them in the job threads instead, `dask_scheduler: ADDRESS`
+# on a dask.distributed cluster.
 runs:
   batch_size: 64
   dtype: float32

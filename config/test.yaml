@@ -21,6 +21,9 @@ defaults:
 runs:
   batch_size: 64
   dtype: float32
+  # solve in the job threads: starting worker processes (~3-6 s) would dominate
+  # these few dozen points; the tests that need the pool set workers themselves
+  workers: 0
 
 analysis:
   min_points: 4

@@ -115,3 +115,12 @@ def test_store_costs_below_10_kb_per_creep_point_at_the_default_outputs(tmp_path
     assert ds.sizes["t"] == 301
     per_point = os.path.getsize(out) / len(b.points)
     assert per_point < 10_000, per_point  # measured 7.9 kB (20 points; float64: 13.0 kB)
+
+
+def test_reuse_false_solves_every_point_again(tmp_path):
+    plan = _plan([0.2, 0.24])
+    b = _only(plan)
+    out = tmp_path / b.path
+    run_batch(plan, "creep", b.name, out, version="v1")
+    assert run_batch(plan, "creep", b.name, out, version="v1") == (0, 2)
+    assert run_batch(plan, "creep", b.name, out, version="v1", reuse=False) == (2, 0)

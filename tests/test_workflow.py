@@ -348,9 +348,10 @@ def test_kill_leaves_no_orphan_and_nothing_written_after_it(tmp_path):
     from hlcreep.workflow.locks import output_lock
 
     wd = tmp_path / "wd"
+    cfg = _config(tmp_path, lambda c: c["runs"].update(workers=2))  # with solver processes
     cube = wd / "results" / "cubes" / "creep.nc"
     with output_lock(cube):
-        proc = subprocess.Popen(_cmd(wd, "-j2", "results/cubes/creep.nc"),
+        proc = subprocess.Popen(_cmd(wd, "-j2", "results/cubes/creep.nc", configfile=cfg),
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                 start_new_session=True)
         try:
@@ -364,12 +365,13 @@ def test_kill_leaves_no_orphan_and_nothing_written_after_it(tmp_path):
         assert not _processes_in(wd), _processes_in(wd)
     time.sleep(1.0)
     assert not cube.exists(), "a job wrote the cube after Snakemake was killed"
-    snakemake(wd, "--unlock", "results/cubes/creep.nc")
-    snakemake(wd, "-j2", "results/cubes/creep.nc")
+    snakemake(wd, "--unlock", "results/cubes/creep.nc", configfile=cfg)
+    snakemake(wd, "-j2", "results/cubes/creep.nc", configfile=cfg)
     for nc in sorted((wd / "results").rglob("*.nc")):
         _load(nc)
     assert not list((wd / "results").rglob(".*tmp*"))
-    assert "Nothing to be done" in snakemake(wd, "-n", "results/cubes/creep.nc").stdout
+    assert "Nothing to be done" in snakemake(wd, "-n", "results/cubes/creep.nc",
+                                             configfile=cfg).stdout
 
 
 @pytest.mark.slow
@@ -405,7 +407,22 @@ def test_concurrent_invocations_cannot_interleave_writes_to_one_output(done, tmp
     assert not list((wd / "results").rglob(".*tmp*"))
 
 
-# ------------------------------------------------------------------ dask.distributed
+# ------------------------------------------------------------------ executors
+
+
+@pytest.mark.slow
+def test_worker_processes_give_the_same_store(done, tmp_path):
+    cfg = _config(tmp_path, lambda c: c["runs"].update(workers=2))
+    wd = tmp_path / "wd"
+    snakemake(wd, "-j2", "results/cubes/creep.nc", configfile=cfg)
+    log = (wd / "results" / "logs" / "runs" / "creep" / "alpha0.3000" / "s_d0.2600.log").read_text()
+    assert "executor 2 worker processes" in log
+    a, b = _load(wd / "results" / "cubes" / "creep.nc"), _load(done[0] / "results" / "cubes" / "creep.nc")
+    np.testing.assert_array_equal(a["gdot"].values, b["gdot"].values)
+    np.testing.assert_array_equal(a["n_steps"].values, b["n_steps"].values)
+    time.sleep(1.0)
+    assert not _processes_in(wd), "a worker process outlived Snakemake"
+
 
 
 @pytest.mark.slow

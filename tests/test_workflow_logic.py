@@ -50,6 +50,14 @@ def test_config_accepts_yaml_1_1_exponents():
     assert yaml.safe_load("rtol: 1e-5")["rtol"] == "1e-5"  # the trap this handles
 
 
+def test_config_accepts_command_line_strings():
+    """snakemake --config 'runs={batch_size: 8, reuse: false}' gives strings."""
+    cfg = _cfg()
+    cfg["runs"] = {"batch_size": "8", "reuse": "false", "dtype": "float64"}
+    out = wconfig.load(cfg)["runs"]
+    assert out == {"batch_size": 8, "reuse": False, "dtype": "float64"}
+
+
 @pytest.mark.parametrize("mutate, key", [
     (lambda c: c["analysis"].update(bogus=1), "analysis"),
     (lambda c: c["scenes"]["fig1a"]["sweeps"][0].update(s_d=[-0.3]), "scenes.fig1a.sweeps[0].s_d[0]"),

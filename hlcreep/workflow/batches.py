@@ -286,11 +286,14 @@ def _log(fh, t0, msg):
         fh.flush()
 
 
-def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler=None):
+def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler=None, workers=0,
+              reuse=True):
     """Solve batch ``name`` of ``protocol`` and write it to ``output`` (atomically, locked).
 
-    Points already in the previous file under the same key are reused; the rest
-    are solved here, or on the dask.distributed scheduler at ``scheduler``.
+    Points already in the previous file under the same key are reused (unless
+    ``reuse`` is false: then every point is solved again); the rest
+    are solved in this thread, in a pool of ``workers`` processes, or on the
+    dask.distributed scheduler at ``scheduler`` (:mod:`hlcreep.workflow.executors`).
     Returns (solved, reused) counts.
     """
     from hlcreep.results import load_results, write_netcdf
@@ -304,11 +307,13 @@ def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler
     keys = expected_keys(plan, batch, version)
     fh = open(log_path, "w", buffering=1) if log_path else None
     try:
+        where = (f"dask {scheduler}" if scheduler else f"{workers} worker processes" if workers
+                 else "this thread")
         _log(fh, t0, f"{protocol} batch {name}: {len(keys)} points, store {store}, "
-                     f"version {version}, executor {'dask ' + scheduler if scheduler else 'local'}")
+                     f"version {version}, executor {where}")
         with output_lock(output):
             reused = {}
-            if Path(output).exists():
+            if reuse and Path(output).exists():
                 try:
                     old = load_results(output)
                     if old.attrs.get("store_format") == STORE_FORMAT and "point_key" in old:
@@ -318,7 +323,7 @@ def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler
                     _log(fh, t0, f"previous file unreadable, not reused: {exc}")
             todo = [(c, o, k) for (c, o), k in zip(batch.points, keys) if k not in reused]
             _log(fh, t0, f"reusing {len(reused)} stored point(s), solving {len(todo)}")
-            solved = solve_points(protocol, todo, store, scheduler=scheduler)
+            solved = solve_points(protocol, todo, store, scheduler=scheduler, workers=workers)
             for r in solved:
                 a = r["attrs"]
                 _log(fh, t0, f"solved {r['coords']}: stop_reason={a.get('stop_reason', '-')} "

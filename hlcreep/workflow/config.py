@@ -10,8 +10,11 @@ from __future__ import annotations
 import copy
 import re
 
-#: YAML 1.1 (PyYAML) reads 1e-5 and 1.0e4 as strings; these are JSON numbers
-_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
+#: YAML 1.1 (PyYAML) reads 1e-5 and 1.0e4 as strings, and Snakemake's --config reads
+#: every nested value as a string: these are JSON numbers and booleans
+_FLOAT = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+_INT = re.compile(r"^[-+]?\d+$")
+_BOOL = {"true": True, "false": False}
 
 
 class ConfigError(ValueError):
@@ -23,14 +26,22 @@ class ConfigError(ValueError):
         super().__init__(f"Invalid config at key '{key}': {message}")
 
 
-def coerce_numbers(obj):
-    """A copy of ``obj`` with strings in scientific notation (``"1e-5"``) as floats."""
+def coerce_scalars(obj):
+    """A copy of ``obj`` with numbers and booleans written as strings (``"1e-5"``,
+    ``"64"``, ``"false"``) as numbers and booleans; no string value of the schema
+    looks like one."""
     if isinstance(obj, dict):
-        return {k: coerce_numbers(v) for k, v in obj.items()}
+        return {k: coerce_scalars(v) for k, v in obj.items()}
     if isinstance(obj, list):
-        return [coerce_numbers(v) for v in obj]
-    if isinstance(obj, str) and _NUMBER.match(obj.strip()):
-        return float(obj)
+        return [coerce_scalars(v) for v in obj]
+    if isinstance(obj, str):
+        text = obj.strip()
+        if _INT.match(text):
+            return int(text)
+        if _FLOAT.match(text):
+            return float(text)
+        if text.lower() in _BOOL:
+            return _BOOL[text.lower()]
     return obj
 
 
@@ -120,6 +131,13 @@ def schema():
                     "variables": {"type": "object", "additionalProperties": False,
                                   "properties": variables,
                                   "description": "variables the store keeps, per protocol"},
+                    "workers": {"type": "integer", "minimum": 0, "maximum": 1024,
+                                "description": "worker processes solving the points "
+                                               "(default: Snakemake's cores; 0: in the job's "
+                                               "thread)"},
+                    "reuse": {"type": "boolean",
+                              "description": "reuse the stored points of a batch whose key is "
+                                             "unchanged (false: a forced batch is solved again)"},
                     "dask_scheduler": {"type": "string", "minLength": 1,
                                        "description": "dask.distributed scheduler address: "
                                                       "the run jobs solve their points there"},
@@ -171,7 +189,7 @@ def validate(cfg):
 
 def load(cfg):
     """The config with numbers coerced, validated; a new dict."""
-    cfg = coerce_numbers(copy.deepcopy(dict(cfg)))
+    cfg = coerce_scalars(copy.deepcopy(dict(cfg)))
     validate(cfg)
     return cfg
 

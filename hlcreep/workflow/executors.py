@@ -1,28 +1,37 @@
-"""Where the points of a batch are solved: here, or on a dask.distributed cluster.
+"""Where the points of a batch are solved: in the job's thread, in a pool of worker
+processes, or on a dask.distributed cluster.
 
-Locally the points are solved one after the other in the calling thread (a
-Snakemake job thread; the compiled time loop releases the GIL, so ``-j2`` keeps
-two cores busy).  With a scheduler address (config ``runs.dask_scheduler``)
-every point becomes one task on that cluster and the job thread only waits and
-writes the batch file: Snakemake keeps the bookkeeping (which batches are
-missing or stale, the store, cubes, figures), the cluster does the solving, and
-``-j N`` sets how many batches are in flight.  The workers need the same
-hlcreep installed; only the points' records (the stored arrays) come back.
+* threads (``runs.workers: 0``): the points are solved one after the other in the
+  Snakemake job thread; the compiled time loop releases the GIL, the Python
+  set-up and Dataset assembly of each run do not.
+* processes (``runs.workers: N``, the default config): one pool of N worker
+  processes per Snakemake process, shared by all run jobs; each job submits its
+  points and writes its batch file when they are back.  No GIL is shared, so two
+  workers keep two cores busy.  A worker watches its parent and exits within
+  half a second of it (a killed Snakemake leaves no solver behind), and never
+  writes a file: only the records come back.
+* dask (``runs.dask_scheduler``): every point is one task on that cluster; the
+  job thread only waits and writes the batch file.  Snakemake keeps the
+  bookkeeping (which batches are missing or stale, the store, cubes, figures),
+  the cluster does the solving, and ``-j N`` sets how many batches are in
+  flight.  The workers need the same hlcreep installed.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 
 from .batches import solve_record
 
+_LOCK = threading.Lock()
 _CLIENTS = {}
-_CLIENTS_LOCK = threading.Lock()
+_POOLS = {}
 
 
 def client(address):
     """One dask.distributed Client per scheduler address and process (thread-safe)."""
-    with _CLIENTS_LOCK:
+    with _LOCK:
         c = _CLIENTS.get(address)
         if c is None or c.status in ("closed", "closing"):
             from distributed import Client
@@ -32,18 +41,51 @@ def client(address):
         return c
 
 
-def solve_points(protocol, todo, store, *, scheduler=None):
+def _watch_parent(parent):
+    import time
+
+    while True:
+        if os.getppid() != parent:
+            os._exit(1)
+        time.sleep(0.5)
+
+
+def _worker_init(parent):
+    os.environ["NUMBA_NUM_THREADS"] = "1"
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def pool(workers):
+    """One process pool per size and Snakemake process (spawned: the Snakemake process
+    has threads, and a fork would copy their held locks)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with _LOCK:
+        p = _POOLS.get(workers)
+        if p is None:
+            p = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
+                                    initializer=_worker_init, initargs=(os.getpid(),))
+            _POOLS[workers] = p
+        return p
+
+
+def solve_points(protocol, todo, store, *, scheduler=None, workers=0):
     """Records of the points ``todo`` = [(coords, options, key)], in order."""
     if not todo:
         return []
-    if scheduler is None:
-        return [solve_record(protocol, c, o, store, k) for c, o, k in todo]
-    c = client(scheduler)
-    futures = c.map(solve_record, [protocol] * len(todo), [t[0] for t in todo],
-                    [t[1] for t in todo], [store] * len(todo), [t[2] for t in todo],
-                    pure=False)
-    try:
-        return c.gather(futures)
-    finally:
-        for f in futures:
-            f.release()
+    if scheduler is not None:
+        c = client(scheduler)
+        futures = c.map(solve_record, [protocol] * len(todo), [t[0] for t in todo],
+                        [t[1] for t in todo], [store] * len(todo), [t[2] for t in todo],
+                        pure=False)
+        try:
+            return c.gather(futures)
+        finally:
+            for f in futures:
+                f.release()
+    if workers:
+        futures = [pool(workers).submit(solve_record, protocol, c, o, store, k)
+                   for c, o, k in todo]
+        return [f.result() for f in futures]
+    return [solve_record(protocol, c, o, store, k) for c, o, k in todo]

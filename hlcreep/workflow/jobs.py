@@ -42,9 +42,13 @@ def provenance(root, config, versions, stage):
 class Jobs:
     """The jobs of one workflow: its root, validated config, plan and code versions."""
 
-    def __init__(self, root, config, plan, versions):
+    def __init__(self, root, config, plan, versions, cores=1):
         self.root, self.config, self.plan, self.versions = Path(root), config, plan, versions
-        self.scheduler = config.get("runs", {}).get("dask_scheduler")
+        runs = config.get("runs", {})
+        self.scheduler = runs.get("dask_scheduler")
+        # as many solver processes as Snakemake has cores, unless the config says
+        self.workers = int(runs.get("workers", cores or 0))
+        self.reuse = bool(runs.get("reuse", True))
 
     def provenance(self, stage):
         return provenance(self.root, self.config, self.versions, stage)
@@ -54,7 +58,8 @@ class Jobs:
         from .batches import run_batch
 
         run_batch(self.plan, protocol, batch, output, log,
-                  version=self.versions[f"run:{protocol}"], scheduler=self.scheduler)
+                  version=self.versions[f"run:{protocol}"], scheduler=self.scheduler,
+                  workers=self.workers, reuse=self.reuse)
 
     def cube(self, protocol, inputs, output, log):
         """Rule ``cube_<protocol>``: the checked batch files -> the protocol's cube."""

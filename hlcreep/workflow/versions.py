@@ -36,21 +36,43 @@ RUN_EXCLUDE = ("hlcreep.results", "hlcreep._version", "hlcreep.workflow", "hlcre
 NUMERIC_LIBRARIES = ("numpy", "scipy", "numba", "llvmlite")
 
 
-def _strip_docstrings(tree):
+_BODIES = (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)
+
+
+def _is_docstring(stmt):
+    return (isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant)
+            and isinstance(stmt.value.value, str))
+
+
+@lru_cache(maxsize=None)
+def _parsed(src):
+    """(imports, normalised source) of a source text, in one parse and one walk.
+
+    ``imports`` are ``(level, module, names)`` of every import statement anywhere in
+    the file (function-level imports included); the normalised source is the syntax
+    tree without docstrings, without line numbers.
+    """
+    tree = ast.parse(src)
+    imports = []
     for node in ast.walk(tree):
-        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
-            body = node.body
-            if body and isinstance(body[0], ast.Expr) and isinstance(
-                    getattr(body[0], "value", None), ast.Constant) and isinstance(
-                    body[0].value.value, str):
-                node.body = body[1:] or [ast.Pass()]
-    return tree
+        if isinstance(node, _BODIES):
+            if node.body and _is_docstring(node.body[0]):
+                node.body = node.body[1:] or [ast.Pass()]
+        elif isinstance(node, ast.Import):
+            imports.extend((0, a.name, ()) for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            imports.append((node.level, node.module, tuple(a.name for a in node.names)))
+    return tuple(imports), ast.dump(tree, annotate_fields=True, include_attributes=False)
 
 
 def normalised_source(source):
     """The syntax tree of ``source`` without docstrings, as a stable string."""
-    tree = _strip_docstrings(ast.parse(source))
-    return ast.dump(tree, annotate_fields=True, include_attributes=False)
+    return _parsed(source)[1]
+
+
+def _file(path):
+    src = Path(path).read_text(encoding="utf8")
+    return (*_parsed(src), src)
 
 
 def _module_file(name, root=ROOT):
@@ -77,40 +99,36 @@ def closure(entries, exclude=(), root=ROOT):
         if path is None:
             continue  # an attribute imported from a module, not a module
         files[name] = path
-        src = path.read_text(encoding="utf8")
         # relative imports resolve against the package: for a package's __init__
         # the package itself, for a module its parent
         pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
-        for dep in _imports_in(pkg, src):
+        for dep in _imports_in(pkg, _file(path)[0]):
             todo.append(dep)
     return dict(sorted(files.items()))
 
 
-def _imports_in(pkg, source):
+def _imports_in(pkg, imports):
     out = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names if a.name.split(".")[0] == PACKAGE)
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = pkg.split(".")[: len(pkg.split(".")) - node.level + 1]
-                mod = ".".join(base + ([node.module] if node.module else []))
-            else:
-                mod = node.module or ""
-            if mod.split(".")[0] != PACKAGE:
-                continue
-            out.add(mod)
-            out.update(f"{mod}.{a.name}" for a in node.names)
+    for level, module, names in imports:
+        if level:
+            base = pkg.split(".")[: len(pkg.split(".")) - level + 1]
+            mod = ".".join(base + ([module] if module else []))
+        else:
+            mod = module or ""
+        if mod.split(".")[0] != PACKAGE:
+            continue
+        out.add(mod)
+        out.update(f"{mod}.{n}" for n in names)
     return out
 
 
 def _hash_files(files, root=ROOT, text=False):
     h = hashlib.sha256()
     for name, path in files.items():
-        src = Path(path).read_text(encoding="utf8")
+        _, norm, src = _file(path)
         h.update(name.encode())
         h.update(b"\0")
-        h.update((src if text else normalised_source(src)).encode())
+        h.update((src if text else norm).encode())
         h.update(b"\0")
     return h.hexdigest()[:16]
 

@@ -41,7 +41,11 @@ for _warning in PLAN.warnings:
 
 # what each stage's output depends on in the package (Snakemake does not see imports)
 VERSIONS = wf_versions.versions()
-JOBS = Jobs(ROOT, CONFIG, PLAN, VERSIONS)
+try:
+    _CORES = workflow.cores
+except WorkflowError:  # no --cores (a dry run, --lint)
+    _CORES = 1
+JOBS = Jobs(ROOT, CONFIG, PLAN, VERSIONS, cores=_CORES)
 
 
 def batch_digest(protocol):

@@ -578,6 +578,16 @@ properties:
               type: string
               pattern: ^[A-Za-z_][A-Za-z0-9_]*$
         description: variables the store keeps, per protocol
+      workers:
+        type: integer
+        minimum: 0
+        maximum: 1024
+        description: 'worker processes solving the points (default: Snakemake''s cores; 0: in the job''s
+          thread)'
+      reuse:
+        type: boolean
+        description: 'reuse the stored points of a batch whose key is unchanged (false: a forced batch
+          is solved again)'
       dask_scheduler:
         type: string
         minLength: 1
