@@ -6,10 +6,12 @@
     python benchmarks/pipeline_scale.py --locks                      # Snakemake's own lock
     python benchmarks/pipeline_scale.py --snakefile OTHER/Snakefile  # another checkout
 
-The synthetic sweep is creep over alpha x s_d x dsigma in the region of the
-paper's figures (alpha 0.05-0.41, s_d 0.10-0.34, dsigma 0.01-0.40) at the
-default outputs (t_end 1e4, 50 samples per decade), as one scene (fig2a), in a
-config every version of the pipeline's schema accepts.  ``--run`` builds
+The synthetic sweep is creep over alpha x s_d x dsigma at the default outputs
+(t_end 1e4, 50 samples per decade), as one scene (fig2a), in a config every
+version of the pipeline's schema accepts: ``--sweep paper`` (default) spans the
+region of the paper's figures (alpha 0.05-0.41, s_d 0.10-0.34, dsigma
+0.01-0.40, runs near sigma_y last to t_end), ``--sweep fast`` stays where runs
+reach steady flow quickly (alpha 0.20-0.38, s_d 0.22-0.34, dsigma 0.25-0.64).  ``--run`` builds
 ``results/cubes/creep.nc`` from an empty directory (numba cache warmed first)
 and reports
 
@@ -52,13 +54,28 @@ SHAPES = {
 }
 
 
-def sweep_config(n):
+#: (alpha range, s_d range, dsigma range) of the two synthetic sweeps: "paper" spans the
+#: region of the paper's figures, down to stresses just above sigma_y whose runs
+#: last to t_end; "fast" stays above them, where runs reach steady flow quickly
+#: (median ~10 ms), the case in which overhead weighs most
+REGIONS = {"paper": ((0.05, 0.41), (0.10, 0.34), (0.01, 0.40)),
+           "fast": ((0.20, 0.38), (0.22, 0.34), (0.25, 0.64))}
+
+
+def _values(lo, hi, n, centre=None):
+    if n == 1:
+        return [centre if centre is not None else round((lo + hi) / 2, 4)]
+    return [round(lo + (hi - lo) / (n - 1) * i, 4) for i in range(n)]
+
+
+def sweep_config(n, region="paper"):
     """A config with one creep sweep of ``n`` points (a key of SHAPES)."""
     na, ns, nd = SHAPES[n]
-    alpha = [0.3] if na == 1 else ([0.3, 0.4] if na == 2 else
-                                   [round(0.05 + 0.04 * i, 4) for i in range(na)])
-    s_d = [round(0.10 + (0.24 / (ns - 1)) * i, 4) for i in range(ns)]
-    dsigma = [round(0.01 + (0.39 / (nd - 1)) * i, 4) for i in range(nd)]
+    (a0, a1), (s0, s1), (d0, d1) = REGIONS[region]
+    alpha = [0.3] if na == 1 else ([0.3, 0.4] if na == 2 and region == "paper" else
+                                   _values(a0, a1, na))
+    s_d = _values(s0, s1, ns)
+    dsigma = _values(d0, d1, nd)
     assert len(set(s_d)) == ns and len(set(dsigma)) == nd
     return {
         "defaults": {
@@ -133,14 +150,16 @@ def _warm(snakefile, tmp):
     snakemake(snakefile, Path(tmp) / "warm", path, "-j1", "results/cubes/creep.nc")
 
 
-def run(snakefile, n, jobs, dask_workers=0, workers=None, keep=None):
-    """Build the creep cube of an ``n``-point sweep from empty; return the figures."""
+def run(snakefile, n, jobs, dask_workers=0, workers=None, keep=None, region="paper",
+        features=False):
+    """Build the creep cube (and the features) of an ``n``-point sweep from empty."""
     import xarray as xr
 
     tmp = keep or tempfile.mkdtemp(prefix="pipeline_scale_")
+    Path(tmp).mkdir(parents=True, exist_ok=True)
     try:
         _warm(snakefile, tmp)
-        cfg = sweep_config(n)
+        cfg = sweep_config(n, region)
         cluster = None
         if dask_workers:
             from distributed import LocalCluster
@@ -156,15 +175,22 @@ def run(snakefile, n, jobs, dask_workers=0, workers=None, keep=None):
         shutil.rmtree(wd, ignore_errors=True)
         load_before = uptime()
         try:
-            wall, rss, res = snakemake(snakefile, wd, path, f"-j{jobs}", "results/cubes/creep.nc")
+            targets = ["results/cubes/creep.nc"] + (
+                ["results/analysis/creep_features.nc"] if features else [])
+            wall, rss, res = snakemake(snakefile, wd, path, f"-j{jobs}", *targets)
         finally:
             if cluster is not None:
                 cluster.close()
         load_after = uptime()
         with xr.open_dataset(wd / "results" / "cubes" / "creep.nc") as cube:
             was_run = cube["was_run"].values
-            solver = float(np.nansum(cube["wall_time"].values[was_run]))
+            wall_time = cube["wall_time"].values[was_run]
+            solver = float(np.nansum(wall_time))
             n_run = int(was_run.sum())
+            stop = np.asarray(cube["stop_reason"].values[was_run]).astype(str)
+            by_stop = {r: {"points": int((stop == r).sum()),
+                           "solver_s": float(np.nansum(wall_time[stop == r]))}
+                       for r in sorted(set(stop.tolist()))}
         store = wd / "results" / "runs" / "creep"
         files = [p for p in store.rglob("*.nc") if not p.name.startswith(".")]
         size = sum(p.stat().st_size for p in files)
@@ -179,7 +205,12 @@ def run(snakefile, n, jobs, dask_workers=0, workers=None, keep=None):
             "store_files": len(files), "store_bytes_per_point": size / n_run,
             "max_rss_mb": rss / 1024, "uptime_before": load_before, "uptime_after": load_after,
             "cube_log": cube_log.read_text().strip().splitlines()[-1] if cube_log.exists() else "",
+            "region": region, "solver_by_stop_reason": by_stop,
+            "solver_median_s": float(np.nanmedian(wall_time)),
         }
+        feat_log = wd / "results" / "logs" / "analysis" / "creep_features.log"
+        if features and feat_log.exists():
+            out["features_log"] = feat_log.read_text().strip().splitlines()[-1]
         return out
     finally:
         if keep is None:
@@ -256,6 +287,10 @@ def main(argv=None):
                     help="run stage on a dask LocalCluster of this many single-thread workers")
     ap.add_argument("--workers", type=int, default=None,
                     help="runs.workers of the sweep's config (worker processes; 0: threads)")
+    ap.add_argument("--sweep", choices=sorted(REGIONS), default="paper",
+                    help="parameter region of the synthetic sweep")
+    ap.add_argument("--features", action="store_true", help="build creep_features.nc too")
+    ap.add_argument("--keep", help="work in this directory and keep it")
     ap.add_argument("--locks", action="store_true")
     ap.add_argument("--json", help="append the results to this file (one JSON per line)")
     args = ap.parse_args(argv)
@@ -267,7 +302,8 @@ def main(argv=None):
         print(f"plan {n:>7} points: {r['plan_s']:6.2f} s (runs {', '.join(f'{t:.2f}' for t in r['plan_all_s'])}), "
               f"{r['jobs']} jobs, max RSS {r['max_rss_mb']:.0f} MB", flush=True)
     for n in args.run:
-        r = run(args.snakefile, n, args.jobs, args.dask, args.workers)
+        r = run(args.snakefile, n, args.jobs, args.dask, args.workers, keep=args.keep,
+                region=args.sweep, features=args.features)
         results.append({"kind": "run", "snakefile": args.snakefile, **r})
         how = (f", dask {args.dask} workers" if args.dask else
                f", runs.workers {args.workers}" if args.workers is not None else "")
@@ -276,7 +312,11 @@ def main(argv=None):
               f"overhead {r['overhead_core_s']:.1f} core-s = {100 * r['overhead_ratio']:.0f}% of the "
               f"solver, store {r['store_bytes_per_point'] / 1e3:.2f} kB/point in {r['store_files']} files",
               flush=True)
-        print(f"     {r['uptime_before']}\n     {r['uptime_after']}\n     cube: {r['cube_log']}", flush=True)
+        print(f"     {r['uptime_before']}\n     {r['uptime_after']}\n     cube: {r['cube_log']}\n"
+              f"     {args.sweep} sweep: median solver {1e3 * r['solver_median_s']:.1f} ms; by stop "
+              f"reason {r['solver_by_stop_reason']}", flush=True)
+        if "features_log" in r:
+            print(f"     features: {r['features_log']}", flush=True)
     if args.locks:
         r = locks(args.snakefile)
         results.append({"kind": "locks", **r})

@@ -47,14 +47,17 @@ def _same(a, b):
     return type(a) is type(b) and a == b
 
 
-def combine_batches(paths, param_dims, sample_dim="t", *, provenance=None, title=None):
-    """One cube from batch files (:mod:`hlcreep.workflow.batches`) of one protocol."""
-    paths = list(paths)
-    if not paths:
+def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, title=None):
+    """One cube from the batch files (:mod:`hlcreep.workflow.batches`) of one
+    protocol: paths, or the Datasets already read."""
+    batches = list(batches)
+    if not batches:
         raise ValueError("combine_batches: no batch files")
     param_dims = tuple(param_dims)
     last = param_dims[-1]
-    files = [load_results(p) for p in paths]
+    files = [b if isinstance(b, xr.Dataset) else load_results(b) for b in batches]
+    paths = [b.encoding.get("source", f"batch {i}") if isinstance(b, xr.Dataset) else b
+             for i, b in enumerate(batches)]
 
     coords = {d: set() for d in param_dims}
     samples, keys = [], set()

@@ -124,3 +124,21 @@ def test_reuse_false_solves_every_point_again(tmp_path):
     run_batch(plan, "creep", b.name, out, version="v1")
     assert run_batch(plan, "creep", b.name, out, version="v1") == (0, 2)
     assert run_batch(plan, "creep", b.name, out, version="v1", reuse=False) == (2, 0)
+
+
+@pytest.mark.slow
+def test_a_paper_scheme_point_is_stored_without_the_fv_only_variables(tmp_path):
+    """The paper's explicit scheme has no slope and no error-estimate companion."""
+    cfg = yaml.safe_load((ROOT / "config" / "test.yaml").read_text())
+    cfg["defaults"]["creep"].update(t_end=0.2, scheme="paper")
+    cfg["scenes"] = {"fig1a": {"sweeps": [{"protocol": "creep", "alpha": [0.3], "s_d": [0.28],
+                                           "dsigma": [0.2, 0.24]}]}}
+    plan = sweeps.plan(wconfig.load(cfg))
+    assert plan.warnings and "scheme 'paper'" in plan.warnings[0]
+    b = _only(plan)
+    out = tmp_path / b.path
+    run_batch(plan, "creep", b.name, out, version="v1")
+    assert check_batch(out, plan, b, "v1") is None
+    ds = load_results(out)
+    assert np.isfinite(ds["gdot"].values).any() and "gdot_companion" not in ds
+    assert ds.attrs["scheme"] == "paper"

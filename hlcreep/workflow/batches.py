@@ -53,6 +53,8 @@ def compact(protocol, coords, opts, ds, store, key):
     variables, var_attrs = {}, {}
     for name in store["variables"]:
         if name not in ds.variables or ds[name].dims != (sd,):
+            if name not in store.get("required", store["variables"]):
+                continue  # e.g. no error-estimate companion in a paper-scheme run
             raise KeyError(f"{protocol} run has no variable {name!r} over {sd!r} "
                            f"(has {sorted(map(str, ds.data_vars))}); fix runs.variables")
         dtype = np.float64 if (store["dtype"] == "float64" or name in store["float64"]) else np.float32
@@ -157,12 +159,15 @@ def assemble(protocol, batch, records, version):
     for r in records:
         for k, v in r["var_attrs"].items():
             var_attrs.setdefault(k, v)
-    for name in records[0]["variables"]:
-        dtype = records[0]["variables"][name].dtype
+    names = []
+    for r in records:
+        names += [v for v in r["variables"] if v not in names]
+    for name in names:
+        dtype = next(r["variables"][name].dtype for r in records if name in r["variables"])
         arr = np.full((n, m), np.nan, dtype=dtype)
         for i, (r, rr) in enumerate(zip(records, rounded)):
-            pos = np.searchsorted(union, rr)
-            arr[i, pos] = r["variables"][name]
+            if name in r["variables"]:
+                arr[i, np.searchsorted(union, rr)] = r["variables"][name]
         data[name] = ((last, sd), arr, var_attrs.get(name, {}))
     # a point reused from an older file carries that file's sample grid: columns no
     # point of this batch has are dropped
@@ -216,12 +221,13 @@ def records_from_file(ds, protocol, wanted):
             if k not in ("protocol", "batch", "store_format", "run_version", "n_points",
                          "history", "Conventions", "title", "source", "references")}
     sample = np.asarray(ds[sd].values, dtype=np.float64)
+    arrays = {v: ds[v].values for v in stored + scalars}
     for i, k in enumerate(keys):
         if k not in wanted:
             continue
         attrs, summary = dict(glob), {}
         for v in scalars:
-            val = ds[v].values[i]
+            val = arrays[v][i]
             val = val.item() if isinstance(val, np.generic) else val
             if v in summaries:
                 summary[v] = float(val)
@@ -231,12 +237,46 @@ def records_from_file(ds, protocol, wanted):
                 attrs[v[4:] if v.startswith("run_") else v] = val
         out[k] = {
             "coords": wanted[k], "key": k, "sample": sample,
-            "variables": {v: np.asarray(ds[v].values[i]) for v in stored},
+            "variables": {v: np.asarray(arrays[v][i]) for v in stored},
             "summary": summary, "attrs": attrs,
             "var_attrs": {v: {a: ds[v].attrs[a] for a in _KEPT_ATTRS if a in ds[v].attrs}
                           for v in stored + list(summary)},
         }
     return out
+
+
+def read_batch(path):
+    """A batch file as an in-memory Dataset, read with netCDF4 directly: the store
+    holds only floats, ints and strings with NaN fills, which need none of
+    xarray's decoding (3x faster than ``xarray.open_dataset(...).load()`` here,
+    and a cube reads every batch file)."""
+    import netCDF4
+    import xarray as xr
+
+    from hlcreep.results import NETCDF_LOCK
+
+    with NETCDF_LOCK, netCDF4.Dataset(path) as nc:
+        nc.set_auto_mask(False)
+        variables, coords = {}, {}
+        coord_names = set(nc.dimensions) | _coordinate_names(nc)
+        for name, var in nc.variables.items():
+            attrs = {k: var.getncattr(k) for k in var.ncattrs() if k != "_FillValue"}
+            data = var[...]
+            if data.dtype.kind == "O":
+                data = data.astype(str)
+            target = coords if name in coord_names else variables
+            target[name] = (var.dimensions, data, attrs)
+        attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+    ds = xr.Dataset(variables, coords=coords, attrs=attrs)
+    return ds
+
+
+def _coordinate_names(nc):
+    names = set()
+    for var in nc.variables.values():
+        if "coordinates" in var.ncattrs():
+            names.update(str(var.getncattr("coordinates")).split())
+    return names
 
 
 def expected_keys(plan, batch, version):
@@ -246,16 +286,24 @@ def expected_keys(plan, batch, version):
 
 def check_batch(path, plan, batch, version):
     """None if the file at ``path`` is the batch as the plan asks for it, else why not."""
-    from hlcreep.results import load_results
+    return load_checked(path, plan, batch, version)[1]
 
+
+def load_checked(path, plan, batch, version):
+    """(Dataset or None, None or the reason the file is not the batch the plan asks for)."""
+    try:
+        ds = read_batch(path)
+    except FileNotFoundError:
+        return None, "missing"
+    except Exception as exc:  # noqa: BLE001 - any failure to read is a bad file
+        return None, f"unreadable ({type(exc).__name__}: {exc})"
+    reason = _check(ds, plan, batch, version)
+    return (ds if reason is None else None), reason
+
+
+def _check(ds, plan, batch, version):
     p = PROTOCOLS[batch.protocol]
     last, sd = p.axes[-1].name, p.sample_dim
-    try:
-        ds = load_results(path)
-    except FileNotFoundError:
-        return "missing"
-    except Exception as exc:  # noqa: BLE001 - any failure to read is a bad file
-        return f"unreadable ({type(exc).__name__}: {exc})"
     a = ds.attrs
     if a.get("store_format") != STORE_FORMAT:
         return f"store format {a.get('store_format')!r}, expected {STORE_FORMAT!r}"
@@ -271,7 +319,7 @@ def check_batch(path, plan, batch, version):
     coords = np.array([c[-1] for c, _ in batch.points])
     if ds.sizes.get(last) != coords.size or not np.allclose(ds[last].values, coords, rtol=0, atol=1e-12):
         return f"{last} coordinate differs from the plan"
-    for v in plan.store_spec(batch.protocol)["variables"]:
+    for v in plan.store_spec(batch.protocol)["required"]:
         if v not in ds or ds[v].dims != (last, sd):
             return f"no variable {v!r} over ({last}, {sd})"
     s = np.asarray(ds[sd].values, dtype=float)
@@ -296,7 +344,7 @@ def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler
     dask.distributed scheduler at ``scheduler`` (:mod:`hlcreep.workflow.executors`).
     Returns (solved, reused) counts.
     """
-    from hlcreep.results import load_results, write_netcdf
+    from hlcreep.results import write_netcdf
 
     from .executors import solve_points
     from .locks import output_lock
@@ -315,7 +363,7 @@ def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler
             reused = {}
             if reuse and Path(output).exists():
                 try:
-                    old = load_results(output)
+                    old = read_batch(output)
                     if old.attrs.get("store_format") == STORE_FORMAT and "point_key" in old:
                         wanted = {k: c for k, (c, _) in zip(keys, batch.points)}
                         reused = records_from_file(old, protocol, wanted)
@@ -346,20 +394,21 @@ def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler
 
 def checked_batches(plan, protocol, paths, version, log=None):
     """Validate every batch file of a cube; remove a bad one and solve its batch
-    again (the same job, run here).  Returns the paths, all valid."""
+    again (the same job, run here).  Returns the files' Datasets, all valid."""
     import os
 
+    out = []
     for path in paths:
         batch = plan.batch_of_path(path)
-        reason = check_batch(path, plan, batch, version)
-        if reason is None:
-            continue
-        if log is not None:
-            log.write(f"bad run file {path}: {reason}; removed, its batch is solved again\n")
-        if reason != "missing":
-            os.unlink(path)
-        run_batch(plan, protocol, batch.name, path, version=version)
-        reason = check_batch(path, plan, batch, version)
+        ds, reason = load_checked(path, plan, batch, version)
         if reason is not None:
-            raise RuntimeError(f"{path}: still bad after a rerun: {reason}")
-    return list(paths)
+            if log is not None:
+                log.write(f"bad run file {path}: {reason}; removed, its batch is solved again\n")
+            if reason != "missing":
+                os.unlink(path)
+            run_batch(plan, protocol, batch.name, path, version=version)
+            ds, reason = load_checked(path, plan, batch, version)
+            if reason is not None:
+                raise RuntimeError(f"{path}: still bad after a rerun: {reason}")
+        out.append(ds)
+    return out

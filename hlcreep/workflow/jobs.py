@@ -72,9 +72,10 @@ class Jobs:
         t0 = time.perf_counter()
         p = PROTOCOLS[protocol]
         with open(log, "w", buffering=1) as fh, output_lock(output):
-            paths = checked_batches(self.plan, protocol, list(inputs),
-                                    self.versions[f"run:{protocol}"], log=fh)
-            cube = combine_batches(paths, p.axis_names, p.sample_dim,
+            paths = list(inputs)
+            files = checked_batches(self.plan, protocol, paths, self.versions[f"run:{protocol}"],
+                                    log=fh)
+            cube = combine_batches(files, p.axis_names, p.sample_dim,
                                    provenance={**self.provenance("cube"), "protocol": protocol},
                                    title=f"hlcreep {protocol} cube")
             write_netcdf(cube, output, overwrite=True, chunks=cube_chunks(cube),

@@ -189,7 +189,12 @@ def scheme_option(schemes):
 
 @dataclass(frozen=True)
 class Protocol:
-    """One sweepable protocol (see the module docstring)."""
+    """One sweepable protocol (see the module docstring).
+
+    ``store`` are the variables the run store keeps when a run has them,
+    ``store_required`` those every run must have (default: all of ``store``);
+    variables a config lists in ``runs.variables`` are all required.
+    """
 
     name: str
     axes: tuple
@@ -200,6 +205,7 @@ class Protocol:
     sample_dim: str = "t"
     store: tuple = ()
     store_float64: tuple = ()
+    store_required: tuple = ()
     summaries: tuple = ()
     schemes: tuple = ("fv",)
     description: str = ""
@@ -311,6 +317,8 @@ PROTOCOLS = {
             # the companion's for the error estimates) and the plastic activity
             store=("gdot", "gamma", "Gamma", "dlngdot_dlnt", "gdot_companion",
                    "dlngdot_dlnt_companion"),
+            # the paper scheme has no slope and no error-estimate companion
+            store_required=("gdot", "gamma", "Gamma"),
             # the invariants (mass, mean stress) and positivity stay checkable
             summaries=("mass", "sigma", "p_min"),
             schemes=("fv", "paper"),
@@ -329,6 +337,7 @@ PROTOCOLS = {
             sample_dim="gamma",
             store=("sigma", "Gamma", "t", "sigma_companion"),
             store_float64=("t",),
+            store_required=("sigma", "Gamma", "t"),
             summaries=("mass", "p_min"),
             schemes=("fv", "paper"),
             description="constant strain rate gdot from a Gaussian of width s_d",

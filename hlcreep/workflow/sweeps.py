@@ -153,8 +153,11 @@ class Plan:
     def store_spec(self, protocol):
         """What the store keeps of one protocol's runs (part of every point key)."""
         p = PROTOCOLS[protocol]
-        variables = list(self.store.get("variables", {}).get(protocol, p.store))
+        chosen = self.store.get("variables", {}).get(protocol)
+        variables = list(chosen if chosen is not None else p.store)
+        required = list(variables if chosen is not None else (p.store_required or p.store))
         return {"dtype": self.store.get("dtype", "float32"), "variables": variables,
+                "required": required,
                 "float64": [v for v in p.store_float64 if v in variables],
                 "summaries": [v for v in p.summaries if v not in variables]}
 
