@@ -96,12 +96,14 @@ def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, tit
     attr_names = []
     for ds in files:
         attr_names += [a for a in ds.attrs if a not in attr_names and a not in _FILE_ATTRS]
+    from .workflow.batches import PER_POINT
+
     glob, varying = {}, []
     for a in attr_names:
         vals = [ds.attrs.get(a) for ds in files]
-        if all(v is not None and _same(v, vals[0]) for v in vals):
+        if a not in PER_POINT and all(v is not None and _same(v, vals[0]) for v in vals):
             glob[a] = vals[0]
-        else:
+        elif a not in scalars:
             varying.append(a)
     for a in varying:
         vals = [ds.attrs.get(a) for ds in files]
@@ -123,6 +125,8 @@ def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, tit
         for name in scalars:
             if name in ds:
                 sdata[name][sel] = ds[name].values
+            elif ds.attrs.get(name) is not None:  # constant over that batch
+                sdata[name][sel] = ds.attrs[name]
         for a in varying:
             v = ds.attrs.get(a)
             if v is not None:

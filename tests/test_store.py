@@ -26,6 +26,14 @@ def _plan(dsigma, t_end=10.0, **runs):
     return sweeps.plan(wconfig.load(cfg))
 
 
+def _per_point(ds, name):
+    """A run quantity per point of a batch file: a variable, or a global attribute
+    where the batch agrees on it."""
+    if name in ds.data_vars:
+        return ds[name].values
+    return np.array([ds.attrs[name]] * ds.sizes["dsigma"])
+
+
 def _only(plan):
     (batch,) = plan.batches["creep"].values()
     return batch
@@ -67,8 +75,7 @@ def test_stored_points_are_reused_and_only_new_ones_solved(tmp_path):
         np.testing.assert_array_equal(second[name].sel(dsigma=[0.2, 0.24]).values,
                                       first[name].values)
     for name in ("n_steps", "stop_reason", "wall_time", "mass_max"):
-        np.testing.assert_array_equal(second[name].sel(dsigma=[0.2, 0.24]).values,
-                                      first[name].values)
+        np.testing.assert_array_equal(_per_point(second, name)[1:], _per_point(first, name))
     assert run_batch(plan2, "creep", b2.name, out, version="v2") == (3, 0)
 
 
@@ -142,3 +149,29 @@ def test_a_paper_scheme_point_is_stored_without_the_fv_only_variables(tmp_path):
     ds = load_results(out)
     assert np.isfinite(ds["gdot"].values).any() and "gdot_companion" not in ds
     assert ds.attrs["scheme"] == "paper"
+
+
+def test_a_quantity_constant_in_one_batch_and_varying_in_another_is_a_cube_variable(tmp_path):
+    """Batch files keep row-constant run attributes as global attributes; the cube
+    must still give every point its value."""
+    from hlcreep.cubes import combine_batches
+
+    cfg = yaml.safe_load((ROOT / "config" / "test.yaml").read_text())
+    cfg["defaults"]["creep"]["t_end"] = 10.0
+    cfg["scenes"] = {"fig1a": {"sweeps": [
+        {"protocol": "creep", "alpha": [0.3], "s_d": [0.28], "dsigma": [0.2, 0.24]},
+        {"protocol": "creep", "alpha": [0.3], "s_d": [0.30], "dsigma": [0.2, 0.24]},
+        {"protocol": "creep", "alpha": [0.3], "s_d": [0.30], "dsigma": [0.3], "t_end": 20.0}]}}
+    plan = sweeps.plan(wconfig.load(cfg))
+    files = []
+    for b in plan.batches["creep"].values():
+        out = tmp_path / b.path
+        run_batch(plan, "creep", b.name, out, version="v1")
+        files.append(out)
+    a, b2 = (load_results(f) for f in files)
+    assert "t_stop" not in a.data_vars and "t_stop" in b2.data_vars  # 10 vs 10, 10, 20
+    cube = combine_batches(files, ("alpha", "s_d", "dsigma"), "t")
+    t_stop = cube["t_stop"].sel(alpha=0.3)
+    assert float(t_stop.sel(s_d=0.28, dsigma=0.2)) == 10.0
+    assert float(t_stop.sel(s_d=0.30, dsigma=0.3)) == 20.0
+    assert "sigma_y" in cube.data_vars and np.isfinite(cube["sigma_y"].where(cube.was_run)).sum() == 5

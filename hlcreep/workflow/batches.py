@@ -34,7 +34,7 @@ from .sweeps import point_key
 
 STORE_FORMAT = "hlcreep-batch-1"
 
-#: run attributes that describe one run, stored per point even when a batch agrees on them
+#: run attributes that describe one run: variables of the cube even where a sweep agrees on them
 PER_POINT = ("stop_reason", "t_stop", "n_steps", "n_rejected", "err_est", "wall_time",
              "kernel_time", "h_min", "n_cells", "sigma_ext", "sigma_y", "gdot_steady",
              "sigma_steady", "mesh_refinements", "ell_min", "negativity", "err_est_gdot",
@@ -49,33 +49,36 @@ def compact(protocol, coords, opts, ds, store, key):
     if sd not in ds.dims:  # e.g. start-up: the strain gamma becomes the dimension
         old = ds[sd].dims[0]
         ds = ds.set_coords(sd).swap_dims({old: sd}).reset_coords(old)
-    sample = np.asarray(ds[sd].values, dtype=np.float64)
+    # ds.variables[name] is the Variable itself; ds[name] would build a DataArray
+    var = ds.variables
+    sample = np.asarray(var[sd].values, dtype=np.float64)
+    axes = p.axis_names
     variables, var_attrs = {}, {}
     for name in store["variables"]:
-        if name not in ds.variables or ds[name].dims != (sd,):
+        if name not in var or var[name].dims != (sd,):
             if name not in store.get("required", store["variables"]):
                 continue  # e.g. no error-estimate companion in a paper-scheme run
             raise KeyError(f"{protocol} run has no variable {name!r} over {sd!r} "
                            f"(has {sorted(map(str, ds.data_vars))}); fix runs.variables")
         dtype = np.float64 if (store["dtype"] == "float64" or name in store["float64"]) else np.float32
-        variables[name] = np.asarray(ds[name].values).astype(dtype)
-        var_attrs[name] = {k: v for k, v in ds[name].attrs.items() if k in ("units", "long_name")}
+        variables[name] = np.asarray(var[name].values).astype(dtype)
+        var_attrs[name] = {k: v for k, v in var[name].attrs.items() if k in ("units", "long_name")}
     summary = {}
     for name in store.get("summaries", ()):
-        var = ds.get(name)
-        if var is None or var.dims != (sd,) or var.dtype.kind not in "fiu":
+        v = var.get(name)
+        if v is None or v.dims != (sd,) or v.dtype.kind not in "fiu":
             continue
-        vals = np.asarray(var.values, dtype=np.float64)
+        vals = np.asarray(v.values, dtype=np.float64)
         ok = np.isfinite(vals)
         summary[f"{name}_min"] = float(vals[ok].min()) if ok.any() else np.nan
         summary[f"{name}_max"] = float(vals[ok].max()) if ok.any() else np.nan
         for stat_name, what in (("min", "minimum"), ("max", "maximum")):
             var_attrs[f"{name}_{stat_name}"] = {
-                "units": var.attrs.get("units", "1"), "summary_of": name, "summary": what,
-                "long_name": f"{what} over the run of {var.attrs.get('long_name', name)}"}
+                "units": v.attrs.get("units", "1"), "summary_of": name, "summary": what,
+                "long_name": f"{what} over the run of {v.attrs.get('long_name', name)}"}
     attrs = {}
     for k, v in ds.attrs.items():
-        if k in p.axis_names:
+        if k in axes:
             continue
         if isinstance(v, (bool, np.bool_)):
             v = int(v)
@@ -183,7 +186,9 @@ def assemble(protocol, batch, records, version):
     for k in summary_keys:
         vals = np.array([r["summary"].get(k, np.nan) for r in records], dtype=np.float64)
         data[k] = ((last,), vals, var_attrs.get(k, {}))
-    glob, per = _split([r["attrs"] for r in records], PER_POINT)
+    # constant over the row -> a global attribute (each variable costs ~1 ms to write
+    # and ~1 kB); the cube turns the PER_POINT ones back into variables
+    glob, per = _split([r["attrs"] for r in records], ())
     for k, vals in per.items():
         name = k if k not in data else f"run_{k}"
         units, long_name = describe(k)
