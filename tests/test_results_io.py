@@ -205,6 +205,9 @@ def test_temporary_files_of_killed_writers_are_removed(tmp_path):
     mine.write_bytes(b"half")
     results.write_netcdf(_ds(), target)
     assert not stale.exists() and mine.exists()
+    figure = tmp_path / f".fig.pdf.{dead}.0123abcd.tmp.pdf"  # the figures keep their extension
+    figure.write_bytes(b"half")
+    assert results.remove_stale_temps(tmp_path / "fig.pdf") == [figure]
 
 
 def test_netcdf_roundtrip_keeps_float64_by_default(tmp_path):

@@ -271,28 +271,33 @@ def test_a_new_point_solves_only_that_point(done, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("damage", ["truncated", "foreign"])
-def test_a_bad_run_file_is_removed_and_its_batch_rerun(done, tmp_path, damage):
+def test_bad_run_files_are_removed_and_their_batches_rerun(done, tmp_path):
+    """One batch file truncated, one replaced by a valid file of another batch (its
+    provenance does not match the job): the cube job finds both, removes them and
+    solves their batches again before it reads them."""
     wd = _copy_workdir(done[0], tmp_path / "wd")
-    runs = wd / "results" / "runs" / "creep" / "alpha0.3000"
-    bad = runs / "s_d0.2600.nc"
-    if damage == "truncated":
-        data = bad.read_bytes()
-        bad.write_bytes(data[: len(data) // 2])
-    else:  # a valid file of another batch: its provenance does not match the job
-        shutil.copy(runs / "s_d0.3000.nc", bad)
-    res = snakemake(wd, "-j2", "results/cubes/creep.nc")
-    log = (wd / "results" / "logs" / "cubes" / "creep.log").read_text()
-    assert "bad run file results/runs/creep/alpha0.3000/s_d0.2600.nc" in log, log
-    assert "removed, its batch is solved again" in log
-    assert "run_creep" not in _job_counts(res)
+    creep = wd / "results" / "runs" / "creep" / "alpha0.3000"
+    truncated = creep / "s_d0.2600.nc"
+    data = truncated.read_bytes()
+    truncated.write_bytes(data[: len(data) // 2])
+    foreign = wd / "results" / "runs" / "first_activation" / "alpha0.3000" / "s_d0.3000.nc"
+    shutil.copy(creep / "s_d0.3000.nc", foreign)
+    res = snakemake(wd, "-j2", "results/cubes/creep.nc", "results/cubes/first_activation.nc")
+    for cube, bad in (("creep", truncated), ("first_activation", foreign)):
+        log = (wd / "results" / "logs" / "cubes" / f"{cube}.log").read_text()
+        rel = bad.relative_to(wd)
+        assert f"bad run file {rel}" in log, log
+        assert "removed, its batch is solved again" in log
+    assert "unreadable" in (wd / "results" / "logs" / "cubes" / "creep.log").read_text()
+    assert "holds creep/" in (wd / "results" / "logs" / "cubes" / "first_activation.log").read_text()
+    assert not {"run_creep", "run_first_activation"} & set(_job_counts(res))
     from hlcreep.results import load_results
 
-    fixed = load_results(bad)
-    assert fixed.attrs["batch"] == "alpha0.3000/s_d0.2600"
-    cube = _load(wd / "results" / "cubes" / "creep.nc")
-    assert int(cube["was_run"].sum()) == 10
-    assert "Nothing to be done" in snakemake(wd, "-n", "results/cubes/creep.nc").stdout
+    assert load_results(truncated).attrs["batch"] == "alpha0.3000/s_d0.2600"
+    assert load_results(foreign).attrs["protocol"] == "first_activation"
+    assert int(_load(wd / "results" / "cubes" / "creep.nc")["was_run"].sum()) == 10
+    assert "Nothing to be done" in snakemake(wd, "-n", "results/cubes/creep.nc",
+                                             "results/cubes/first_activation.nc").stdout
 
 
 @pytest.mark.slow
@@ -341,10 +346,11 @@ def _wait_for(path, timeout=120):
 
 
 @pytest.mark.slow
-def test_kill_leaves_no_orphan_and_nothing_written_after_it(tmp_path):
+def test_kill_leaves_no_orphan_and_nothing_written_after_it(done, tmp_path):
     """SIGKILL to Snakemake while its cube job runs (held at the cube's lock by this
-    test): no process of the workflow survives and the cube is never written by one;
-    the restart builds everything, with no half-written file."""
+    test) and its solver processes are up: no process of the workflow survives and
+    the cube is never written by one; the restart builds everything, with no
+    half-written file, and the worker processes gave the job threads' results."""
     from hlcreep.workflow.locks import output_lock
 
     wd = tmp_path / "wd"
@@ -372,6 +378,13 @@ def test_kill_leaves_no_orphan_and_nothing_written_after_it(tmp_path):
     assert not list((wd / "results").rglob(".*tmp*"))
     assert "Nothing to be done" in snakemake(wd, "-n", "results/cubes/creep.nc",
                                              configfile=cfg).stdout
+    log = (wd / "results" / "logs" / "runs" / "creep" / "alpha0.3000" / "s_d0.2600.log").read_text()
+    assert "executor 2 worker processes" in log
+    a, b = _load(cube), _load(done[0] / "results" / "cubes" / "creep.nc")
+    np.testing.assert_array_equal(a["gdot"].values, b["gdot"].values)
+    np.testing.assert_array_equal(a["n_steps"].values, b["n_steps"].values)
+    time.sleep(1.0)
+    assert not _processes_in(wd), "a worker process outlived Snakemake"
 
 
 @pytest.mark.slow
@@ -408,21 +421,6 @@ def test_concurrent_invocations_cannot_interleave_writes_to_one_output(done, tmp
 
 
 # ------------------------------------------------------------------ executors
-
-
-@pytest.mark.slow
-def test_worker_processes_give_the_same_store(done, tmp_path):
-    cfg = _config(tmp_path, lambda c: c["runs"].update(workers=2))
-    wd = tmp_path / "wd"
-    snakemake(wd, "-j2", "results/cubes/creep.nc", configfile=cfg)
-    log = (wd / "results" / "logs" / "runs" / "creep" / "alpha0.3000" / "s_d0.2600.log").read_text()
-    assert "executor 2 worker processes" in log
-    a, b = _load(wd / "results" / "cubes" / "creep.nc"), _load(done[0] / "results" / "cubes" / "creep.nc")
-    np.testing.assert_array_equal(a["gdot"].values, b["gdot"].values)
-    np.testing.assert_array_equal(a["n_steps"].values, b["n_steps"].values)
-    time.sleep(1.0)
-    assert not _processes_in(wd), "a worker process outlived Snakemake"
-
 
 
 @pytest.mark.slow

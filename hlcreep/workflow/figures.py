@@ -26,13 +26,15 @@ def _temp(path):
 def render_scene(scene, spec, inputs, pdf, png, log=None):
     """Draw ``scene`` (a name of :data:`hlcreep.workflow.scenes.SCENES`) from ``inputs``
     (keyword -> netCDF path) with the expanded sweep description ``spec``."""
-    from hlcreep.results import check_target, load_results, publish
+    from hlcreep.results import check_target, load_results, publish, remove_stale_temps
 
     from .scenes import SCENES
 
     t0 = time.perf_counter()
     data = {name: load_results(path) for name, path in inputs.items()}
     func = SCENES[scene].plot_function()
+    for target in (pdf, png):
+        remove_stale_temps(target)
     tmp_pdf, tmp_png = (_temp(pdf), _temp(png))
     try:
         with PLOT_LOCK:

@@ -149,7 +149,11 @@ def run_version(modules):
     override = os.environ.get("HLCREEP_SOLVER_VERSION")
     if override:  # to force (or to test) a rerun of every run
         return override
-    code = _hash_files(closure(modules, RUN_EXCLUDE))
+    files = closure(modules, RUN_EXCLUDE)
+    if not files:
+        raise ValueError(f"run stage modules {modules} name no module of hlcreep that computes "
+                         "(name the modules the solve function calls, not the package)")
+    code = _hash_files(files)
     libs = ",".join(f"{k}={v}" for k, v in library_versions().items())
     return f"{code}-{hashlib.sha256(libs.encode()).hexdigest()[:8]}"
 
