@@ -9,14 +9,14 @@ table, so a new protocol is one :class:`Protocol` entry plus one solve function
 of ``(point, options) -> xarray.Dataset``, e.g. for a relaxation protocol::
 
     def _solve_relaxation(point, opts):
-        from hlcreep.presets import relaxation
+        from hlcreep.protocols import relaxation
         return relaxation(point["alpha"], point["s_d"], point["gdot"], point["strain"],
                           t_relax=opts["t_relax"], rtol=opts["rtol"])
 
     Protocol("relaxation", axes=(ALPHA_ANY, S_D, GDOT, STRAIN),
              options=(RTOL, Option("t_relax", POSITIVE, "max")),
              defaults={"rtol": 1.0e-5, "t_relax": 1.0e3},
-             solve=_solve_relaxation, modules=("hlcreep.presets",), sample_dim="t",
+             solve=_solve_relaxation, modules=("hlcreep.protocols",), sample_dim="t",
              store=("sigma", "gamma", "Gamma"))
 """
 
