@@ -3,8 +3,8 @@
     python benchmarks/compare_revisions.py --base <git revision> [--repeat 9]
 
 checks the base revision out into a temporary git worktree, then runs the
-benchmark cases a-d (benchmarks/_common.py) with both the base and the working
-tree, alternating between them in fresh interpreters so that both see the same
+benchmark cases a-d (benchmarks/_common.py) at the same explicit step tolerance
+(``--rtol``, default 1e-5) with both the base and the working tree, alternating between them in fresh interpreters so that both see the same
 machine load, and reports for each case the median and the best wall time of a
 run (error estimate included) and of its kernel, and the largest relative
 change of the outputs (gdot, gamma, Gamma, sigma at the common output times,
@@ -36,7 +36,7 @@ import hlcreep
 cases = json.loads(sys.argv[2])
 out = {}
 for name, c in cases.items():
-    kw = dict(alpha=c["alpha"], s_d=c["s_d"])
+    kw = dict(alpha=c["alpha"], s_d=c["s_d"], **json.loads(sys.argv[3]))
     if c["protocol"] == "creep":
         f = lambda: hlcreep.creep(dsigma=c["dsigma"], t_end=c["t_end"], **kw)
     else:
@@ -52,10 +52,10 @@ print(json.dumps(out))
 """ % (VARS,)
 
 
-def _run(tree, cases):
+def _run(tree, cases, options):
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
-    res = subprocess.run([sys.executable, "-c", _WORKER, tree, json.dumps(cases)], env=env,
-                         capture_output=True, text=True, check=True)
+    res = subprocess.run([sys.executable, "-c", _WORKER, tree, json.dumps(cases),
+                          json.dumps(options)], env=env, capture_output=True, text=True, check=True)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
@@ -77,6 +77,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", required=True, help="git revision to compare the working tree with")
     ap.add_argument("--repeat", type=int, default=9, help="interpreters per revision (default 9)")
+    ap.add_argument("--rtol", type=float, default=1e-5,
+                    help="the explicit step tolerance both revisions run at (default 1e-5)")
     args = ap.parse_args(argv)
     cases = {k: {kk: vv for kk, vv in c.items() if kk != "label"} for k, c in CASES.items()}
     with tempfile.TemporaryDirectory() as tmp:
@@ -87,7 +89,7 @@ def main(argv=None):
             runs = {"base": [], "head": []}
             for k in range(args.repeat):
                 for rev, tree in (("base", base), ("head", ROOT)):
-                    runs[rev].append(_run(tree, cases))
+                    runs[rev].append(_run(tree, cases, {"rtol": args.rtol}))
                     print(f"[{k + 1}/{args.repeat}] {rev} done", flush=True)
         finally:
             subprocess.run(["git", "-C", ROOT, "worktree", "remove", "--force", base], check=False)
@@ -103,7 +105,7 @@ def main(argv=None):
         change, n_common, n_base, n_head = max_rel_change(runs["base"][0][name], runs["head"][0][name])
         rows.append(dict(case=name, change=change, n_common=n_common, n_base=n_base, n_head=n_head, **r))
     os.makedirs(OUTDIR, exist_ok=True)
-    lines = [f"# Revisions side by side: base {args.base} vs working tree", "",
+    lines = [f"# Revisions side by side: base {args.base} vs working tree (rtol {args.rtol:g})", "",
              f"{args.repeat} fresh interpreters per revision, alternating; times in ms "
              "(median / best), error estimate included in the wall time.", "",
              "| case | cells | steps | base wall | head wall | base kernel | head kernel | "
