@@ -1,6 +1,6 @@
 # hlcreep: the Hébraud–Lequeux creep study of Liu, Martens & Barrat (PRL 2018).
 #
-#   snakemake -j2                               every figure of the paper + figX
+#   snakemake -j2                               every figure of the paper + figX + fits
 #   snakemake -j2 results/figures/fig2a.pdf     only what fig2a needs
 #   snakemake --configfile config/test.yaml -j2 the tiny CI configuration
 #   snakemake --report report.html              captioned report of the figures
@@ -28,6 +28,7 @@ include: "workflow/rules/runs.smk"
 include: "workflow/rules/cubes.smk"
 include: "workflow/rules/analysis.smk"
 include: "workflow/rules/figures.smk"
+include: "workflow/rules/fits.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/benchmarks.smk"
 

@@ -61,7 +61,7 @@ def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, tit
 
     coords = {d: set() for d in param_dims}
     samples, keys = [], set()
-    series, scalars, var_attrs = {}, {}, {}
+    series, scalars, indexed, var_attrs = {}, {}, {}, {}
     for p, ds in zip(paths, files):
         for d in param_dims:
             if d not in ds.coords:
@@ -73,6 +73,10 @@ def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, tit
                 series.setdefault(name, var.dtype)
             elif var.dims == (last,):
                 scalars.setdefault(name, var.dtype)
+            elif len(var.dims) == 2 and var.dims[0] == last:
+                # over a dimension of its own (per cycle, per mesh face), aligned by index
+                dim, width = var.dims[1], var.shape[1]
+                indexed[name] = (dim, max(width, indexed.get(name, (dim, 0))[1]))
             else:
                 continue
             var_attrs.setdefault(name, dict(var.attrs))
@@ -88,6 +92,10 @@ def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, tit
     shape = tuple(cvals[d].size for d in param_dims)
 
     data = {name: np.full(shape + (union.size,), np.nan, dtype=dt) for name, dt in series.items()}
+    widths = {}
+    for dim, width in indexed.values():
+        widths[dim] = max(width, widths.get(dim, 0))
+    idata = {name: np.full(shape + (widths[dim],), np.nan) for name, (dim, _) in indexed.items()}
     sdata = {}
     for name, dt in scalars.items():
         sdata[name] = (np.full(shape, "", dtype=object) if dt.kind in "OUS"
@@ -122,6 +130,12 @@ def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, tit
                 block = data[name][sel]  # (n_last, n_union) copy
                 block[:, si] = ds[name].values
                 data[name][sel] = block
+        for name in indexed:
+            if name in ds:
+                vals = np.asarray(ds[name].values, dtype=np.float64)
+                block = idata[name][sel]
+                block[:, :vals.shape[1]] = vals
+                idata[name][sel] = block
         for name in scalars:
             if name in ds:
                 sdata[name][sel] = ds[name].values
@@ -135,6 +149,8 @@ def combine_batches(batches, param_dims, sample_dim="t", *, provenance=None, tit
     cube = xr.Dataset(coords={**cvals, sample_dim: sample})
     for name, arr in data.items():
         cube[name] = (param_dims + (sample_dim,), arr, var_attrs.get(name, {}))
+    for name, arr in idata.items():
+        cube[name] = (param_dims + (indexed[name][0],), arr, var_attrs.get(name, {}))
     for name, arr in sdata.items():
         if arr.dtype == object:
             arr = arr.astype(str)

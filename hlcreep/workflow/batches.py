@@ -21,6 +21,7 @@ code version.
 
 from __future__ import annotations
 
+import json
 import time
 import traceback
 from pathlib import Path
@@ -62,7 +63,7 @@ def compact(protocol, coords, opts, ds, store, key):
                            f"(has {sorted(map(str, ds.data_vars))}); fix runs.variables")
         dtype = np.float64 if (store["dtype"] == "float64" or name in store["float64"]) else np.float32
         variables[name] = np.asarray(var[name].values).astype(dtype)
-        var_attrs[name] = {k: v for k, v in var[name].attrs.items() if k in ("units", "long_name")}
+        var_attrs[name] = _kept_attrs(var[name].attrs)
     summary = {}
     for name in store.get("summaries", ()):
         v = var.get(name)
@@ -76,6 +77,22 @@ def compact(protocol, coords, opts, ds, store, key):
             var_attrs[f"{name}_{stat_name}"] = {
                 "units": v.attrs.get("units", "1"), "summary_of": name, "summary": what,
                 "long_name": f"{what} over the run of {v.attrs.get('long_name', name)}"}
+    scalars = {}
+    for name in store.get("scalars", ()):
+        v = var.get(name)
+        if v is None or v.ndim != 0:
+            continue  # e.g. no power law at a static-yield point with n_power = 0
+        val = v.values.item() if v.dtype.kind != "O" else str(v.values.item())
+        scalars[name] = val
+        var_attrs[name] = {**_kept_attrs(v.attrs), "store_kind": "scalar"}
+    indexed = {}
+    for name in store.get("indexed", ()):
+        v = var.get(name)
+        if v is None or v.ndim != 1 or v.dims == (sd,):
+            continue
+        indexed[name] = (v.dims[0], np.asarray(v.values, dtype=np.float64))
+        var_attrs[name] = {**_kept_attrs(v.attrs), "store_kind": "indexed"}
+    array_attrs = set(store.get("array_attrs", ()))
     attrs = {}
     for k, v in ds.attrs.items():
         if k in axes:
@@ -84,10 +101,22 @@ def compact(protocol, coords, opts, ds, store, key):
             v = int(v)
         if isinstance(v, np.generic):
             v = v.item()
+        if k in array_attrs and isinstance(v, (list, tuple, np.ndarray)):
+            v = json.dumps(np.asarray(v, dtype=float).ravel().tolist())
         if isinstance(v, (str, int, float)):
             attrs[k] = v
     return {"coords": tuple(coords), "key": key, "sample": sample, "variables": variables,
-            "summary": summary, "attrs": attrs, "var_attrs": var_attrs}
+            "summary": summary, "scalars": scalars, "indexed": indexed, "attrs": attrs,
+            "var_attrs": var_attrs}
+
+
+_KEEP = ("units", "units_scale", "long_name", "description")
+
+
+def _kept_attrs(attrs):
+    """The attributes of a run variable the store keeps (flag tables are not kept: a
+    padded store variable is a float, the analyses restore them)."""
+    return {k: v for k, v in attrs.items() if k in _KEEP}
 
 
 def solve_record(protocol, coords, opts, store, key):
@@ -173,11 +202,12 @@ def assemble(protocol, batch, records, version):
                 arr[i, np.searchsorted(union, rr)] = r["variables"][name]
         data[name] = ((last, sd), arr, var_attrs.get(name, {}))
     # a point reused from an older file carries that file's sample grid: columns no
-    # point of this batch has are dropped
+    # point of this batch has are dropped (unless no point has any: a static-yield
+    # search without its power law keeps its one empty sample)
     keep = np.zeros(m, bool)
     for _, arr, _ in data.values():
         keep |= np.isfinite(arr).any(axis=0)
-    if not keep.all():
+    if keep.any() and not keep.all():
         sample = sample[keep]
         data = {k: (d, arr[:, keep], a) for k, (d, arr, a) in data.items()}
     summary_keys = []
@@ -186,6 +216,26 @@ def assemble(protocol, batch, records, version):
     for k in summary_keys:
         vals = np.array([r["summary"].get(k, np.nan) for r in records], dtype=np.float64)
         data[k] = ((last,), vals, var_attrs.get(k, {}))
+    # per-point values of the run (always variables, with their attributes)
+    scalar_keys = []
+    for r in records:
+        scalar_keys += [k for k in r.get("scalars", {}) if k not in scalar_keys]
+    for k in scalar_keys:
+        data[k] = ((last,), _per_point_array([r["scalars"].get(k) for r in records]),
+                   var_attrs.get(k, {}))
+    # variables over a dimension of their own, aligned by index and padded with NaN
+    indexed_keys = []
+    for r in records:
+        indexed_keys += [k for k in r.get("indexed", {}) if k not in indexed_keys]
+    for k in indexed_keys:
+        dim = next(r["indexed"][k][0] for r in records if k in r.get("indexed", {}))
+        width = max(r["indexed"][k][1].size for r in records if k in r.get("indexed", {}))
+        arr = np.full((n, width), np.nan)
+        for i, r in enumerate(records):
+            if k in r.get("indexed", {}):
+                vals = r["indexed"][k][1]
+                arr[i, :vals.size] = vals
+        data[k] = ((last, dim), arr, var_attrs.get(k, {}))
     # constant over the row -> a global attribute (each variable costs ~1 ms to write
     # and ~1 kB); the cube turns the PER_POINT ones back into variables
     glob, per = _split([r["attrs"] for r in records], ())
@@ -210,7 +260,8 @@ def assemble(protocol, batch, records, version):
     return ds
 
 
-_KEPT_ATTRS = ("units", "units_scale", "long_name", "summary_of", "summary")
+_KEPT_ATTRS = ("units", "units_scale", "long_name", "description", "summary_of", "summary",
+               "store_kind")
 
 
 def records_from_file(ds, protocol, wanted):
@@ -220,22 +271,28 @@ def records_from_file(ds, protocol, wanted):
     keys = [str(k) for k in ds["point_key"].values]
     out = {}
     stored = [v for v in ds.data_vars if ds[v].dims == (last, sd)]
+    indexed = [v for v in ds.data_vars if ds[v].attrs.get("store_kind") == "indexed"]
     scalars = [v for v in ds.data_vars if ds[v].dims == (last,) and v != "point_key"]
     summaries = {v for v in scalars if "summary_of" in ds[v].attrs}
+    point_scalars = {v for v in scalars if ds[v].attrs.get("store_kind") == "scalar"}
     glob = {k: v.item() if isinstance(v, np.generic) else v for k, v in ds.attrs.items()
             if k not in ("protocol", "batch", "store_format", "run_version", "n_points",
                          "history", "Conventions", "title", "source", "references")}
     sample = np.asarray(ds[sd].values, dtype=np.float64)
-    arrays = {v: ds[v].values for v in stored + scalars}
+    arrays = {v: ds[v].values for v in stored + scalars + indexed}
     for i, k in enumerate(keys):
         if k not in wanted:
             continue
-        attrs, summary = dict(glob), {}
+        attrs, summary, point = dict(glob), {}, {}
         for v in scalars:
             val = arrays[v][i]
             val = val.item() if isinstance(val, np.generic) else val
             if v in summaries:
                 summary[v] = float(val)
+            elif v in point_scalars:
+                if isinstance(val, float) and np.isnan(val) or val == "":
+                    continue  # not in this point (the batch's other points have it)
+                point[v] = val
             else:
                 if isinstance(val, float) and np.isnan(val):
                     continue
@@ -243,9 +300,11 @@ def records_from_file(ds, protocol, wanted):
         out[k] = {
             "coords": wanted[k], "key": k, "sample": sample,
             "variables": {v: np.asarray(arrays[v][i]) for v in stored},
-            "summary": summary, "attrs": attrs,
+            "summary": summary, "scalars": point, "attrs": attrs,
+            "indexed": {v: (ds[v].dims[1], np.asarray(arrays[v][i], dtype=np.float64))
+                        for v in indexed},
             "var_attrs": {v: {a: ds[v].attrs[a] for a in _KEPT_ATTRS if a in ds[v].attrs}
-                          for v in stored + list(summary)},
+                          for v in stored + list(summary) + list(point) + indexed},
         }
     return out
 

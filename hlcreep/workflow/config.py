@@ -70,8 +70,8 @@ def _defaults_schema(protocol):
 
 def schema():
     """The JSON schema (draft 2020-12) of a pipeline config."""
-    from .protocols import ALPHA, PROTOCOLS
-    from .scenes import SCENES
+    from .protocols import PROTOCOLS
+    from .scenes import PLOT_OPTIONS, SCENES
 
     defs = {f"sweep_{p}": _sweep_schema(PROTOCOLS[p]) for p in PROTOCOLS}
     scenes = {}
@@ -95,7 +95,7 @@ def schema():
                 "plot": {
                     "type": "object",
                     "additionalProperties": False,
-                    "properties": {k: ALPHA.value_schema() for k in s.plot_options},
+                    "properties": {k: PLOT_OPTIONS[k] for k in s.plot_options},
                 },
             },
         }
@@ -166,8 +166,48 @@ def schema():
                 "additionalProperties": False,
                 "properties": scenes,
             },
+            "fits": {
+                "type": "object",
+                "description": "fits of the model to measured curves, one entry per data set: "
+                               "results/fits/<name>.nc and .png (hlcreep.fitting.scene)",
+                "additionalProperties": _FIT_SCENE,
+                "propertyNames": {"pattern": r"^[A-Za-z][A-Za-z0-9_-]*$"},
+            },
         },
     }
+
+
+#: a fit scene (hlcreep.fitting.scene.KEYS): the data file, the kind of curves, the choices
+_FIT_SCENE = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["data", "kind"],
+    "properties": {
+        "data": {"type": "string", "minLength": 1,
+                 "description": "long-format CSV with units in the header (hlcreep.read_curves); "
+                                "a relative path is taken from the repository (the Snakefile's "
+                                "directory), like the default config file"},
+        "kind": {"enum": ["creep", "startup", "flow_curve"]},
+        "free": {"type": "array", "uniqueItems": True,
+                 "items": {"enum": ["alpha", "s_d", "sigma_c", "G0", "tau"]}},
+        "fixed": {"type": "object", "additionalProperties": {"type": "number"}},
+        "x0": {"type": "object", "additionalProperties": {"type": "number"}},
+        "observable": {"oneOf": [{"type": "string"},
+                                 {"type": "array", "minItems": 1, "uniqueItems": True,
+                                  "items": {"type": "string"}}],
+                       "description": "creep: gdot, gamma or both (default gdot)"},
+        "noise": {"oneOf": [{"type": "null"}, {"type": "number", "exclusiveMinimum": 0},
+                            {"type": "object",
+                             "additionalProperties": {"type": "number", "exclusiveMinimum": 0}}],
+                  "description": "known noise (relative on gdot, gamma; absolute on sigma); "
+                                 "default: estimated from the residuals"},
+        "tol": {"type": ["number", "null"], "minimum": 1.0e-8, "maximum": 0.1},
+        "units": {"type": "object", "additionalProperties": {"type": "string"}},
+        "columns": {"type": "object", "additionalProperties": {"type": "string"}},
+        "elastic_step": {"type": "boolean"},
+        "title": {"type": "string"},
+    },
+}
 
 
 def _path(err):

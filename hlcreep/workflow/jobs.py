@@ -100,15 +100,54 @@ class Jobs:
                 kwargs["min_points"] = int(self.config.get("analysis", {}).get("min_points", 4))
             out = ANALYSES[name].run(**kwargs)
             src = next(iter(data.values())).attrs if data else {}
-            for k in ("hlcreep_version", "scheme", "rtol"):
+            for k in ("hlcreep_version", "scheme", "tol", "rtol", "h_min"):
                 if k in src:
                     out.attrs[k if k == "hlcreep_version" else f"source_{k}"] = src[k]
-            out.attrs.update(self.provenance("analysis"))
+            out.attrs.update(self.provenance(f"analysis:{name}"))
             out.attrs["analysis"] = name
             write_netcdf(out, output, overwrite=True, title=f"hlcreep {name}",
                          history=f"{name} from {', '.join(sorted(inputs))}")
             fh.write(f"{name}: wrote {output} dims {dict(out.sizes)} "
                      f"vars {sorted(out.data_vars)} in {time.perf_counter() - t0:.2f} s\n")
+
+    def fit(self, name, data, nc, png, log):
+        """Rule ``fit_<name>``: a fit scene of the config (``fits.<name>``) -> its netCDF
+        file and plot (:func:`hlcreep.fitting.scene.fit_scene`), with provenance."""
+        from hlcreep.fitting.scene import fit_scene
+        from hlcreep.results import (
+            check_target,
+            load_results,
+            publish,
+            remove_stale_temps,
+            write_netcdf,
+        )
+
+        from .figures import PLOT_LOCK, _temp
+        from .locks import output_lock
+
+        t0 = time.perf_counter()
+        data = Path(data)
+        scene = dict(self.config["fits"][name], data=str(data))
+        rel = str(data.relative_to(self.root)) if data.is_relative_to(self.root) else str(data)
+        with output_lock(nc):
+            for target in (nc, png):
+                remove_stale_temps(target)
+            tmp_nc, tmp_png = _temp(nc), _temp(png)
+            try:
+                # pyplot keeps global state: the fit's plot is drawn under the figures' lock
+                with PLOT_LOCK:
+                    fit_scene(name, scene, nc=str(tmp_nc), png=str(tmp_png), log=log)
+                ds = load_results(tmp_nc)
+                ds.attrs.update(self.provenance("fit"))
+                ds.attrs["data_file"] = rel
+                write_netcdf(ds, nc, overwrite=True, title=f"hlcreep fit {name}",
+                             history=f"fit scene {name}: {scene['kind']} fit of {rel}")
+                publish(tmp_png, check_target(png, overwrite=True), overwrite=True)
+            finally:
+                for tmp in (tmp_nc, tmp_png):
+                    Path(tmp).unlink(missing_ok=True)
+        with open(log, "a") as fh:
+            fh.write(f"fit {name}: {rel} -> {nc}, {png} in {time.perf_counter() - t0:.2f} s\n")
 
     def figure(self, scene, inputs, pdf, png, log):
         """Rule ``figure_<scene>``: its products -> pdf + png."""

@@ -139,6 +139,18 @@ GDOT = Axis("gdot", scale="log", minimum=0.0, maximum=100.0, exclusive_minimum=T
             description="imposed strain rate")
 STRAIN = Axis("strain", minimum=0.0, maximum=100.0, exclusive_minimum=True,
               description="imposed strain")
+SIGMA_EXT = Axis("sigma_ext", minimum=0.0, maximum=2.0, exclusive_minimum=True,
+                 description="imposed stress of the creep (loading) stage, sigma_c")
+T_W = Axis("t_w", scale="log", minimum=0.0, maximum=1.0e6, exclusive_minimum=True, digits=5,
+           description="waiting time at rest after the pre-shear, tau")
+T_LOAD = Axis("t_load", scale="log", minimum=0.0, maximum=1.0e6, exclusive_minimum=True, digits=5,
+              description="duration of the loading at constant stress, tau")
+GAMMA0 = Axis("gamma0", scale="log", minimum=0.0, maximum=100.0, exclusive_minimum=True, digits=5,
+              description="strain amplitude of the oscillation")
+ALPHA_STATIC = Axis("alpha", minimum=0.0, maximum=0.5, exclusive_minimum=True,
+                    exclusive_maximum=True,
+                    description="coupling alpha < 1/2 (above, no run arrests: no static yield "
+                                "stress)")
 
 # ----------------------------------------------------------------------------- options
 
@@ -169,7 +181,15 @@ class Option:
 T_END = Option("t_end", POSITIVE, "max", "end of the run (tau); the run may stop earlier (steady, arrested)")
 STRAIN_END = Option("strain_end", POSITIVE, "max", "strain at the end of a start-up run")
 RTOL = Option("rtol", {"type": "number", "exclusiveMinimum": 0, "maximum": 0.1}, "min",
-              "relative tolerance (the mesh follows it)")
+              "expert step tolerance, no global error control (the mesh follows it); "
+              "exclusive with tol")
+TOL = Option("tol", {"type": "number", "minimum": 1.0e-8, "maximum": 0.1}, "min",
+             "requested relative accuracy of the outputs: the run picks its step tolerance and "
+             "mesh and refines until its error estimate is below it (hlcreep.accuracy); "
+             "exclusive with rtol and mesh_scale")
+H_MIN = Option("h_min", {"type": "number", "exclusiveMinimum": 0, "maximum": 0.01}, "min",
+               "smallest cell width of the mesh (a fixed floor: the absorbing layer of a dying "
+               "activity is resolved from the start instead of by a repeated run)")
 PPD = Option("ppd", {"type": "integer", "minimum": 1, "maximum": 1000}, "max",
              "output times per decade of t")
 N_OUT = Option("n_out", {"type": "integer", "minimum": 10, "maximum": 100000}, "max",
@@ -177,6 +197,12 @@ N_OUT = Option("n_out", {"type": "integer", "minimum": 10, "maximum": 100000}, "
 MESH_SCALE = Option("mesh_scale", {"type": "number", "minimum": 0.01, "maximum": 10}, "min",
                     "cell widths relative to those at the default rtol (default: from rtol)")
 GDOT_GRID = Option("gdot", GDOT.values_schema(), "equal", "rates of the exact flow curve")
+
+#: options that choose the numerics: ``tol`` (global error control) or the expert's
+#: ``rtol`` / ``mesh_scale``; a sweep (or the defaults) setting one side drops the
+#: other side of the layer below it, and one point may not be asked for both
+NUMERICS_TOL = ("tol",)
+NUMERICS_EXPERT = ("rtol", "mesh_scale", "h_min")
 
 
 def scheme_option(schemes):
@@ -194,6 +220,13 @@ class Protocol:
     ``store`` are the variables the run store keeps when a run has them,
     ``store_required`` those every run must have (default: all of ``store``);
     variables a config lists in ``runs.variables`` are all required.
+    ``scalars`` are 0-d variables of a run kept per point with their attributes
+    (the cube's variables over the axes); ``indexed`` variables over a dimension
+    of their own (per-cycle moduli over ``cycle``, the mesh over ``face``) are kept
+    per point, padded with NaN to the longest; ``array_attrs`` are run attributes
+    holding arrays (the stages' start times...), kept as JSON lists.
+    ``point_batches``: one point per batch (a job per point: for points that take
+    seconds each) instead of one row per batch.
     """
 
     name: str
@@ -205,8 +238,12 @@ class Protocol:
     sample_dim: str = "t"
     store: tuple = ()
     store_float64: tuple = ()
-    store_required: tuple = ()
+    store_required: tuple = None
     summaries: tuple = ()
+    scalars: tuple = ()
+    indexed: tuple = ()
+    array_attrs: tuple = ()
+    point_batches: bool = False
     schemes: tuple = ("fv",)
     description: str = ""
     cost: object = None
@@ -222,10 +259,15 @@ class Protocol:
     def option(self, name):
         return next(o for o in self.options if o.name == name)
 
+    @property
+    def batch_axes(self):
+        """The axes a batch fixes: all but the last (a row), or all (one point)."""
+        return self.axes if self.point_batches else self.axes[:-1]
+
     def batch_regex(self):
         """Wildcard regex of a batch name: the fixed axes as directories and file
         stem, an optional part number for rows longer than a batch."""
-        fixed = self.axes[:-1]
+        fixed = self.batch_axes
         if not fixed:
             return r"all(_part\d{3})?"
         parts = [f"{a.name}{a.regex}" for a in fixed]
@@ -233,8 +275,9 @@ class Protocol:
         return head + r"(_part\d{3})?"
 
     def batch_name(self, fixed_values, part=None):
-        """Name of the batch holding the row ``fixed_values`` (all axes but the last)."""
-        fixed = self.axes[:-1]
+        """Name of the batch holding the row ``fixed_values`` (the values of
+        :attr:`batch_axes`)."""
+        fixed = self.batch_axes
         labels = [f"{a.name}{a.label(v)}" for a, v in zip(fixed, fixed_values)]
         if not labels:
             head = "all"
@@ -250,9 +293,12 @@ class Protocol:
 # must not pay for numba and xarray.
 
 def _fv_kwargs(opts):
+    """The options as solver keywords: unset numerics (None) left out, so that the
+    solver's own default applies (tol = 1e-3 when neither tol nor rtol is given)."""
     o = dict(opts)
-    if o.get("mesh_scale") is None:
-        o.pop("mesh_scale", None)
+    for k in ("mesh_scale", "tol", "rtol", "h_min"):
+        if k in o and o[k] is None:
+            o.pop(k)
     return o
 
 
@@ -287,6 +333,123 @@ def _solve_flow_curve(point, opts):
     return flow_curve(point["alpha"], expand_values(opts["gdot"], "gdot"))
 
 
+#: variables of a static-yield point kept as per-point values (over alpha, s_d in the cube)
+STATIC_YIELD_SCALARS = (
+    "sigma_y_s", "sigma_y_s_lo", "sigma_y_s_hi", "sigma_y_s_bracket", "sigma_y_s_err_num",
+    "sigma_y_s_companion", "sigma_y_s_companion_lo", "sigma_y_s_companion_hi", "sigma_y",
+    "sigma_y_s_minus_sigma_y", "status", "n_runs", "search_time",
+    # the two-parameter power law above it (absent with n_power = 0)
+    "beta_s_direct", "beta_s_direct_err", "beta_s_direct_err_sys", "A_direct", "ln_A_direct_err",
+    "fit_rms_direct", "n_fit_direct", "fit_reason_direct",
+)
+#: variables of a static-yield point over k, the stresses above sigma_y^S
+STATIC_YIELD_SERIES = ("dsigma_s", "sigma_ext", "tau_f", "tau_f_err_est", "outcome_k",
+                       "run_time_k", "beta_local", "beta_local_err_sys")
+
+
+def _store_form(ds, squeeze):
+    """A Dataset as the run store takes it: the dims ``squeeze`` (of length 1) dropped,
+    flag scalars as their meanings (strings: a cube pads them with "", not with a
+    float NaN that would not fit an integer flag)."""
+    from hlcreep.analysis import decode_flag
+
+    ds = ds.isel({d: 0 for d in squeeze if d in ds.dims}, drop=True)
+    for name in list(ds.data_vars):
+        var = ds[name]
+        if "flag_meanings" in var.attrs and var.ndim == 0:
+            ds[name] = decode_flag(var).astype(object).assign_attrs(
+                long_name=var.attrs.get("long_name", name),
+                description=var.attrs.get("description", ""))
+        elif "flag_meanings" in var.attrs:  # a series: its code, as a number
+            attrs = {k: v for k, v in var.attrs.items()
+                     if k not in ("flag_values", "flag_meanings", "units", "units_scale")}
+            ds[name] = var.astype(float).assign_attrs(attrs)
+    ds.attrs.pop("Conventions", None)
+    return ds
+
+
+def _solve_static_yield(point, opts):
+    """One (alpha, s_d): the direct search for sigma_y^S and (n_power > 0) the power
+    law above it, :func:`hlcreep.static_yield_point`."""
+    from hlcreep.static_yield import static_yield_point
+
+    ds = static_yield_point(point["alpha"], point["s_d"], tol=opts["tol"], t_max=opts["t_max"],
+                            n_power=opts["n_power"], x_lo=opts["x_lo"], x_hi=opts["x_hi"])
+    ds = _store_form(ds, ("alpha", "s_d"))
+    if "k" not in ds.dims:  # the search alone: one empty sample (the cube pads with NaN)
+        ds = ds.assign_coords(k=("k", [0], {"units": "1", "long_name": "index of the stress "
+                                            "above sigma_y^S"}))
+    ds.attrs["n_power"] = int(opts["n_power"])
+    return ds
+
+
+def _numerics(opts):
+    return {k: opts[k] for k in ("tol", "rtol", "h_min") if opts.get(k) is not None}
+
+
+def _solve_aged_creep(point, opts):
+    from hlcreep import protocols
+
+    return protocols.aged_creep(point["alpha"], point["sigma_ext"], gdot_pre=opts["gdot_pre"],
+                                t_w=point["t_w"], t_creep=opts["t_creep"], **_numerics(opts))
+
+
+def _solve_recovery(point, opts):
+    from hlcreep import protocols
+
+    return protocols.recovery(point["alpha"], opts["s_d"], point["sigma_ext"], point["t_load"],
+                              opts["t_recover"], **_numerics(opts))
+
+
+def _solve_relaxation(point, opts):
+    from hlcreep import protocols
+
+    return protocols.relaxation(point["alpha"], opts["s_d"], opts["gdot"], point["strain"],
+                                opts["t_relax"], **_numerics(opts))
+
+
+def initial_state(desc):
+    """The initial state of a description {"type": "Gaussian", "s_d": .., "center": ..}
+    or {"type": "Stationary", "gdot": ..} (the oscillatory protocol's ``initial``)."""
+    from hlcreep.initial import Gaussian, Stationary
+
+    d = dict(desc)
+    kind = d.pop("type")
+    return {"Gaussian": Gaussian, "Stationary": Stationary}[kind](**d)
+
+
+def _solve_oscillatory(point, opts):
+    from hlcreep import protocols
+
+    return protocols.oscillatory(point["alpha"], initial_state(opts["initial"]),
+                                 gamma0=point["gamma0"], omega=opts["omega"],
+                                 cycles=opts["cycles"], **_numerics(opts))
+
+
+INITIAL = {
+    "type": "object",
+    "additionalProperties": False,
+    "required": ["type"],
+    "properties": {
+        "type": {"enum": ["Gaussian", "Stationary"]},
+        "s_d": {"type": "number", "exclusiveMinimum": 0, "description": "Gaussian: width"},
+        "center": {"type": "number", "description": "Gaussian: centre"},
+        "gdot": {"type": "number", "minimum": 0,
+                 "description": "Stationary: the exact steady state at this rate (0: rest)"},
+    },
+}
+
+#: run attributes of a loading program that hold one value per stage
+STAGE_ATTRS = ("stage_start_times", "stage_end_times", "stage_n_steps", "stage_elastic_steps")
+#: what a history run keeps (hlcreep.analysis.histories reads them): the stage index,
+#: the responses, the companion's for the error estimates
+_HISTORY_CREEP = ("stage", "gdot", "gamma", "Gamma", "sigma", "dlngdot_dlnt", "gdot_companion",
+                  "dlngdot_dlnt_companion")
+#: the numerics of the history sweeps (hlcreep.analysis.histories.HISTORY_OPTIONS): explicit
+#: rtol and a fixed smallest cell (the activity dies: the layer is resolved from the start)
+HISTORY_RTOL, HISTORY_H_MIN = 1.0e-5, 1.0e-6
+
+
 #: measured: the paper scheme's kernel takes ~12 us per step at N = 8192 cells
 PAPER_SECONDS_PER_CELL_STEP = 12e-6 / 8192
 PAPER_N, PAPER_DT = 8192, 1.0e-5
@@ -301,6 +464,7 @@ def _paper_cost_startup(point, opts):
 
 
 _CORE = ("hlcreep.protocols", "hlcreep.stationary")
+_HISTORY = ("hlcreep.protocols", "hlcreep.initial")
 
 PROTOCOLS = {
     p.name: p
@@ -308,8 +472,9 @@ PROTOCOLS = {
         Protocol(
             "creep",
             axes=(ALPHA, S_D, DSIGMA),
-            options=(T_END, RTOL, PPD, MESH_SCALE, scheme_option(("fv", "paper"))),
-            defaults={"t_end": 1.0e4, "rtol": 1.0e-5, "ppd": 50, "mesh_scale": None, "scheme": "fv"},
+            options=(T_END, TOL, RTOL, PPD, MESH_SCALE, scheme_option(("fv", "paper"))),
+            defaults={"t_end": 1.0e4, "tol": None, "rtol": 1.0e-5, "ppd": 50, "mesh_scale": None,
+                      "scheme": "fv"},
             solve=_solve_creep,
             modules=_CORE,
             sample_dim="t",
@@ -328,9 +493,9 @@ PROTOCOLS = {
         Protocol(
             "startup",
             axes=(ALPHA, S_D, GDOT),
-            options=(STRAIN_END, RTOL, N_OUT, MESH_SCALE, scheme_option(("fv", "paper"))),
-            defaults={"strain_end": 5.0, "rtol": 1.0e-5, "n_out": 1000, "mesh_scale": None,
-                      "scheme": "fv"},
+            options=(STRAIN_END, TOL, RTOL, N_OUT, MESH_SCALE, scheme_option(("fv", "paper"))),
+            defaults={"strain_end": 5.0, "tol": None, "rtol": 1.0e-5, "n_out": 1000,
+                      "mesh_scale": None, "scheme": "fv"},
             solve=_solve_startup,
             modules=_CORE,
             # the runs of a sweep share the strain grid gamma_k = strain_end k / n_out
@@ -346,8 +511,9 @@ PROTOCOLS = {
         Protocol(
             "first_activation",
             axes=(ALPHA, S_D, DSIGMA),
-            options=(T_END, RTOL, PPD, MESH_SCALE, scheme_option(("fv",))),
-            defaults={"t_end": 1.0e4, "rtol": 1.0e-5, "ppd": 50, "mesh_scale": None, "scheme": "fv"},
+            options=(T_END, TOL, RTOL, PPD, MESH_SCALE, scheme_option(("fv",))),
+            defaults={"t_end": 1.0e4, "tol": None, "rtol": 1.0e-5, "ppd": 50, "mesh_scale": None,
+                      "scheme": "fv"},
             solve=_solve_first_activation,
             modules=_CORE,
             sample_dim="t",
@@ -365,6 +531,114 @@ PROTOCOLS = {
             store=("sigma", "Gamma", "D"),
             store_float64=("sigma", "Gamma", "D"),
             description="exact stationary flow curve sigma(gdot)",
+        ),
+        Protocol(
+            "static_yield",
+            axes=(ALPHA_STATIC, S_D),
+            options=(
+                Option("tol", {"type": "number", "minimum": 1.0e-6, "maximum": 0.05}, "min",
+                       "width of the final bracket of sigma_y^S (sigma_c), also the target of its "
+                       "numerical error; sets the search's mesh (hlcreep.static_yield_stress)"),
+                Option("t_max", {"type": "number", "minimum": 100}, "max",
+                       "horizon of every run of the search (tau)"),
+                Option("n_power", {"type": "integer", "minimum": 0, "maximum": 100}, "max",
+                       "stresses above sigma_y^S at which tau_f is measured for the power law "
+                       "(0: the search alone; else >= 3)"),
+                Option("x_lo", {"type": "number", "exclusiveMinimum": 0, "maximum": 1}, "min",
+                       "smallest sigma_ext - sigma_y^S of the power law (at least 10 brackets)"),
+                Option("x_hi", {"type": "number", "exclusiveMinimum": 0, "maximum": 1}, "max",
+                       "largest sigma_ext - sigma_y^S of the power law"),
+            ),
+            defaults={"tol": 1.0e-4, "t_max": 1.0e8, "n_power": 12, "x_lo": 1.0e-3, "x_hi": 0.1},
+            solve=_solve_static_yield,
+            modules=("hlcreep.static_yield",),
+            sample_dim="k",
+            store=STATIC_YIELD_SERIES,
+            store_float64=STATIC_YIELD_SERIES,
+            store_required=(),
+            scalars=STATIC_YIELD_SCALARS,
+            point_batches=True,
+            description="static yield stress sigma_y^S(alpha, s_d) bracketed by bisection on the "
+                        "imposed stress, and tau_f above it (hlcreep.static_yield_point)",
+        ),
+        Protocol(
+            "aged_creep",
+            axes=(ALPHA_ANY, SIGMA_EXT, T_W),
+            options=(Option("gdot_pre", POSITIVE, "equal", "rate of the steady pre-shear"),
+                     Option("t_creep", POSITIVE, "max", "longest creep after the rest (tau); "
+                            "it stops at steady flow or arrest"),
+                     RTOL, H_MIN),
+            defaults={"gdot_pre": 0.1, "t_creep": 1.0e4, "rtol": HISTORY_RTOL,
+                      "h_min": HISTORY_H_MIN},
+            solve=_solve_aged_creep,
+            modules=_HISTORY,
+            store=_HISTORY_CREEP,
+            store_required=_HISTORY_CREEP[:6],
+            summaries=("mass", "p_min"),
+            array_attrs=STAGE_ATTRS,
+            description="steady pre-shear at gdot_pre, rest t_w at fixed strain, creep at "
+                        "sigma_ext (hlcreep.aged_creep)",
+        ),
+        Protocol(
+            "recovery",
+            axes=(ALPHA_ANY, SIGMA_EXT, T_LOAD),
+            options=(Option("s_d", POSITIVE, "equal", "width of the quenched Gaussian"),
+                     Option("t_recover", POSITIVE, "max", "duration of the recovery at sigma = 0"),
+                     RTOL, H_MIN),
+            defaults={"s_d": 0.28, "t_recover": 1.0e3, "rtol": HISTORY_RTOL,
+                      "h_min": HISTORY_H_MIN},
+            solve=_solve_recovery,
+            modules=_HISTORY,
+            store=_HISTORY_CREEP,
+            store_required=_HISTORY_CREEP[:6],
+            summaries=("mass", "p_min"),
+            array_attrs=STAGE_ATTRS,
+            description="creep of the quenched Gaussian at sigma_ext for t_load, then the stress "
+                        "removed (hlcreep.recovery)",
+        ),
+        Protocol(
+            "relaxation",
+            axes=(ALPHA_ANY, STRAIN),
+            options=(Option("s_d", POSITIVE, "equal", "width of the quenched Gaussian"),
+                     Option("gdot", POSITIVE, "equal", "rate of the start-up"),
+                     Option("t_relax", POSITIVE, "max", "duration of the rest at fixed strain"),
+                     RTOL, H_MIN),
+            defaults={"s_d": 0.28, "gdot": 0.1, "t_relax": 1.0e3, "rtol": HISTORY_RTOL,
+                      "h_min": HISTORY_H_MIN},
+            solve=_solve_relaxation,
+            modules=_HISTORY,
+            store=("stage", "sigma", "gamma", "Gamma", "gdot", "sigma_companion"),
+            store_required=("stage", "sigma", "gamma", "Gamma", "gdot"),
+            summaries=("mass", "p_min"),
+            array_attrs=STAGE_ATTRS,
+            description="start-up at gdot to the strain, then rest at fixed strain "
+                        "(hlcreep.relaxation)",
+        ),
+        Protocol(
+            "oscillatory",
+            axes=(ALPHA_ANY, GAMMA0),
+            options=(Option("initial", INITIAL, "equal", "initial state"),
+                     Option("omega", POSITIVE, "equal", "angular frequency (1/tau)"),
+                     Option("cycles", {"type": "integer", "minimum": 1, "maximum": 1000}, "equal",
+                            "number of cycles"),
+                     RTOL),
+            # no fixed h_min: the strain sweeps P across the finest cells twice a cycle
+            defaults={"initial": {"type": "Gaussian", "s_d": 0.28}, "omega": 0.1, "cycles": 4,
+                      "rtol": HISTORY_RTOL},
+            solve=_solve_oscillatory,
+            modules=_HISTORY,
+            # K and s2 close the energy balance of a cycle (cycle_moduli, also of the
+            # companion's stress for the error estimate of G', G'')
+            store=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2", "sigma_companion"),
+            store_required=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2"),
+            summaries=("mass", "p_min"),
+            # per cycle (first harmonics, energy balance) and the final mesh (the linear
+            # response about the rest state is taken on it)
+            indexed=("G_storage", "G_loss", "G_abs", "I3_I1", "work", "dissipated",
+                     "elastic_change", "change", "s_face"),
+            array_attrs=STAGE_ATTRS,
+            description="strain-controlled oscillation gamma0 sin(omega t) from an initial state "
+                        "(hlcreep.oscillatory)",
         ),
     )
 }

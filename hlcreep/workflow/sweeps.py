@@ -68,8 +68,40 @@ def axis_values(axis, spec, key):
     return sorted({axis.quantise(v) for v in vals})
 
 
+def layer_options(protocol, base, layer, where):
+    """``base`` options overridden by those a config layer (the defaults of a protocol,
+    a sweep) sets.  The numerics have two exclusive sides, ``tol`` (global error
+    control) and the expert's ``rtol``/``mesh_scale``/``h_min``: a layer that sets
+    one side drops the other side of ``base``, and a layer may not set both."""
+    from .protocols import NUMERICS_EXPERT, NUMERICS_TOL
+
+    names = set(protocol.option_names)
+    tol_side = [k for k in NUMERICS_TOL if k in names and k in layer]
+    expert_side = [k for k in NUMERICS_EXPERT if k in names and k in layer]
+    if tol_side and expert_side:
+        raise ConfigError(where, f"give tol or the expert settings {expert_side}, not both: "
+                          "tol chooses the step tolerance and the mesh itself")
+    out = dict(base)
+    if tol_side:
+        out.update({k: None for k in NUMERICS_EXPERT if k in names})
+    if expert_side:
+        out.update({k: None for k in NUMERICS_TOL if k in names})
+    out.update({k: layer[k] for k in protocol.option_names if k in layer})
+    return out
+
+
 def merge_options(protocol, old, new, where):
-    """Options of a point shared by two sweeps, by each option's merge rule."""
+    """Options of a point shared by two sweeps, by each option's merge rule; a point
+    asked for with tol by one sweep and with rtol by another is a conflict."""
+    from .protocols import NUMERICS_EXPERT, NUMERICS_TOL
+
+    def side(o):
+        return ("tol" if any(o.get(k) is not None for k in NUMERICS_TOL)
+                else "expert" if any(o.get(k) is not None for k in NUMERICS_EXPERT) else None)
+
+    if side(old) and side(new) and side(old) != side(new):
+        raise ConfigError(where, "a point shared by two sweeps is asked for with tol by one and "
+                          "with rtol/mesh_scale by the other; give both the same numerics")
     out = dict(old)
     for k, v in new.items():
         if v is None:
@@ -130,6 +162,7 @@ class Plan:
     store: dict
     options: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
+    fits: dict = field(default_factory=dict)
 
     # -------------------------------------------------------------- runs
     def batch_files(self, protocol):
@@ -155,11 +188,20 @@ class Plan:
         p = PROTOCOLS[protocol]
         chosen = self.store.get("variables", {}).get(protocol)
         variables = list(chosen if chosen is not None else p.store)
-        required = list(variables if chosen is not None else (p.store_required or p.store))
-        return {"dtype": self.store.get("dtype", "float32"), "variables": variables,
+        if chosen is not None:
+            required = variables
+        else:
+            required = list(p.store if p.store_required is None else p.store_required)
+        spec = {"dtype": self.store.get("dtype", "float32"), "variables": variables,
                 "required": required,
                 "float64": [v for v in p.store_float64 if v in variables],
                 "summaries": [v for v in p.summaries if v not in variables]}
+        # only where a protocol has them: the point keys of the others stay as they were
+        for key, names in (("scalars", p.scalars), ("indexed", p.indexed),
+                           ("array_attrs", p.array_attrs)):
+            if names:
+                spec[key] = list(names)
+        return spec
 
     def n_points(self, protocol=None):
         if protocol is None:
@@ -196,6 +238,7 @@ class Plan:
         out = [f"results/figures/{s}.{ext}" for s in self.scenes for ext in ("pdf", "png")]
         out += [self.path(f"cube:{p}") for p in PROTOCOLS if self.points.get(p)]
         out += [self.path(f"analysis:{a}") for a in ANALYSES if self.available(f"analysis:{a}")]
+        out += [f"results/fits/{name}.{ext}" for name in self.fits for ext in ("nc", "png")]
         return out
 
 
@@ -215,7 +258,8 @@ def plan(cfg):
     """Expand a validated config (:func:`hlcreep.workflow.config.load`) into a :class:`Plan`."""
     from .scenes import SCENES
 
-    defaults = {name: {**p.defaults, **cfg.get("defaults", {}).get(name, {})}
+    defaults = {name: layer_options(p, p.defaults, cfg.get("defaults", {}).get(name, {}),
+                                    f"defaults.{name}")
                 for name, p in PROTOCOLS.items()}
     points = {name: {} for name in PROTOCOLS}
     origin = {name: {} for name in PROTOCOLS}  # first sweep that asked for a point
@@ -226,8 +270,10 @@ def plan(cfg):
             p = PROTOCOLS[sw["protocol"]]
             where = f"scenes.{sname}.sweeps[{i}]"
             axes = {a.name: axis_values(a, sw[a.name], f"{where}.{a.name}") for a in p.axes}
-            opts = dict(defaults[p.name])
-            opts.update({k: sw[k] for k in p.option_names if k in sw})
+            opts = layer_options(p, defaults[p.name], sw, where)
+            if opts.get("scheme") == "paper" and opts.get("tol") is not None:
+                raise ConfigError(where, "scheme 'paper' (explicit Euler at the paper's N, dt) "
+                                  "takes no tol; set rtol in this sweep (or scheme fv)")
             keys = [()]
             for a in p.axes:
                 keys = [k + (v,) for k in keys for v in axes[a.name]]
@@ -267,7 +313,7 @@ def plan(cfg):
                               f"{limit_h:g}; use scheme 'fv' or raise the limit")
         warnings.append(msg)
     return Plan(scenes=scenes, points=points, batches=batches, store=store,
-                options=dict(runs), warnings=warnings)
+                options=dict(runs), warnings=warnings, fits=dict(cfg.get("fits", {})))
 
 
 def _available(product, points):
@@ -278,15 +324,17 @@ def _available(product, points):
 
     a = ANALYSES[name]
     req = [p for k, p in a.inputs.items() if k not in a.optional]
-    opt = [p for k, p in a.inputs.items() if k in a.optional]
+    any_of = [a.inputs[k] for k in a.any_of] if a.any_of else ([] if req else [
+        p for k, p in a.inputs.items() if k in a.optional])
     return all(_available(p, points) for p in req) and (
-        not opt or req or any(_available(p, points) for p in opt))
+        not any_of or any(_available(p, points) for p in any_of))
 
 
 def _batches(protocol, table, batch_size):
     rows = {}
+    n_fixed = len(protocol.batch_axes)
     for coords in sorted(table):
-        rows.setdefault(coords[:-1], []).append(coords)
+        rows.setdefault(coords[:n_fixed], []).append(coords)
     out = {}
     for fixed, members in rows.items():
         n_parts = math.ceil(len(members) / batch_size)

@@ -165,13 +165,26 @@ def stage_version(modules):
 
 
 def versions():
-    """Every stage's version: ``run:<protocol>``, ``cube``, ``analysis``, ``figure``."""
+    """Every stage's version: ``run:<protocol>``, ``cube``, ``analysis:<name>``,
+    ``figure:<scene>``, ``fit``.
+
+    An analysis is the workflow's analysis module and the ``hlcreep.analysis`` package
+    (the history analyses import ``hlcreep.analysis.histories`` from inside their
+    functions, which the closure follows); a figure is the figure module and the
+    module of the scene's plot function, named as a string in the scene table, which
+    no import statement reaches."""
+    from .analyses import ANALYSES
     from .protocols import PROTOCOLS
+    from .scenes import SCENES
 
     out = {f"run:{p.name}": run_version(p.modules) for p in PROTOCOLS.values()}
     out["cube"] = stage_version(("hlcreep.cubes", "hlcreep.workflow.batches"))
-    out["analysis"] = stage_version(("hlcreep.workflow.analyses", "hlcreep.analysis"))
-    out["figure"] = stage_version(("hlcreep.workflow.figures", "hlcreep.plotting"))
+    analysis = stage_version(("hlcreep.workflow.analyses", "hlcreep.analysis"))
+    out.update({f"analysis:{a}": analysis for a in ANALYSES})
+    for s in SCENES.values():
+        out[f"figure:{s.name}"] = stage_version(
+            ("hlcreep.workflow.figures", "hlcreep.plotting", s.plot.split(":")[0]))
+    out["fit"] = stage_version(("hlcreep.fitting.scene",))
     return out
 
 

@@ -1,5 +1,5 @@
-# Observables per run and fits per (alpha, s_d): one rule per entry of
-# hlcreep.workflow.analyses.ANALYSES.
+# Observables per run, fits per (alpha, s_d), the direct static yield stress and the
+# loading-program scenes: one rule per entry of hlcreep.workflow.analyses.ANALYSES.
 
 
 for _name in ANALYSES:
@@ -19,7 +19,7 @@ for _name in ANALYSES:
             runtime=30,
         params:
             name=_name,
-            version=VERSIONS["analysis"],
+            version=VERSIONS[f"analysis:{_name}"],
             options=CONFIG.get("analysis", {}),
         run:
             JOBS.analysis(params.name, input, output[0], log[0])

@@ -48,6 +48,16 @@ except WorkflowError:  # no --cores (a dry run, --lint)
 JOBS = Jobs(ROOT, CONFIG, PLAN, VERSIONS, cores=_CORES)
 
 
+#: run jobs started before the others (the longest points)
+RUN_PRIORITY = {"static_yield": 10}
+
+
+def fit_data(name):
+    """The data file of fit scene ``name``: a relative path is taken from the repository."""
+    path = Path(CONFIG["fits"][name]["data"])
+    return str(path if path.is_absolute() else ROOT / path)
+
+
 def batch_digest(protocol):
     """Input function: the digest of what a batch computes (its points and options)."""
 

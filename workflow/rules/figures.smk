@@ -27,6 +27,6 @@ for _scene in PLAN.scenes:
             scene=_scene,
             spec=PLAN.scenes[_scene],
             caption=SCENES[_scene].caption,
-            version=VERSIONS["figure"],
+            version=VERSIONS[f"figure:{_scene}"],
         run:
             JOBS.figure(params.scene, input, output.pdf, output.png, log[0])

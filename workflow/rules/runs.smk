@@ -14,6 +14,9 @@ for _protocol in PROTOCOLS:
             f"results/logs/runs/{_protocol}/{{batch}}.log",
         wildcard_constraints:
             batch=PROTOCOLS[_protocol].batch_regex(),
+        # the static-yield points take seconds each: started first, the short batches
+        # fill the cores around them and nothing waits for one at the end
+        priority: RUN_PRIORITY.get(_protocol, 0)
         threads: 1
         resources:
             mem_mb=1000,

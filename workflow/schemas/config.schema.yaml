@@ -112,11 +112,19 @@ $defs:
         type: number
         exclusiveMinimum: 0
         description: end of the run (tau); the run may stop earlier (steady, arrested)
+      tol:
+        type: number
+        minimum: 1.0e-08
+        maximum: 0.1
+        description: 'requested relative accuracy of the outputs: the run picks its step tolerance and
+          mesh and refines until its error estimate is below it (hlcreep.accuracy); exclusive with rtol
+          and mesh_scale'
       rtol:
         type: number
         exclusiveMinimum: 0
         maximum: 0.1
-        description: relative tolerance (the mesh follows it)
+        description: expert step tolerance, no global error control (the mesh follows it); exclusive with
+          tol
       ppd:
         type: integer
         minimum: 1
@@ -129,7 +137,7 @@ $defs:
         description: 'cell widths relative to those at the default rtol (default: from rtol)'
       scheme:
         type: string
-        enum: &id003
+        enum: &id006
         - fv
         - paper
         description: fv (default solver) or paper (the paper's explicit Euler)
@@ -229,11 +237,19 @@ $defs:
         type: number
         exclusiveMinimum: 0
         description: strain at the end of a start-up run
+      tol:
+        type: number
+        minimum: 1.0e-08
+        maximum: 0.1
+        description: 'requested relative accuracy of the outputs: the run picks its step tolerance and
+          mesh and refines until its error estimate is below it (hlcreep.accuracy); exclusive with rtol
+          and mesh_scale'
       rtol:
         type: number
         exclusiveMinimum: 0
         maximum: 0.1
-        description: relative tolerance (the mesh follows it)
+        description: expert step tolerance, no global error control (the mesh follows it); exclusive with
+          tol
       n_out:
         type: integer
         minimum: 10
@@ -246,7 +262,7 @@ $defs:
         description: 'cell widths relative to those at the default rtol (default: from rtol)'
       scheme:
         type: string
-        enum: &id004
+        enum: &id007
         - fv
         - paper
         description: fv (default solver) or paper (the paper's explicit Euler)
@@ -352,11 +368,19 @@ $defs:
         type: number
         exclusiveMinimum: 0
         description: end of the run (tau); the run may stop earlier (steady, arrested)
+      tol:
+        type: number
+        minimum: 1.0e-08
+        maximum: 0.1
+        description: 'requested relative accuracy of the outputs: the run picks its step tolerance and
+          mesh and refines until its error estimate is below it (hlcreep.accuracy); exclusive with rtol
+          and mesh_scale'
       rtol:
         type: number
         exclusiveMinimum: 0
         maximum: 0.1
-        description: relative tolerance (the mesh follows it)
+        description: expert step tolerance, no global error control (the mesh follows it); exclusive with
+          tol
       ppd:
         type: integer
         minimum: 1
@@ -369,7 +393,7 @@ $defs:
         description: 'cell widths relative to those at the default rtol (default: from rtol)'
       scheme:
         type: string
-        enum: &id005
+        enum: &id008
         - fv
         description: fv (default solver)
   sweep_flow_curve:
@@ -411,7 +435,7 @@ $defs:
               type: number
               exclusiveMinimum: 0
       gdot:
-        oneOf: &id006
+        oneOf: &id009
         - type: array
           minItems: 1
           items:
@@ -434,6 +458,515 @@ $defs:
               type: number
               exclusiveMinimum: 0
         description: rates of the exact flow curve
+  sweep_static_yield:
+    type: object
+    additionalProperties: false
+    required:
+    - protocol
+    - alpha
+    - s_d
+    properties:
+      protocol:
+        const: static_yield
+      alpha:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            exclusiveMaximum: 0.5
+            description: 'coupling alpha < 1/2 (above, no run arrests: no static yield stress)'
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              exclusiveMaximum: 0.5
+              description: 'coupling alpha < 1/2 (above, no run arrests: no static yield stress)'
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              exclusiveMaximum: 0.5
+              description: 'coupling alpha < 1/2 (above, no run arrests: no static yield stress)'
+            step:
+              type: number
+              exclusiveMinimum: 0
+      s_d:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 2.0
+            description: width of the initial Gaussian stress distribution
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: width of the initial Gaussian stress distribution
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: width of the initial Gaussian stress distribution
+            step:
+              type: number
+              exclusiveMinimum: 0
+      tol:
+        type: number
+        minimum: 1.0e-06
+        maximum: 0.05
+        description: width of the final bracket of sigma_y^S (sigma_c), also the target of its numerical
+          error; sets the search's mesh (hlcreep.static_yield_stress)
+      t_max:
+        type: number
+        minimum: 100
+        description: horizon of every run of the search (tau)
+      n_power:
+        type: integer
+        minimum: 0
+        maximum: 100
+        description: 'stresses above sigma_y^S at which tau_f is measured for the power law (0: the search
+          alone; else >= 3)'
+      x_lo:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        description: smallest sigma_ext - sigma_y^S of the power law (at least 10 brackets)
+      x_hi:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        description: largest sigma_ext - sigma_y^S of the power law
+  sweep_aged_creep:
+    type: object
+    additionalProperties: false
+    required:
+    - protocol
+    - alpha
+    - sigma_ext
+    - t_w
+    properties:
+      protocol:
+        const: aged_creep
+      alpha:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 2.0
+            description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            step:
+              type: number
+              exclusiveMinimum: 0
+      sigma_ext:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 2.0
+            description: imposed stress of the creep (loading) stage, sigma_c
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: imposed stress of the creep (loading) stage, sigma_c
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: imposed stress of the creep (loading) stage, sigma_c
+            step:
+              type: number
+              exclusiveMinimum: 0
+      t_w:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 1000000.0
+            description: waiting time at rest after the pre-shear, tau
+        - type: object
+          additionalProperties: false
+          required:
+          - log10_start
+          - log10_stop
+          - log10_step
+          properties:
+            log10_start: &id003
+              type: number
+              maximum: 6.0
+            log10_stop: *id003
+            log10_step:
+              type: number
+              exclusiveMinimum: 0
+      gdot_pre:
+        type: number
+        exclusiveMinimum: 0
+        description: rate of the steady pre-shear
+      t_creep:
+        type: number
+        exclusiveMinimum: 0
+        description: longest creep after the rest (tau); it stops at steady flow or arrest
+      rtol:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 0.1
+        description: expert step tolerance, no global error control (the mesh follows it); exclusive with
+          tol
+      h_min:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 0.01
+        description: 'smallest cell width of the mesh (a fixed floor: the absorbing layer of a dying activity
+          is resolved from the start instead of by a repeated run)'
+  sweep_recovery:
+    type: object
+    additionalProperties: false
+    required:
+    - protocol
+    - alpha
+    - sigma_ext
+    - t_load
+    properties:
+      protocol:
+        const: recovery
+      alpha:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 2.0
+            description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            step:
+              type: number
+              exclusiveMinimum: 0
+      sigma_ext:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 2.0
+            description: imposed stress of the creep (loading) stage, sigma_c
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: imposed stress of the creep (loading) stage, sigma_c
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: imposed stress of the creep (loading) stage, sigma_c
+            step:
+              type: number
+              exclusiveMinimum: 0
+      t_load:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 1000000.0
+            description: duration of the loading at constant stress, tau
+        - type: object
+          additionalProperties: false
+          required:
+          - log10_start
+          - log10_stop
+          - log10_step
+          properties:
+            log10_start: &id004
+              type: number
+              maximum: 6.0
+            log10_stop: *id004
+            log10_step:
+              type: number
+              exclusiveMinimum: 0
+      s_d:
+        type: number
+        exclusiveMinimum: 0
+        description: width of the quenched Gaussian
+      t_recover:
+        type: number
+        exclusiveMinimum: 0
+        description: duration of the recovery at sigma = 0
+      rtol:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 0.1
+        description: expert step tolerance, no global error control (the mesh follows it); exclusive with
+          tol
+      h_min:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 0.01
+        description: 'smallest cell width of the mesh (a fixed floor: the absorbing layer of a dying activity
+          is resolved from the start instead of by a repeated run)'
+  sweep_relaxation:
+    type: object
+    additionalProperties: false
+    required:
+    - protocol
+    - alpha
+    - strain
+    properties:
+      protocol:
+        const: relaxation
+      alpha:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 2.0
+            description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            step:
+              type: number
+              exclusiveMinimum: 0
+      strain:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 100.0
+            description: imposed strain
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 100.0
+              description: imposed strain
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 100.0
+              description: imposed strain
+            step:
+              type: number
+              exclusiveMinimum: 0
+      s_d:
+        type: number
+        exclusiveMinimum: 0
+        description: width of the quenched Gaussian
+      gdot:
+        type: number
+        exclusiveMinimum: 0
+        description: rate of the start-up
+      t_relax:
+        type: number
+        exclusiveMinimum: 0
+        description: duration of the rest at fixed strain
+      rtol:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 0.1
+        description: expert step tolerance, no global error control (the mesh follows it); exclusive with
+          tol
+      h_min:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 0.01
+        description: 'smallest cell width of the mesh (a fixed floor: the absorbing layer of a dying activity
+          is resolved from the start instead of by a repeated run)'
+  sweep_oscillatory:
+    type: object
+    additionalProperties: false
+    required:
+    - protocol
+    - alpha
+    - gamma0
+    properties:
+      protocol:
+        const: oscillatory
+      alpha:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 2.0
+            description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+        - type: object
+          additionalProperties: false
+          required:
+          - start
+          - stop
+          - step
+          properties:
+            start:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            stop:
+              type: number
+              exclusiveMinimum: 0.0
+              maximum: 2.0
+              description: 'coupling alpha (alpha > 1/2: a fluid at rest)'
+            step:
+              type: number
+              exclusiveMinimum: 0
+      gamma0:
+        oneOf:
+        - type: array
+          minItems: 1
+          items:
+            type: number
+            exclusiveMinimum: 0.0
+            maximum: 100.0
+            description: strain amplitude of the oscillation
+        - type: object
+          additionalProperties: false
+          required:
+          - log10_start
+          - log10_stop
+          - log10_step
+          properties:
+            log10_start: &id005
+              type: number
+              maximum: 2.0
+            log10_stop: *id005
+            log10_step:
+              type: number
+              exclusiveMinimum: 0
+      initial:
+        type: object
+        additionalProperties: false
+        required: &id010
+        - type
+        properties: &id011
+          type:
+            enum:
+            - Gaussian
+            - Stationary
+          s_d:
+            type: number
+            exclusiveMinimum: 0
+            description: 'Gaussian: width'
+          center:
+            type: number
+            description: 'Gaussian: centre'
+          gdot:
+            type: number
+            minimum: 0
+            description: 'Stationary: the exact steady state at this rate (0: rest)'
+        description: initial state
+      omega:
+        type: number
+        exclusiveMinimum: 0
+        description: angular frequency (1/tau)
+      cycles:
+        type: integer
+        minimum: 1
+        maximum: 1000
+        description: number of cycles
+      rtol:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 0.1
+        description: expert step tolerance, no global error control (the mesh follows it); exclusive with
+          tol
 properties:
   defaults:
     type: object
@@ -447,11 +980,19 @@ properties:
             type: number
             exclusiveMinimum: 0
             description: end of the run (tau); the run may stop earlier (steady, arrested)
+          tol:
+            type: number
+            minimum: 1.0e-08
+            maximum: 0.1
+            description: 'requested relative accuracy of the outputs: the run picks its step tolerance
+              and mesh and refines until its error estimate is below it (hlcreep.accuracy); exclusive
+              with rtol and mesh_scale'
           rtol:
             type: number
             exclusiveMinimum: 0
             maximum: 0.1
-            description: relative tolerance (the mesh follows it)
+            description: expert step tolerance, no global error control (the mesh follows it); exclusive
+              with tol
           ppd:
             type: integer
             minimum: 1
@@ -464,7 +1005,7 @@ properties:
             description: 'cell widths relative to those at the default rtol (default: from rtol)'
           scheme:
             type: string
-            enum: *id003
+            enum: *id006
             description: fv (default solver) or paper (the paper's explicit Euler)
         description: step stress sigma_ext = sigma_y(alpha) + dsigma on a Gaussian of width s_d
       startup:
@@ -475,11 +1016,19 @@ properties:
             type: number
             exclusiveMinimum: 0
             description: strain at the end of a start-up run
+          tol:
+            type: number
+            minimum: 1.0e-08
+            maximum: 0.1
+            description: 'requested relative accuracy of the outputs: the run picks its step tolerance
+              and mesh and refines until its error estimate is below it (hlcreep.accuracy); exclusive
+              with rtol and mesh_scale'
           rtol:
             type: number
             exclusiveMinimum: 0
             maximum: 0.1
-            description: relative tolerance (the mesh follows it)
+            description: expert step tolerance, no global error control (the mesh follows it); exclusive
+              with tol
           n_out:
             type: integer
             minimum: 10
@@ -492,7 +1041,7 @@ properties:
             description: 'cell widths relative to those at the default rtol (default: from rtol)'
           scheme:
             type: string
-            enum: *id004
+            enum: *id007
             description: fv (default solver) or paper (the paper's explicit Euler)
         description: constant strain rate gdot from a Gaussian of width s_d
       first_activation:
@@ -503,11 +1052,19 @@ properties:
             type: number
             exclusiveMinimum: 0
             description: end of the run (tau); the run may stop earlier (steady, arrested)
+          tol:
+            type: number
+            minimum: 1.0e-08
+            maximum: 0.1
+            description: 'requested relative accuracy of the outputs: the run picks its step tolerance
+              and mesh and refines until its error estimate is below it (hlcreep.accuracy); exclusive
+              with rtol and mesh_scale'
           rtol:
             type: number
             exclusiveMinimum: 0
             maximum: 0.1
-            description: relative tolerance (the mesh follows it)
+            description: expert step tolerance, no global error control (the mesh follows it); exclusive
+              with tol
           ppd:
             type: integer
             minimum: 1
@@ -520,7 +1077,7 @@ properties:
             description: 'cell widths relative to those at the default rtol (default: from rtol)'
           scheme:
             type: string
-            enum: *id005
+            enum: *id008
             description: fv (default solver)
         description: creep with the first-activation split (paper Eqs. 4-5)
       flow_curve:
@@ -528,9 +1085,146 @@ properties:
         additionalProperties: false
         properties:
           gdot:
-            oneOf: *id006
+            oneOf: *id009
             description: rates of the exact flow curve
         description: exact stationary flow curve sigma(gdot)
+      static_yield:
+        type: object
+        additionalProperties: false
+        properties:
+          tol:
+            type: number
+            minimum: 1.0e-06
+            maximum: 0.05
+            description: width of the final bracket of sigma_y^S (sigma_c), also the target of its numerical
+              error; sets the search's mesh (hlcreep.static_yield_stress)
+          t_max:
+            type: number
+            minimum: 100
+            description: horizon of every run of the search (tau)
+          n_power:
+            type: integer
+            minimum: 0
+            maximum: 100
+            description: 'stresses above sigma_y^S at which tau_f is measured for the power law (0: the
+              search alone; else >= 3)'
+          x_lo:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 1
+            description: smallest sigma_ext - sigma_y^S of the power law (at least 10 brackets)
+          x_hi:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 1
+            description: largest sigma_ext - sigma_y^S of the power law
+        description: static yield stress sigma_y^S(alpha, s_d) bracketed by bisection on the imposed stress,
+          and tau_f above it (hlcreep.static_yield_point)
+      aged_creep:
+        type: object
+        additionalProperties: false
+        properties:
+          gdot_pre:
+            type: number
+            exclusiveMinimum: 0
+            description: rate of the steady pre-shear
+          t_creep:
+            type: number
+            exclusiveMinimum: 0
+            description: longest creep after the rest (tau); it stops at steady flow or arrest
+          rtol:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 0.1
+            description: expert step tolerance, no global error control (the mesh follows it); exclusive
+              with tol
+          h_min:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 0.01
+            description: 'smallest cell width of the mesh (a fixed floor: the absorbing layer of a dying
+              activity is resolved from the start instead of by a repeated run)'
+        description: steady pre-shear at gdot_pre, rest t_w at fixed strain, creep at sigma_ext (hlcreep.aged_creep)
+      recovery:
+        type: object
+        additionalProperties: false
+        properties:
+          s_d:
+            type: number
+            exclusiveMinimum: 0
+            description: width of the quenched Gaussian
+          t_recover:
+            type: number
+            exclusiveMinimum: 0
+            description: duration of the recovery at sigma = 0
+          rtol:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 0.1
+            description: expert step tolerance, no global error control (the mesh follows it); exclusive
+              with tol
+          h_min:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 0.01
+            description: 'smallest cell width of the mesh (a fixed floor: the absorbing layer of a dying
+              activity is resolved from the start instead of by a repeated run)'
+        description: creep of the quenched Gaussian at sigma_ext for t_load, then the stress removed (hlcreep.recovery)
+      relaxation:
+        type: object
+        additionalProperties: false
+        properties:
+          s_d:
+            type: number
+            exclusiveMinimum: 0
+            description: width of the quenched Gaussian
+          gdot:
+            type: number
+            exclusiveMinimum: 0
+            description: rate of the start-up
+          t_relax:
+            type: number
+            exclusiveMinimum: 0
+            description: duration of the rest at fixed strain
+          rtol:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 0.1
+            description: expert step tolerance, no global error control (the mesh follows it); exclusive
+              with tol
+          h_min:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 0.01
+            description: 'smallest cell width of the mesh (a fixed floor: the absorbing layer of a dying
+              activity is resolved from the start instead of by a repeated run)'
+        description: start-up at gdot to the strain, then rest at fixed strain (hlcreep.relaxation)
+      oscillatory:
+        type: object
+        additionalProperties: false
+        properties:
+          initial:
+            type: object
+            additionalProperties: false
+            required: *id010
+            properties: *id011
+            description: initial state
+          omega:
+            type: number
+            exclusiveMinimum: 0
+            description: angular frequency (1/tau)
+          cycles:
+            type: integer
+            minimum: 1
+            maximum: 1000
+            description: number of cycles
+          rtol:
+            type: number
+            exclusiveMinimum: 0
+            maximum: 0.1
+            description: expert step tolerance, no global error control (the mesh follows it); exclusive
+              with tol
+        description: strain-controlled oscillation gamma0 sin(omega t) from an initial state (hlcreep.oscillatory)
   runs:
     type: object
     additionalProperties: false
@@ -571,6 +1265,41 @@ properties:
               type: string
               pattern: ^[A-Za-z_][A-Za-z0-9_]*$
           flow_curve:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items:
+              type: string
+              pattern: ^[A-Za-z_][A-Za-z0-9_]*$
+          static_yield:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items:
+              type: string
+              pattern: ^[A-Za-z_][A-Za-z0-9_]*$
+          aged_creep:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items:
+              type: string
+              pattern: ^[A-Za-z_][A-Za-z0-9_]*$
+          recovery:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items:
+              type: string
+              pattern: ^[A-Za-z_][A-Za-z0-9_]*$
+          relaxation:
+            type: array
+            minItems: 1
+            uniqueItems: true
+            items:
+              type: string
+              pattern: ^[A-Za-z_][A-Za-z0-9_]*$
+          oscillatory:
             type: array
             minItems: 1
             uniqueItems: true
@@ -643,11 +1372,11 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
+              panel_alpha: &id012
                 type: number
-                exclusiveMinimum: 0.0
+                exclusiveMinimum: 0
                 exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+                description: alpha of the main panel
       fig1b:
         type: object
         additionalProperties: false
@@ -678,11 +1407,7 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       fig2a:
         type: object
         additionalProperties: false
@@ -713,11 +1438,7 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       fig2b:
         type: object
         additionalProperties: false
@@ -757,11 +1478,7 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       fig2c:
         type: object
         additionalProperties: false
@@ -779,6 +1496,7 @@ properties:
                 protocol:
                   enum:
                   - creep
+                  - static_yield
               allOf:
               - if:
                   required:
@@ -788,15 +1506,19 @@ properties:
                       const: creep
                 then:
                   $ref: '#/$defs/sweep_creep'
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: static_yield
+                then:
+                  $ref: '#/$defs/sweep_static_yield'
           plot:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       fig2d:
         type: object
         additionalProperties: false
@@ -814,6 +1536,7 @@ properties:
                 protocol:
                   enum:
                   - creep
+                  - static_yield
               allOf:
               - if:
                   required:
@@ -823,15 +1546,19 @@ properties:
                       const: creep
                 then:
                   $ref: '#/$defs/sweep_creep'
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: static_yield
+                then:
+                  $ref: '#/$defs/sweep_static_yield'
           plot:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       figS1a:
         type: object
         additionalProperties: false
@@ -871,11 +1598,7 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       figS1b:
         type: object
         additionalProperties: false
@@ -893,6 +1616,7 @@ properties:
                 protocol:
                   enum:
                   - creep
+                  - static_yield
               allOf:
               - if:
                   required:
@@ -902,15 +1626,19 @@ properties:
                       const: creep
                 then:
                   $ref: '#/$defs/sweep_creep'
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: static_yield
+                then:
+                  $ref: '#/$defs/sweep_static_yield'
           plot:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       figS2a:
         type: object
         additionalProperties: false
@@ -941,11 +1669,7 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       figS2b:
         type: object
         additionalProperties: false
@@ -976,11 +1700,7 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       figS2c:
         type: object
         additionalProperties: false
@@ -1011,11 +1731,7 @@ properties:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       figS2d:
         type: object
         additionalProperties: false
@@ -1034,6 +1750,7 @@ properties:
                   enum:
                   - startup
                   - creep
+                  - static_yield
               allOf:
               - if:
                   required:
@@ -1051,15 +1768,19 @@ properties:
                       const: creep
                 then:
                   $ref: '#/$defs/sweep_creep'
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: static_yield
+                then:
+                  $ref: '#/$defs/sweep_static_yield'
           plot:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
       figX_static_yield:
         type: object
         additionalProperties: false
@@ -1077,6 +1798,7 @@ properties:
                 protocol:
                   enum:
                   - creep
+                  - static_yield
               allOf:
               - if:
                   required:
@@ -1086,12 +1808,252 @@ properties:
                       const: creep
                 then:
                   $ref: '#/$defs/sweep_creep'
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: static_yield
+                then:
+                  $ref: '#/$defs/sweep_static_yield'
           plot:
             type: object
             additionalProperties: false
             properties:
-              panel_alpha:
-                type: number
-                exclusiveMinimum: 0.0
-                exclusiveMaximum: 0.5
-                description: coupling alpha; a yield stress (hence dsigma) exists only for alpha < 1/2
+              panel_alpha: *id012
+      figX_power_law:
+        type: object
+        additionalProperties: false
+        required:
+        - sweeps
+        properties:
+          sweeps:
+            type: array
+            minItems: 1
+            items:
+              type: object
+              required:
+              - protocol
+              properties:
+                protocol:
+                  enum:
+                  - static_yield
+              allOf:
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: static_yield
+                then:
+                  $ref: '#/$defs/sweep_static_yield'
+          plot:
+            type: object
+            additionalProperties: false
+            properties: {}
+      figX_aging:
+        type: object
+        additionalProperties: false
+        required:
+        - sweeps
+        properties:
+          sweeps:
+            type: array
+            minItems: 1
+            items:
+              type: object
+              required:
+              - protocol
+              properties:
+                protocol:
+                  enum:
+                  - aged_creep
+              allOf:
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: aged_creep
+                then:
+                  $ref: '#/$defs/sweep_aged_creep'
+          plot:
+            type: object
+            additionalProperties: false
+            properties: {}
+      figX_recovery:
+        type: object
+        additionalProperties: false
+        required:
+        - sweeps
+        properties:
+          sweeps:
+            type: array
+            minItems: 1
+            items:
+              type: object
+              required:
+              - protocol
+              properties:
+                protocol:
+                  enum:
+                  - recovery
+              allOf:
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: recovery
+                then:
+                  $ref: '#/$defs/sweep_recovery'
+          plot:
+            type: object
+            additionalProperties: false
+            properties: {}
+      figX_relaxation:
+        type: object
+        additionalProperties: false
+        required:
+        - sweeps
+        properties:
+          sweeps:
+            type: array
+            minItems: 1
+            items:
+              type: object
+              required:
+              - protocol
+              properties:
+                protocol:
+                  enum:
+                  - relaxation
+              allOf:
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: relaxation
+                then:
+                  $ref: '#/$defs/sweep_relaxation'
+          plot:
+            type: object
+            additionalProperties: false
+            properties: {}
+      figX_laos:
+        type: object
+        additionalProperties: false
+        required:
+        - sweeps
+        properties:
+          sweeps:
+            type: array
+            minItems: 1
+            items:
+              type: object
+              required:
+              - protocol
+              properties:
+                protocol:
+                  enum:
+                  - oscillatory
+              allOf:
+              - if:
+                  required:
+                  - protocol
+                  properties:
+                    protocol:
+                      const: oscillatory
+                then:
+                  $ref: '#/$defs/sweep_oscillatory'
+          plot:
+            type: object
+            additionalProperties: false
+            properties:
+              lissajous_gamma0:
+                type: array
+                minItems: 1
+                items:
+                  type: number
+                  exclusiveMinimum: 0
+                description: amplitudes of the Lissajous curves (the nearest swept ones are drawn)
+  fits:
+    type: object
+    description: 'fits of the model to measured curves, one entry per data set: results/fits/<name>.nc
+      and .png (hlcreep.fitting.scene)'
+    additionalProperties:
+      type: object
+      additionalProperties: false
+      required:
+      - data
+      - kind
+      properties:
+        data:
+          type: string
+          minLength: 1
+          description: long-format CSV with units in the header (hlcreep.read_curves); a relative path
+            is taken from the repository (the Snakefile's directory), like the default config file
+        kind:
+          enum:
+          - creep
+          - startup
+          - flow_curve
+        free:
+          type: array
+          uniqueItems: true
+          items:
+            enum:
+            - alpha
+            - s_d
+            - sigma_c
+            - G0
+            - tau
+        fixed:
+          type: object
+          additionalProperties:
+            type: number
+        x0:
+          type: object
+          additionalProperties:
+            type: number
+        observable:
+          oneOf:
+          - type: string
+          - type: array
+            minItems: 1
+            uniqueItems: true
+            items:
+              type: string
+          description: 'creep: gdot, gamma or both (default gdot)'
+        noise:
+          oneOf:
+          - type: 'null'
+          - type: number
+            exclusiveMinimum: 0
+          - type: object
+            additionalProperties:
+              type: number
+              exclusiveMinimum: 0
+          description: 'known noise (relative on gdot, gamma; absolute on sigma); default: estimated from
+            the residuals'
+        tol:
+          type:
+          - number
+          - 'null'
+          minimum: 1.0e-08
+          maximum: 0.1
+        units:
+          type: object
+          additionalProperties:
+            type: string
+        columns:
+          type: object
+          additionalProperties:
+            type: string
+        elastic_step:
+          type: boolean
+        title:
+          type: string
+    propertyNames:
+      pattern: ^[A-Za-z][A-Za-z0-9_-]*$
