@@ -206,8 +206,12 @@ def test_paper_scheme_is_costed_before_anything_runs():
 
 
 def test_options_reach_every_solver_call(monkeypatch):
-    """Each option a protocol declares arrives in its solver call (ppd as per_decade)."""
+    """Each option a protocol declares arrives in its solver call (ppd as per_decade,
+    the axes and options of the histories as the presets' arguments)."""
+    import xarray as xr
+
     import hlcreep.protocols as hp
+    import hlcreep.static_yield as hsy
     import hlcreep.stationary as hs
 
     calls = {}
@@ -215,29 +219,76 @@ def test_options_reach_every_solver_call(monkeypatch):
     def recorder(name):
         def f(*args, **kwargs):
             calls[name] = (args, kwargs)
-            return None
+            return xr.Dataset()
         return f
 
-    for name in ("creep", "startup", "first_activation"):
+    for name in ("creep", "startup", "first_activation", "aged_creep", "recovery", "relaxation",
+                 "oscillatory"):
         monkeypatch.setattr(hp, name, recorder(name))
     monkeypatch.setattr(hs, "flow_curve", recorder("flow_curve"))
+    monkeypatch.setattr(hsy, "static_yield_point", recorder("static_yield"))
     special = {"ppd": 37, "n_out": 123, "t_end": 77.0, "strain_end": 2.5, "rtol": 3e-6,
-               "mesh_scale": 0.7, "scheme": "fv",
-               "gdot": {"log10_start": -2.0, "log10_stop": 0.0, "log10_step": 1.0}}
+               "tol": 2e-4, "mesh_scale": 0.7, "scheme": "fv", "h_min": 3e-7, "t_max": 1e5,
+               "n_power": 5, "x_lo": 2e-3, "x_hi": 0.2, "gdot_pre": 0.05, "t_creep": 55.0,
+               "s_d": 0.31, "t_recover": 66.0, "t_relax": 88.0, "omega": 0.25, "cycles": 3,
+               "initial": {"type": "Stationary", "gdot": 0.0}}
+    per_protocol = {"flow_curve": {"gdot": {"log10_start": -2.0, "log10_stop": 0.0,
+                                            "log10_step": 1.0}},
+                    "relaxation": {"gdot": 0.02}}
+    # the preset argument each option (and axis) arrives as, where it is not its own name
+    renamed = {"ppd": "per_decade"}
+    positional = {  # protocol -> the arguments the preset takes by position
+        "recovery": ("alpha", "s_d", "sigma_ext", "t_load", "t_recover"),
+        "relaxation": ("alpha", "s_d", "gdot", "strain", "t_relax"),
+        "aged_creep": ("alpha", "sigma_ext"), "oscillatory": ("alpha", "initial"),
+        "static_yield": ("alpha", "s_d"),
+    }
     for p in wprot.PROTOCOLS.values():
-        opts = {k: special[k] for k in p.option_names}
+        opts = {k: per_protocol.get(p.name, {}).get(k, special.get(k)) for k in p.option_names}
         point = {a: 0.3 if a != "gdot" else 0.01 for a in p.axis_names}
         p.solve(point, opts)
         args, kwargs = calls[p.name]
+        given = dict(zip(positional.get(p.name, ()), args))
         for k in p.option_names:
             if k == "scheme" and p.name == "first_activation":
                 continue  # fv only: the schema refuses anything else
-            if k == "ppd":
-                assert kwargs["per_decade"] == 37, p.name
-            elif k == "gdot":
+            if k == "gdot" and p.name == "flow_curve":
                 np.testing.assert_allclose(args[1], [0.01, 0.1, 1.0])
+            elif k == "initial":
+                assert type(given["initial"]).__name__ == "Stationary", p.name
             else:
-                assert kwargs[k] == special[k], (p.name, k)
+                got = given[k] if k in given else kwargs[renamed.get(k, k)]
+                assert got == opts[k], (p.name, k)
+        for a in p.axis_names:
+            if p.name in positional or p.name in ("aged_creep", "oscillatory"):
+                got = given.get(a, kwargs.get(a))
+                assert got == point[a], (p.name, a)
+
+
+def test_history_protocols_are_the_sweeps_of_the_history_module():
+    """The default config's history scenes, their options and the table's defaults are
+    the sweeps of hlcreep.analysis.histories (whose measured numbers docs/histories.md
+    quotes), and each protocol's solve function is its preset with those arguments."""
+    from hlcreep.analysis import histories as H
+
+    plan = _plan(_cfg(PAPER_CONFIG))
+    protocol_of = {"figX_aging": "aged_creep", "figX_recovery": "recovery",
+                   "figX_relaxation": "relaxation", "figX_laos": "oscillatory"}
+    for scene, protocol in protocol_of.items():
+        spec = H.SWEEPS[scene]()
+        want = {}
+        for prot, kwargs, coords in H.sweep_points(spec):
+            assert prot == protocol
+            want[tuple(coords[a] for a in wprot.PROTOCOLS[protocol].axis_names)] = kwargs
+        assert set(plan.points[protocol]) == set(want), scene
+        for coords, kwargs in want.items():
+            opts = plan.points[protocol][coords]
+            p = wprot.PROTOCOLS[protocol]
+            for k in p.option_names:
+                if k == "initial":
+                    assert opts[k] == {"center": 0.0, **kwargs[k]} or opts[k] == kwargs[k], k
+                else:
+                    assert opts[k] == kwargs[k], (scene, k, opts[k], kwargs[k])
 
 
 # ------------------------------------------------------------------ batching
@@ -289,6 +340,109 @@ def test_the_10k_sweep_plans_fast():
     assert dt < 2.0, dt  # measured 0.1 s
 
 
+# ------------------------------------------------------------------ numerics: tol or rtol
+
+def test_a_sweep_with_tol_replaces_the_default_rtol():
+    cfg = _cfg()
+    cfg["scenes"] = {"fig1a": cfg["scenes"]["fig1a"]}
+    cfg["scenes"]["fig1a"]["sweeps"][0]["tol"] = 1e-3  # the defaults say rtol 1e-5
+    cfg.pop("fits", None)
+    opts = next(iter(_plan(cfg).points["creep"].values()))
+    assert opts["tol"] == 1e-3 and opts["rtol"] is None and opts["mesh_scale"] is None
+    cfg["defaults"]["creep"] = {"t_end": 1e3, "tol": 1e-2}  # and the other way round
+    cfg["scenes"]["fig1a"]["sweeps"][0].pop("tol")
+    cfg["scenes"]["fig1a"]["sweeps"][0]["rtol"] = 1e-6
+    opts = next(iter(_plan(cfg).points["creep"].values()))
+    assert opts["rtol"] == 1e-6 and opts["tol"] is None
+
+
+def test_a_point_is_asked_for_one_numerics():
+    cfg = _cfg()
+    cfg["scenes"]["fig1a"]["sweeps"][0].update(tol=1e-3, rtol=1e-5)
+    err = _error(cfg)
+    assert err.key == "scenes.fig1a.sweeps[0]" and "give tol or the expert" in err.message
+    cfg = _cfg()
+    cfg["defaults"]["creep"]["tol"] = 1e-3  # beside its rtol
+    assert _error(cfg).key == "defaults.creep"
+    cfg = _cfg()
+    cfg["scenes"]["fig1a"]["sweeps"][0]["tol"] = 1e-3  # fig2a shares its points at rtol
+    err = _error(cfg)
+    assert "asked for with tol by one" in err.message and " and scenes.fig" in err.key
+    cfg = _cfg()
+    cfg["limits"] = {"paper_scheme_core_hours": 1e9}
+    cfg["defaults"]["creep"] = {"t_end": 1.0, "tol": 1e-3}
+    cfg["scenes"] = {"fig1a": cfg["scenes"]["fig1a"]}
+    cfg["scenes"]["fig1a"]["sweeps"][0]["scheme"] = "paper"
+    assert "takes no tol" in _error(cfg).message
+
+
+def test_tol_reaches_the_solver_and_the_runs_meet_it():
+    """A creep point at tol runs under global error control (tol_met, its estimate
+    below tol); at rtol it is the expert mode (no tol_met)."""
+    from hlcreep.workflow.batches import solve_record
+
+    cfg = _cfg()
+    cfg["scenes"] = {"fig1a": {"sweeps": [{"protocol": "creep", "alpha": [0.3], "s_d": [0.3],
+                                           "dsigma": [0.3], "tol": 1e-3, "t_end": 100.0}]}}
+    cfg.pop("fits", None)
+    plan = _plan(cfg)
+    (coords, opts), = plan.points["creep"].items()
+    rec = solve_record("creep", coords, opts, plan.store_spec("creep"), "k")
+    assert rec["attrs"]["tol"] == 1e-3 and rec["attrs"]["tol_met"] == 1
+    assert rec["attrs"]["err_est_total"] <= 1e-3
+
+
+# ------------------------------------------------------------------ one point per batch, fits
+
+def test_static_yield_points_are_one_job_each():
+    plan = _plan(_cfg())
+    names = sorted(plan.batches["static_yield"])
+    assert names == ["alpha0.3000/s_d0.2600", "alpha0.3000/s_d0.3000"]
+    import re
+
+    rx = wprot.PROTOCOLS["static_yield"].batch_regex()
+    assert all(re.fullmatch(rx, n) for n in names) and not re.fullmatch(rx, "alpha0.3000")
+    # shared between fig2d (search alone) and figX_power_law: the larger n_power
+    assert plan.points["static_yield"][(0.3, 0.3)]["n_power"] == 4
+    assert plan.points["static_yield"][(0.3, 0.26)]["n_power"] == 0
+    spec = plan.store_spec("static_yield")
+    assert spec["required"] == [] and "sigma_y_s" in spec["scalars"]
+    assert "scalars" not in plan.store_spec("creep")  # the creep point keys are unchanged
+    assert plan.analysis_inputs("fits").keys() == {"creep_features", "startup_features",
+                                                   "static_yield"}
+
+
+def test_fits_need_creep_or_startup_features_not_the_static_yield_alone():
+    cfg = _cfg()
+    cfg["scenes"] = {"figX_power_law": cfg["scenes"]["figX_power_law"]}
+    plan = _plan(cfg)
+    assert plan.available("analysis:static_yield") and not plan.available("analysis:fits")
+    assert "results/figures/figX_power_law.pdf" in plan.products()
+    assert "fits" not in plan.scene_inputs("figX_power_law")
+
+
+@pytest.mark.parametrize("mutate, key", [
+    (lambda f: f.update(bogus=1), "fits.sample_creep"),
+    (lambda f: f.update(kind="relaxation"), "fits.sample_creep.kind"),
+    (lambda f: f.pop("data"), "fits.sample_creep"),
+    (lambda f: f.update(free=["alpha", "beta"]), "fits.sample_creep.free[1]"),
+])
+def test_fit_scenes_are_checked(mutate, key):
+    cfg = _cfg()
+    mutate(cfg["fits"]["sample_creep"])
+    assert _error(cfg).key == key
+
+
+def test_fit_scenes_are_products():
+    plan = _plan(_cfg())
+    assert {"results/fits/sample_creep.nc", "results/fits/sample_creep.png"} <= set(
+        plan.products())
+    from hlcreep.fitting.scene import KEYS
+
+    fit_keys = wconfig.schema()["properties"]["fits"]["additionalProperties"]["properties"]
+    assert set(fit_keys) == set(KEYS)
+
+
 # ------------------------------------------------------------------ a new protocol
 
 def test_a_new_protocol_is_one_table_entry_and_one_solve_function(monkeypatch, tmp_path):
@@ -307,35 +461,37 @@ def test_a_new_protocol_is_one_table_entry_and_one_solve_function(monkeypatch, t
                           coords={"t": t}, attrs={"stop_reason": "t_end", "wall_time": 1e-3})
 
     relax = wprot.Protocol(
-        "relaxation", axes=(wprot.ALPHA_ANY, wprot.S_D, wprot.GDOT, wprot.STRAIN),
+        "toy_relaxation", axes=(wprot.ALPHA_ANY, wprot.S_D, wprot.GDOT, wprot.STRAIN),
         options=(wprot.RTOL, wprot.Option("t_relax", wprot.POSITIVE, "max")),
         defaults={"rtol": 1e-5, "t_relax": 10.0}, solve=solve, modules=("hlcreep.stationary",),
         sample_dim="t", store=("sigma",))
-    monkeypatch.setitem(wprot.PROTOCOLS, "relaxation", relax)
-    monkeypatch.setitem(wscenes.SCENES, "figX_relaxation", wscenes.Scene(
-        "figX_relaxation", ("relaxation",), {"relaxation": "cube:relaxation"},
+    monkeypatch.setitem(wprot.PROTOCOLS, "toy_relaxation", relax)
+    monkeypatch.setitem(wscenes.SCENES, "figX_toy", wscenes.Scene(
+        "figX_toy", ("toy_relaxation",), {"toy_relaxation": "cube:toy_relaxation"},
         "hlcreep.plotting.creep_curves:plot_fig1a", "**Relaxation.** A toy scene for the test."))
     cfg = _cfg()
-    cfg["scenes"] = {"figX_relaxation": {"sweeps": [{
-        "protocol": "relaxation", "alpha": [0.3, 0.6], "s_d": [0.26], "gdot": [0.1],
+    cfg["scenes"] = {"figX_toy": {"sweeps": [{
+        "protocol": "toy_relaxation", "alpha": [0.3, 0.6], "s_d": [0.26], "gdot": [0.1],
         "strain": [0.1, 0.5, 1.0], "t_relax": 20.0}]}}
+    cfg.pop("fits", None)
     sch = wconfig.schema()
-    assert "sweep_relaxation" in sch["$defs"] and "relaxation" in sch["properties"]["defaults"]["properties"]
+    assert "sweep_toy_relaxation" in sch["$defs"]
+    assert "toy_relaxation" in sch["properties"]["defaults"]["properties"]
     plan = _plan(cfg)
-    assert sorted(plan.batches["relaxation"]) == [
+    assert sorted(plan.batches["toy_relaxation"]) == [
         "alpha0.3000/s_d0.2600_gdot1.0000e-01", "alpha0.6000/s_d0.2600_gdot1.0000e-01"]
     paths = []
-    for b in plan.batches["relaxation"].values():
+    for b in plan.batches["toy_relaxation"].values():
         out = tmp_path / b.path
-        run_batch(plan, "relaxation", b.name, out, version="v1")
+        run_batch(plan, "toy_relaxation", b.name, out, version="v1")
         assert check_batch(out, plan, b, "v1") is None
         paths.append(out)
     cube = combine_batches(paths, relax.axis_names, "t")
     assert cube["sigma"].dims == ("alpha", "s_d", "gdot", "strain", "t")
     assert int(cube["was_run"].sum()) == 6
     bad = copy.deepcopy(cfg)
-    bad["scenes"]["figX_relaxation"]["sweeps"][0]["strain"] = [-1.0]
-    assert _error(bad).key == "scenes.figX_relaxation.sweeps[0].strain[0]"
+    bad["scenes"]["figX_toy"]["sweeps"][0]["strain"] = [-1.0]
+    assert _error(bad).key == "scenes.figX_toy.sweeps[0].strain[0]"
 
 
 # ------------------------------------------------------------------ code versions
@@ -351,10 +507,19 @@ def _run_hash(root):
         ("hlcreep.protocols", "hlcreep.stationary"), versions.RUN_EXCLUDE, root=root))
 
 
+def _a_kernel_module(root):
+    """A module of hlcreep.kernels in the run closure (whatever the kernels are called)."""
+    files = versions.closure(("hlcreep.protocols", "hlcreep.stationary"), versions.RUN_EXCLUDE,
+                             root=root)
+    name = next(n for n in sorted(files) if n.startswith("hlcreep.kernels.")
+                and '"""' in files[n].read_text())
+    return files[name]
+
+
 def test_run_version_ignores_docstrings_and_comments_but_not_code(tmp_path):
     root = _package_copy(tmp_path)
     before = _run_hash(root)
-    fv = root / "hlcreep" / "kernels" / "fv.py"
+    fv = _a_kernel_module(root)
     src = fv.read_text()
     fv.write_text(src.replace('"""', '"""Edited docstring. ', 1) + "\n# a new comment\n\n\n")
     grid = root / "hlcreep" / "grid.py"
@@ -369,17 +534,50 @@ def test_run_version_ignores_docstrings_and_comments_but_not_code(tmp_path):
 
 def test_run_closure_follows_imports_and_leaves_out_metadata():
     files = versions.closure(("hlcreep.protocols", "hlcreep.stationary"), versions.RUN_EXCLUDE)
-    for needed in ("hlcreep.kernels.fv", "hlcreep.solver", "hlcreep.grid", "hlcreep.initial",
+    for needed in ("hlcreep.solver", "hlcreep.runner", "hlcreep.grid", "hlcreep.initial",
                    "hlcreep.model", "hlcreep.stationary", "hlcreep.kernels.stationary"):
         assert needed in files, needed
-    for other in ("hlcreep.results", "hlcreep.plotting", "hlcreep.analysis", "hlcreep.cli",
-                  "hlcreep.workflow.sweeps"):
+    kernels = {Path(p).stem for p in (ROOT / "hlcreep" / "kernels").glob("*.py")} - {"__init__"}
+    assert sum(f"hlcreep.kernels.{k}" in files for k in kernels) >= 3, sorted(files)
+    for other in ("hlcreep.results", "hlcreep.plotting", "hlcreep.cli",
+                  "hlcreep.workflow.sweeps", "hlcreep.analysis.histories"):
         assert other not in files, other
+    # the static-yield search: its module, the analysis it classifies runs with, the solver
+    sy = versions.closure(wprot.PROTOCOLS["static_yield"].modules, versions.RUN_EXCLUDE)
+    for needed in ("hlcreep.static_yield", "hlcreep.analysis.creep_features",
+                   "hlcreep.analysis.power_law", "hlcreep.solver", "hlcreep.runner"):
+        assert needed in sy, needed
+    # the history presets and their initial states
+    hist = versions.closure(wprot.PROTOCOLS["oscillatory"].modules, versions.RUN_EXCLUDE)
+    for needed in ("hlcreep.protocols", "hlcreep.initial", "hlcreep.analysis.oscillation",
+                   "hlcreep.program", "hlcreep.runner"):
+        assert needed in hist, needed
+
+
+def test_figure_and_analysis_versions_cover_their_modules():
+    """A figure's version covers the module of its plot function (named as a string in
+    the scene table, reached by no import); the analyses cover the history analyses
+    (imported inside functions) and the fit scene its fitting modules."""
+    stage = versions.closure(("hlcreep.workflow.figures", "hlcreep.plotting",
+                              "hlcreep.plotting.histories"), ("hlcreep._version",))
+    assert "hlcreep.plotting.histories" in stage
+    v = versions.versions()
+    assert {f"figure:{s}" for s in SCENES} <= set(v)
+    assert {f"analysis:{a}" for a in ANALYSES} <= set(v) and "fit" in v
+    assert v["figure:fig2a"] == v["figure:fig2c"]  # one module, fluidisation
+    assert v["figure:fig2a"] != v["figure:figX_aging"]
+    analysis = versions.closure(("hlcreep.workflow.analyses", "hlcreep.analysis"),
+                                ("hlcreep._version",))
+    for needed in ("hlcreep.analysis.histories", "hlcreep.static_yield", "hlcreep.protocols"):
+        assert needed in analysis, needed
+    fit = versions.closure(("hlcreep.fitting.scene",), ("hlcreep._version",))
+    assert "hlcreep.fitting.api" in fit and "hlcreep.plotting.fit" in fit
 
 
 def test_versions_cover_every_stage_and_the_env_override(monkeypatch):
     v = versions.versions()
-    assert {f"run:{p}" for p in wprot.PROTOCOLS} | {"cube", "analysis", "figure"} == set(v)
+    assert ({f"run:{p}" for p in wprot.PROTOCOLS} | {"cube", "fit"}
+            | {f"analysis:{a}" for a in ANALYSES} | {f"figure:{s}" for s in SCENES}) == set(v)
     versions.run_version.cache_clear()
     monkeypatch.setenv("HLCREEP_SOLVER_VERSION", "forced")
     try:

@@ -137,7 +137,7 @@ class Jobs:
                 # pyplot keeps global state: the fit's plot is drawn under the figures' lock
                 with PLOT_LOCK:
                     fit_scene(name, scene, nc=str(tmp_nc), png=str(tmp_png), log=log)
-                ds = load_results(tmp_nc)
+                ds = _cf_layout(load_results(tmp_nc))
                 ds.attrs.update(self.provenance("fit"))
                 ds.attrs["data_file"] = rel
                 write_netcdf(ds, nc, overwrite=True, title=f"hlcreep fit {name}",
@@ -157,3 +157,20 @@ class Jobs:
         Path(pdf).parent.mkdir(parents=True, exist_ok=True)
         with open(log, "w", buffering=1) as fh, output_lock(pdf):
             render_scene(scene, self.plan.scenes[scene], dict(inputs.items()), pdf, png, log=fh)
+
+
+def _cf_layout(ds):
+    """A fit result in CF form: parameter names as labels (CF 6.1: an auxiliary string
+    coordinate ``<dim>_name`` over an index dimension, not a string coordinate
+    variable), and the imposed stress (in Pa, which CF takes for a vertical
+    coordinate) after the other dimensions of every variable."""
+    for dim in [d for d in ds.dims if d in ds.coords and ds[d].dtype.kind in "OUS"]:
+        names = ds[dim]
+        ds = ds.drop_vars(dim).assign_coords({f"{dim}_name": ((dim,), names.values.astype(str), {
+            "long_name": "name of the fitted parameter"})})
+    for name in list(ds.data_vars):
+        dims = ds[name].dims
+        vertical = [d for d in dims if d == "sigma_ext"]
+        if vertical and dims[-1] != "sigma_ext":
+            ds[name] = ds[name].transpose(*[d for d in dims if d not in vertical], *vertical)
+    return ds

@@ -445,6 +445,10 @@ STAGE_ATTRS = ("stage_start_times", "stage_end_times", "stage_n_steps", "stage_e
 #: the responses, the companion's for the error estimates
 _HISTORY_CREEP = ("stage", "gdot", "gamma", "Gamma", "sigma", "dlngdot_dlnt", "gdot_companion",
                   "dlngdot_dlnt_companion")
+# history runs keep float64 series (store_float64 below): their observables are
+# differences (the recovered strain gamma_load - gamma, the relaxed stress, the delayed
+# strain), where float32's 6e-8 of the total is up to 1e-4 of the difference (measured)
+
 #: the numerics of the history sweeps (hlcreep.analysis.histories.HISTORY_OPTIONS): explicit
 #: rtol and a fixed smallest cell (the activity dies: the layer is resolved from the start)
 HISTORY_RTOL, HISTORY_H_MIN = 1.0e-5, 1.0e-6
@@ -573,6 +577,7 @@ PROTOCOLS = {
             solve=_solve_aged_creep,
             modules=_HISTORY,
             store=_HISTORY_CREEP,
+            store_float64=_HISTORY_CREEP,
             store_required=_HISTORY_CREEP[:6],
             summaries=("mass", "p_min"),
             array_attrs=STAGE_ATTRS,
@@ -590,6 +595,7 @@ PROTOCOLS = {
             solve=_solve_recovery,
             modules=_HISTORY,
             store=_HISTORY_CREEP,
+            store_float64=_HISTORY_CREEP,
             store_required=_HISTORY_CREEP[:6],
             summaries=("mass", "p_min"),
             array_attrs=STAGE_ATTRS,
@@ -608,6 +614,7 @@ PROTOCOLS = {
             solve=_solve_relaxation,
             modules=_HISTORY,
             store=("stage", "sigma", "gamma", "Gamma", "gdot", "sigma_companion"),
+            store_float64=("stage", "sigma", "gamma", "Gamma", "gdot", "sigma_companion"),
             store_required=("stage", "sigma", "gamma", "Gamma", "gdot"),
             summaries=("mass", "p_min"),
             array_attrs=STAGE_ATTRS,
@@ -630,6 +637,8 @@ PROTOCOLS = {
             # K and s2 close the energy balance of a cycle (cycle_moduli, also of the
             # companion's stress for the error estimate of G', G'')
             store=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2", "sigma_companion"),
+            store_float64=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2",
+                           "sigma_companion"),
             store_required=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2"),
             summaries=("mass", "p_min"),
             # per cycle (first harmonics, energy balance) and the final mesh (the linear
