@@ -28,6 +28,7 @@ are skipped.
 import numpy as np
 from numba import njit
 
+from .fpenv import FTZ_DAZ, get_fpmode, set_fpmode
 from .linalg import dot
 from .operators import (
     FM,
@@ -70,6 +71,15 @@ STATUS_NONFINITE = 6
 STATUS_NEGATIVE = 7  # steps kept going negative down to the step-size floor
 STATUS_STEP_OUT = 8  # an elastic step moved mass out of the domain
 STATUS_STEP_UNREPRESENTABLE = 9  # the mesh cannot carry the stepped mean
+
+#: state values below this are set to zero after every step.  The cells beyond a thin
+#: absorbing layer fall through the subnormal range and stay there (round-off keeps
+#: them at +-1e-320): a sub-threshold run held 260 of its 512 cells subnormal by
+#: t = 1e8 and every operation on them took a microcode assist.  Values of 1e-200
+#: move no observable; the flush is what keeps the run fast where the
+#: flush-to-zero mode of :mod:`hlcreep.kernels.fpenv` is not available
+#: (measured on x86 without it: 5.1 s -> 0.31 s for the run, vs 0.13 s with it).
+P_TINY = 1.0e-200
 
 # how a stage ended
 END_DURATION = 0
@@ -362,7 +372,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             dGam = Gamn - Gam
             t = t_new
             for i in range(n):
-                P[i] = Pn[i]
+                v = Pn[i]
+                P[i] = v if abs(v) >= P_TINY else 0.0
                 F0[i] = F2[i]
             gam = gamn
             Gam = Gamn
@@ -462,12 +473,37 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
 
 
 @njit(cache=True, nogil=True)
+def _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, run_stats,
+         stage_stats, fpmode):
+    geo = make_geometry(x, h, theta, reinject, alpha)
+    wk = make_work(P.shape[0])
+    set_fpmode(fpmode | FTZ_DAZ)
+    status = integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
+                               run_stats, stage_stats)
+    set_fpmode(fpmode)
+    return status
+
+
+@njit(cache=True)
+def _fpmode():
+    return get_fpmode()
+
+
+@njit(cache=True)
+def _restore_fpmode(mode):
+    set_fpmode(mode)
+
+
 def run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, run_stats,
         stage_stats):
     """Entry point from Python: builds the geometry and the work arrays in compiled
     code (boxing their namedtuples into Python objects cost ~0.1 ms a run) and runs
-    :func:`integrate_program`."""
-    geo = make_geometry(x, h, theta, reinject, alpha)
-    wk = make_work(P.shape[0])
-    return integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
-                             run_stats, stage_stats)
+    :func:`integrate_program` with subnormals flushed to zero
+    (:mod:`hlcreep.kernels.fpenv`); the caller's floating-point mode is restored
+    on every exit, an exception from the compiled code included."""
+    mode = _fpmode()
+    try:
+        return _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps,
+                    run_stats, stage_stats, mode)
+    finally:
+        _restore_fpmode(mode)

@@ -1,0 +1,242 @@
+"""Cost of the time loop per cell and step, creep against start-up, and the steps of a
+sub-threshold tail.
+
+    python benchmarks/kernel_profile.py [--repeat 7] [--quick]
+
+1. Per cell and step: the kernel time of a run (``attrs["kernel_time"]``, the
+   compiled time loop only) divided by cells x (accepted + rejected steps), the
+   best of ``--repeat`` runs, for the default creep run (alpha 0.3, s_d 0.28,
+   dsigma 0.2, to steady flow) and the default start-up (alpha 0.2, s_d 0.26,
+   gdot 1e-2, to strain 5), both without the error-estimate companion.  Beside
+   them the pieces of a step timed alone at a mid-run state of each (ns per cell
+   per call, best of ``--repeat`` blocks of calls): the right-hand side and the
+   tridiagonal Jacobian with central and with limited faces, the whole
+   Rosenbrock step, the positivity check.
+2. The sub-threshold tail, creep(0.4, 0.26, dsigma=0.18) without the arrest
+   stop: steps in each decade of t (from runs to t_end = 10^k) and the wall
+   time (error estimate included) of the runs to t = 1e8 with and without the
+   arrest stop.
+
+Timings on a shared machine are only comparable within one run: the load
+(``os.getloadavg``) is printed with the table.  Writes
+results/benchmarks/kernel_profile.md.
+"""
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import OUTDIR  # noqa: E402
+
+import hlcreep  # noqa: E402
+from hlcreep import runner as _run  # noqa: E402
+
+CREEP = dict(alpha=0.3, s_d=0.28, dsigma=0.2)
+STARTUP = dict(alpha=0.2, s_d=0.26, gdot=1e-2)
+SUB = dict(alpha=0.4, s_d=0.26, dsigma=0.18)
+
+
+def creep_run(**kw):
+    return hlcreep.creep(CREEP["alpha"], CREEP["s_d"], dsigma=CREEP["dsigma"], **kw)
+
+
+def startup_run(**kw):
+    return hlcreep.startup(STARTUP["alpha"], STARTUP["s_d"], STARTUP["gdot"], **kw)
+
+
+def sub_run(**kw):
+    return hlcreep.creep(SUB["alpha"], SUB["s_d"], dsigma=SUB["dsigma"], **kw)
+
+
+def per_cell_step(fn, repeat):
+    """(ns per cell and step, cells, steps, rejected, best kernel ms) of fn()."""
+    fn()
+    best = np.inf
+    ds = None
+    for _ in range(repeat):
+        ds = fn()
+        best = min(best, float(ds.attrs["kernel_time"]))
+    a = ds.attrs
+    work = int(a["n_cells"]) * (int(a["n_steps"]) + int(a["n_rejected"]))
+    return best / work * 1e9, int(a["n_cells"]), int(a["n_steps"]), int(a["n_rejected"]), best * 1e3
+
+
+def mid_state(kind):
+    """(geometry, P, rate, Gamma, limiter, closure) at a mid-run state of the default
+    creep (t = 5) or start-up (t = 150) run, on its own mesh."""
+    from hlcreep.kernels import operators as ops
+
+    if kind == "creep":
+        sig = hlcreep.yield_stress(CREEP["alpha"]) + CREEP["dsigma"]
+        args = (CREEP["alpha"], hlcreep.Gaussian(CREEP["s_d"], sig), [hlcreep.Stress(sig, 10.0)])
+        t_snap = 5.0
+    else:
+        args = (STARTUP["alpha"], hlcreep.Gaussian(STARTUP["s_d"]),
+                [hlcreep.Rate(STARTUP["gdot"], t=200.0)])
+        t_snap = 150.0
+    model, program, init, solve, rtol, scale = _run.prepare(*args, snapshots=[t_snap])
+    raw = solve(rtol)
+    g = raw.grid
+    P = np.array(raw.snaps[0])
+    alpha = args[0]
+    geo = ops.make_geometry(g.x, g.h, g.theta, 1, alpha)
+    Gam = float(geo.b @ P)
+    if kind == "creep":
+        return geo, P, float(geo.c @ P) / float(geo.h @ P), Gam, ops.LIMITER_NONE, 1, alpha
+    return geo, P, STARTUP["gdot"], Gam, ops.LIMITER_VANLEER, 0, alpha
+
+
+def _loops():
+    from numba import njit
+
+    from hlcreep.kernels import operators as ops
+    from hlcreep.kernels import rosenbrock as ros
+
+    @njit
+    def rhs_loop(P, g, Gam, alpha, geo, lim, out, n):
+        for _ in range(n):
+            ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, out)
+
+    @njit
+    def jac_loop(P, g, D, hd, geo, lim, lo, di, up, n):
+        for _ in range(n):
+            ops.build_M(g, D, hd, geo, lim, P, lo, di, up)
+
+    @njit
+    def step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol, gatol, wk, n):
+        err = 0.0
+        for _ in range(n):
+            ge = 0.0 if closure else g
+            err = ros.step(P, 0.0, Gam, g, g, dt, alpha, 0.0, geo, lim, closure, closure, ge, ge,
+                           0.0, rtol, atol, gatol, 0.0, wk)[0]
+        return err
+
+    @njit
+    def neg_loop(P, Pn, k1, k2, dt, n):
+        c = 0
+        for _ in range(n):
+            c += ros.goes_negative(P, Pn, k1, k2, dt, 1e-12)
+        return c
+
+    return rhs_loop, jac_loop, step_loop, neg_loop
+
+
+def pieces(kind, repeat, calls=2000):
+    """ns per cell and call of the pieces of a step at a mid-run state."""
+    from hlcreep.kernels import operators as ops
+    from hlcreep.kernels import rosenbrock as ros
+
+    rhs_loop, jac_loop, step_loop, neg_loop = _loops()
+    geo, P, g, Gam, lim, closure, alpha = mid_state(kind)
+    n = P.size
+    D = alpha * Gam
+    out, lo, di, up = (np.empty(n) for _ in range(4))
+    wk = ros.make_work(n)
+    ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, wk.F0)
+    dt = 0.5
+    rtol = 1e-5
+    atol = 1e-4 * rtol
+    gatol = atol if closure == 0 else 0.0
+
+    def best(f, k):
+        f(1)
+        b = np.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            f(k)
+            b = min(b, time.perf_counter() - t0)
+        return b / k / n * 1e9
+
+    res = {}
+    lims = [ops.LIMITER_NONE] + ([lim] if lim != ops.LIMITER_NONE else [])
+    for L in lims:
+        tag = "central" if L == ops.LIMITER_NONE else "limited"
+        res[f"rhs ({tag})"] = best(lambda k: rhs_loop(P, g, Gam, alpha, geo, L, out, k), calls)
+        res[f"Jacobian ({tag})"] = best(lambda k: jac_loop(P, g, D, 0.1, geo, L, lo, di, up, k),
+                                        calls)
+    res["step"] = best(lambda k: step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol,
+                                           gatol, wk, k), max(1, calls // 10))
+    if lim != ops.LIMITER_NONE:
+        res["goes_negative"] = best(lambda k: neg_loop(P, wk.Pn, wk.k1, wk.k2, dt, k), calls)
+    return n, res
+
+
+def tail_steps(decades):
+    """Steps taken in each decade [10^(k-1), 10^k] of the sub-threshold run."""
+    rows = []
+    prev = 0
+    for k in range(0, decades + 1):
+        ds = sub_run(t_end=10.0 ** k, stop_on_arrest=False, stop_on_steady=False,
+                     estimate_error=False)
+        n = int(ds.attrs["n_steps"])
+        rows.append((k, n, n - prev, int(ds.attrs["n_rejected"]), float(ds.gdot[-1]),
+                     float(ds.Gamma[-1])))
+        prev = n
+    return rows
+
+
+def wall(fn, repeat):
+    fn()
+    best = np.inf
+    ds = None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        ds = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best * 1e3, ds
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=7, help="repetitions, best taken (default 7)")
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions, tail to 1e6 only")
+    args = ap.parse_args(argv)
+    repeat = 3 if args.quick else args.repeat
+    lines = [f"# Kernel profile (load average at start {os.getloadavg()[0]:.2f}, "
+             f"best of {repeat})", ""]
+    lines += ["## Per cell and step (kernel time / (cells x (steps + rejected)))", "",
+              "| run | cells | steps | rejected | kernel ms | ns per cell and step |",
+              "|---|---|---|---|---|---|"]
+    costs = {}
+    for name, fn in (("creep (0.3, 0.28, dsigma 0.2)", lambda: creep_run(estimate_error=False)),
+                     ("start-up (0.2, 0.26, gdot 1e-2)", lambda: startup_run(estimate_error=False))):
+        c, n, s, r, ms = per_cell_step(fn, repeat)
+        costs[name] = c
+        lines.append(f"| {name} | {n} | {s} | {r} | {ms:.2f} | {c:.1f} |")
+    a, b = costs.values()
+    lines += ["", f"start-up / creep per cell and step: {b / a:.2f}", ""]
+    lines += ["## Pieces of a step at a mid-run state (ns per cell and call)", "",
+              "| piece | creep | start-up |", "|---|---|---|"]
+    nc, pc = pieces("creep", repeat)
+    ns, ps = pieces("startup", repeat)
+    for key in sorted(set(pc) | set(ps), key=lambda k: list(ps).index(k) if k in ps else 99):
+        fmt = lambda d: f"{d[key]:.2f}" if key in d else ""  # noqa: E731
+        lines.append(f"| {key} | {fmt(pc)} | {fmt(ps)} |")
+    lines += ["", f"(cells: creep {nc}, start-up {ns})", ""]
+    decades = 6 if args.quick else 8
+    lines += ["## Sub-threshold tail: creep(0.4, 0.26, dsigma=0.18), no arrest stop", "",
+              "| t_end | steps in the decade | total steps | rejected | gdot(t_end) | Gamma(t_end) |",
+              "|---|---|---|---|---|---|"]
+    for k, n, dn, rej, gd, G in tail_steps(decades):
+        lines.append(f"| 1e{k} | {dn} | {n} | {rej} | {gd:.3e} | {G:.3e} |")
+    lines += [""]
+    t_end = 10.0 ** decades
+    for label, kw in (("no arrest stop", dict(stop_on_arrest=False)), ("default (arrest stop)", {})):
+        ms, ds = wall(lambda: sub_run(t_end=t_end, **kw), repeat)
+        lines.append(f"* to t = {t_end:g}, {label}: {ms:.1f} ms wall (estimate included), "
+                     f"{int(ds.attrs['n_steps'])} steps, {float(ds.attrs['kernel_time']) * 1e3:.1f} "
+                     f"ms kernel, stop: {ds.attrs['stop_reason']} at t = {float(ds.attrs['t_final']):.4g}")
+    lines.append(f"\nload average at end {os.getloadavg()[0]:.2f}")
+    text = "\n".join(lines) + "\n"
+    os.makedirs(OUTDIR, exist_ok=True)
+    with open(os.path.join(OUTDIR, "kernel_profile.md"), "w") as fh:
+        fh.write(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
