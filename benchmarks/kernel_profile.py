@@ -3,11 +3,12 @@ sub-threshold tail.
 
     python benchmarks/kernel_profile.py [--repeat 7] [--quick]
 
-1. Per cell and step: the kernel time of a run (``attrs["kernel_time"]``, the
-   compiled time loop only) divided by cells x (accepted + rejected steps), the
-   best of ``--repeat`` runs, for the default creep run (alpha 0.3, s_d 0.28,
-   dsigma 0.2, to steady flow) and the default start-up (alpha 0.2, s_d 0.26,
-   gdot 1e-2, to strain 5), both without the error-estimate companion.  Beside
+1. Per cell and step: the thread CPU time of the compiled time loop
+   (``hlcreep.kernels.program.run``, rerun on the inputs of the run's final kernel
+   call) divided by cells x (accepted + rejected steps), the best of ``--repeat``,
+   for the default creep run (alpha 0.3, s_d 0.28, dsigma 0.2, to steady flow) and
+   the default start-up (alpha 0.2, s_d 0.26, gdot 1e-2, to strain 5), both
+   without the error-estimate companion.  Beside
    them the pieces of a step timed alone at a mid-run state of each (ns per cell
    per call, best of ``--repeat`` blocks of calls): the right-hand side and the
    tridiagonal Jacobian with central and with limited faces, the whole
@@ -33,7 +34,6 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import OUTDIR  # noqa: E402
 
 import hlcreep  # noqa: E402
-from hlcreep import runner as _run  # noqa: E402
 
 CREEP = dict(alpha=0.3, s_d=0.28, dsigma=0.2)
 STARTUP = dict(alpha=0.2, s_d=0.26, gdot=1e-2)
@@ -52,37 +52,61 @@ def sub_run(**kw):
     return hlcreep.creep(SUB["alpha"], SUB["s_d"], dsigma=SUB["dsigma"], **kw)
 
 
+def _last_kernel_call(fn):
+    """Arguments of the last kernel call (hlcreep.kernels.program.run) that fn() makes:
+    the final run on the final mesh (refinements and companions come first or are
+    off)."""
+    from hlcreep.kernels import program as kp
+
+    calls = []
+    orig = kp.run
+
+    def spy(*args):
+        calls.append(tuple(np.array(a) if isinstance(a, np.ndarray) else a for a in args))
+        return orig(*args)
+
+    kp.run = spy
+    try:
+        fn()
+    finally:
+        kp.run = orig
+    return calls[-1]
+
+
 def per_cell_step(fn, repeat):
-    """(ns per cell and step, cells, steps, rejected, best kernel ms) of fn()."""
-    fn()
+    """(ns per cell and step, cells, steps, rejected, best kernel ms) of the final
+    kernel run of fn(), rerun ``repeat`` times on copies of its inputs and timed in
+    thread CPU time (the time the thread waits for a core is left out)."""
+    from hlcreep.kernels import program as kp
+
+    args = _last_kernel_call(fn)
     best = np.inf
-    ds = None
-    for _ in range(repeat):
-        ds = fn()
-        best = min(best, float(ds.attrs["kernel_time"]))
-    a = ds.attrs
-    work = int(a["n_cells"]) * (int(a["n_steps"]) + int(a["n_rejected"]))
-    return best / work * 1e9, int(a["n_cells"]), int(a["n_steps"]), int(a["n_rejected"]), best * 1e3
+    stats = None
+    for _ in range(repeat + 1):
+        a = tuple(x.copy() if isinstance(x, np.ndarray) else x for x in args)
+        t0 = time.thread_time()
+        kp.run(*a)
+        best = min(best, time.thread_time() - t0)
+        stats = a[14][0]  # run_stats
+    n = args[0].size
+    steps, rej = int(stats["n_steps"]), int(stats["n_rejected"])
+    return best / (n * (steps + rej)) * 1e9, n, steps, rej, best * 1e3
 
 
 def mid_state(kind):
-    """(geometry, P, rate, Gamma, limiter, closure) at a mid-run state of the default
-    creep (t = 5) or start-up (t = 150) run, on its own mesh."""
+    """(geometry, P, rate, Gamma, limiter, closure, alpha) at a mid-run state of the
+    default creep (t = 5) or start-up (t = 150) run, on its own mesh."""
+    from hlcreep.grid import Grid
     from hlcreep.kernels import operators as ops
 
     if kind == "creep":
-        sig = hlcreep.yield_stress(CREEP["alpha"]) + CREEP["dsigma"]
-        args = (CREEP["alpha"], hlcreep.Gaussian(CREEP["s_d"], sig), [hlcreep.Stress(sig, 10.0)])
-        t_snap = 5.0
+        alpha = CREEP["alpha"]
+        ds = creep_run(t_end=10.0, snapshots=[5.0], estimate_error=False)
     else:
-        args = (STARTUP["alpha"], hlcreep.Gaussian(STARTUP["s_d"]),
-                [hlcreep.Rate(STARTUP["gdot"], t=200.0)])
-        t_snap = 150.0
-    model, program, init, solve, rtol, scale = _run.prepare(*args, snapshots=[t_snap])
-    raw = solve(rtol)
-    g = raw.grid
-    P = np.array(raw.snaps[0])
-    alpha = args[0]
+        alpha = STARTUP["alpha"]
+        ds = startup_run(t_end=200.0, snapshots=[150.0], estimate_error=False)
+    g = Grid.from_faces(ds.s_face.values)
+    P = np.array(ds.P.values[0])
     geo = ops.make_geometry(g.x, g.h, g.theta, 1, alpha)
     Gam = float(geo.b @ P)
     if kind == "creep":
@@ -97,14 +121,14 @@ def _loops():
     from hlcreep.kernels import rosenbrock as ros
 
     @njit
-    def rhs_loop(P, g, Gam, alpha, geo, lim, out, n):
+    def rhs_loop(P, g, Gam, alpha, geo, lim, out, am, n):
         for _ in range(n):
-            ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, out)
+            ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, out, am)
 
     @njit
-    def jac_loop(P, g, D, hd, geo, lim, lo, di, up, n):
+    def jac_loop(g, D, hd, geo, lim, am, lo, di, up, n):
         for _ in range(n):
-            ops.build_M(g, D, hd, geo, lim, P, lo, di, up)
+            ops.build_M(g, D, hd, geo, lim, am, lo, di, up)
 
     @njit
     def step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol, gatol, wk, n):
@@ -125,8 +149,20 @@ def _loops():
     return rhs_loop, jac_loop, step_loop, neg_loop
 
 
+def _best(f, k, repeat):
+    """Best thread CPU time per call of f(k) (k calls), over ``repeat`` blocks."""
+    f(1)
+    b = np.inf
+    for _ in range(repeat):
+        t0 = time.thread_time()
+        f(k)
+        b = min(b, time.thread_time() - t0)
+    return b / k
+
+
 def pieces(kind, repeat, calls=2000):
-    """ns per cell and call of the pieces of a step at a mid-run state."""
+    """ns per cell and call of the pieces of a step at a mid-run state (thread CPU
+    time, so the time the thread waits for a core on a loaded machine is left out)."""
     from hlcreep.kernels import operators as ops
     from hlcreep.kernels import rosenbrock as ros
 
@@ -136,32 +172,25 @@ def pieces(kind, repeat, calls=2000):
     D = alpha * Gam
     out, lo, di, up = (np.empty(n) for _ in range(4))
     wk = ros.make_work(n)
-    ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, wk.F0)
+    ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, wk.F0, wk.amP)
+    am = wk.amP.copy()
     dt = 0.5
     rtol = 1e-5
     atol = 1e-4 * rtol
     gatol = atol if closure == 0 else 0.0
-
-    def best(f, k):
-        f(1)
-        b = np.inf
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            f(k)
-            b = min(b, time.perf_counter() - t0)
-        return b / k / n * 1e9
-
     res = {}
     lims = [ops.LIMITER_NONE] + ([lim] if lim != ops.LIMITER_NONE else [])
     for L in lims:
         tag = "central" if L == ops.LIMITER_NONE else "limited"
-        res[f"rhs ({tag})"] = best(lambda k: rhs_loop(P, g, Gam, alpha, geo, L, out, k), calls)
-        res[f"Jacobian ({tag})"] = best(lambda k: jac_loop(P, g, D, 0.1, geo, L, lo, di, up, k),
-                                        calls)
-    res["step"] = best(lambda k: step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol,
-                                           gatol, wk, k), max(1, calls // 10))
+        res[f"rhs ({tag})"] = _best(lambda k: rhs_loop(P, g, Gam, alpha, geo, L, out, am, k),
+                                    calls, repeat) / n * 1e9
+        res[f"Jacobian ({tag})"] = _best(lambda k: jac_loop(g, D, 0.1, geo, L, am, lo, di, up, k),
+                                         calls, repeat) / n * 1e9
+    res["step"] = _best(lambda k: step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol,
+                                            gatol, wk, k), max(1, calls // 10), repeat) / n * 1e9
     if lim != ops.LIMITER_NONE:
-        res["goes_negative"] = best(lambda k: neg_loop(P, wk.Pn, wk.k1, wk.k2, dt, k), calls)
+        res["goes_negative (separate scan)"] = _best(
+            lambda k: neg_loop(P, wk.Pn, wk.k1, wk.k2, dt, k), calls, repeat) / n * 1e9
     return n, res
 
 
@@ -199,7 +228,7 @@ def main(argv=None):
     lines = [f"# Kernel profile (load average at start {os.getloadavg()[0]:.2f}, "
              f"best of {repeat})", ""]
     lines += ["## Per cell and step (kernel time / (cells x (steps + rejected)))", "",
-              "| run | cells | steps | rejected | kernel ms | ns per cell and step |",
+              "| run | cells | steps | rejected | kernel ms (CPU) | ns per cell and step |",
               "|---|---|---|---|---|---|"]
     costs = {}
     for name, fn in (("creep (0.3, 0.28, dsigma 0.2)", lambda: creep_run(estimate_error=False)),

@@ -41,7 +41,7 @@ PE_MARGIN = 0.5
 
 #: Geometry of a mesh and the linear functionals of the model on it (see make_geometry)
 Geometry = namedtuple("Geometry", ["x", "h", "ih", "dxc", "idx", "wm", "wp", "theta", "b", "c",
-                                   "e0", "i0m", "i0p", "hsum", "W"])
+                                   "e0", "i0m", "i0p", "hsum", "W", "pe", "lf", "lb"])
 
 # rows of the observables' weight matrix (see observable_weights)
 W_GAMMA = 0
@@ -91,7 +91,18 @@ def make_geometry(x, h, theta, reinject, alpha):
         hsum += h[i]
     W = np.empty((N_W, n))
     observable_weights(x, h, b, c, theta, alpha, wm, wp, ih, idx, W)
-    return Geometry(x, h, ih, dxc, idx, wm, wp, theta, b, c, e0, i0m, i0p, hsum, W)
+    # limited faces (see limited_weights): pe = m / (x_{j+1} - x_j), and 1 where the
+    # limiter may act on face j for g > 0 (lf: an upwind-upwind cell exists, no sink
+    # cell touches the face) and for g < 0 (lb), else 0
+    pe = np.empty(n - 1)
+    lf = np.empty(n - 1)
+    lb = np.empty(n - 1)
+    for j in range(n - 1):
+        pe[j] = PE_MARGIN / dxc[j]
+        open_face = theta[j] + theta[j + 1] == 0.0
+        lf[j] = 1.0 if open_face and j > 0 else 0.0
+        lb[j] = 1.0 if open_face and j < n - 2 else 0.0
+    return Geometry(x, h, ih, dxc, idx, wm, wp, theta, b, c, e0, i0m, i0p, hsum, W, pe, lf, lb)
 
 
 @njit(cache=True, fastmath=FM)
@@ -219,11 +230,79 @@ def limited_weights(P, g, D, dxc, wm, wp, theta, limiter, j):
     return lam, 1.0 - lam
 
 
+@njit(cache=True, fastmath=FM, inline="always")
+def _psi_of(num, den, limiter):
+    """limiter_psi(num, den) for num * den > 0 (r = num / den > 0); any value otherwise
+    (the caller masks it): van Leer 2r / (1 + r) = 2 num / (num + den), one division."""
+    if limiter == LIMITER_VANLEER:
+        return min(1.0, 2.0 * num / (num + den))
+    r = num / den
+    if limiter == LIMITER_KOREN:
+        return min(1.0, 2.0 * r, (1.0 + 2.0 * r) / 3.0)
+    return min(1.0, r)  # minmod
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def _face_weights(P, g, D, geo, limiter, am):
+    n1 = P.shape[0] - 1
+    wm, wp, dxc, pe = geo.wm, geo.wp, geo.dxc, geo.pe
+    if g > 0.0:
+        lf = geo.lf
+        Dg = D / g
+        for j in range(n1):
+            wd = wp[j]
+            lam_d = min(wd, Dg * pe[j])
+            jm = j - 1 if j > 0 else 0  # face 0 has no upwind-upwind cell (lf = 0)
+            num = (P[j] - P[jm]) * dxc[j]
+            den = (P[j + 1] - P[j]) * dxc[jm]
+            same = (num > 0.0 and den > 0.0) or (num < 0.0 and den < 0.0)
+            psi = _psi_of(num, den, limiter)
+            psi = psi * lf[j] if same else 0.0
+            am[j] = 1.0 - max(wd * psi, lam_d)
+    elif g < 0.0:
+        lb = geo.lb
+        Dg = -D / g
+        for j in range(n1):
+            wd = wm[j]
+            lam_d = min(wd, Dg * pe[j])
+            jp = j + 2 if j < n1 - 1 else n1  # the last face has none (lb = 0)
+            num = (P[j + 1] - P[jp]) * dxc[j]
+            den = (P[j] - P[j + 1]) * dxc[jp - 1]
+            same = (num > 0.0 and den > 0.0) or (num < 0.0 and den < 0.0)
+            psi = _psi_of(num, den, limiter)
+            psi = psi * lb[j] if same else 0.0
+            am[j] = max(wd * psi, lam_d)
+    else:
+        for j in range(n1):
+            am[j] = wm[j]
+
+
+@njit(cache=True, fastmath=FM, error_model="numpy")
+def face_weights(P, g, D, geo, limiter, am):
+    """am[j] = the upwind-side weight a_m of face j+1/2 of :func:`limited_weights` for
+    every face (a_p = 1 - a_m), in one branch-free pass.
+
+    Why a pass of its own: the per-face function has data-dependent branches (central
+    or limited, the limiter's cases), which kept the flux loops scalar; here every
+    case is a select, the limiter's ratio is formed only as num / (num + den) for van
+    Leer, and the division is IEEE (error_model "numpy": the masked lanes may divide
+    by zero), so the loop vectorises (5.2 -> 2.5 ns per cell for rhs, measured).
+    """
+    if limiter == LIMITER_VANLEER:
+        _face_weights(P, g, D, geo, LIMITER_VANLEER, am)
+    elif limiter == LIMITER_KOREN:
+        _face_weights(P, g, D, geo, LIMITER_KOREN, am)
+    else:
+        _face_weights(P, g, D, geo, LIMITER_MINMOD, am)
+
+
 @njit(cache=True, fastmath=FM)
-def rhs(P, g, Gam, alpha, d_extra, geo, limiter, out):
+def rhs(P, g, Gam, alpha, d_extra, geo, limiter, out, am):
     """out = f(P) for given rate g and activity Gamma (paper Eq. 1, finite-volume form).
 
-    ``limiter`` selects the advective faces: central (LIMITER_NONE) or limited.
+    ``limiter`` selects the advective faces: central (LIMITER_NONE) or limited; the
+    limited face weights a_m at P are left in ``am`` (unused with central faces), from
+    where the Jacobian of the next step takes them (:func:`build_M`).
     The choice is made once per call, not per face: a branch inside the face
     loop kept LLVM from vectorising it (measured: 2x slower steps).
     ``d_extra`` is a constant diffusion added to alpha Gamma (0 for the HL model;
@@ -231,7 +310,8 @@ def rhs(P, g, Gam, alpha, d_extra, geo, limiter, out):
     if limiter == LIMITER_NONE:
         _rhs_central(P, g, Gam, alpha, d_extra, geo, out)
     else:
-        _rhs_limited(P, g, Gam, alpha, d_extra, geo, limiter, out)
+        face_weights(P, g, alpha * Gam + d_extra, geo, limiter, am)
+        _rhs_weighted(P, g, Gam, alpha, d_extra, geo, am, out)
 
 
 @njit(cache=True, fastmath=FM)
@@ -252,15 +332,15 @@ def _rhs_central(P, g, Gam, alpha, d_extra, geo, out):
 
 
 @njit(cache=True, fastmath=FM)
-def _rhs_limited(P, g, Gam, alpha, d_extra, geo, limiter, out):
+def _rhs_weighted(P, g, Gam, alpha, d_extra, geo, am, out):
+    """:func:`_rhs_central` with the face weights (am, 1 - am)."""
     n = P.shape[0]
     D = alpha * Gam + d_extra
-    theta, idx, ih, dxc, wm, wp = geo.theta, geo.idx, geo.ih, geo.dxc, geo.wm, geo.wp
+    theta, idx, ih = geo.theta, geo.idx, geo.ih
     for i in range(n):
         out[i] = -theta[i] * P[i]
     for j in range(n - 1):
-        am, ap = limited_weights(P, g, D, dxc, wm, wp, theta, limiter, j)
-        F = g * (am * P[j] + ap * P[j + 1]) - D * (P[j + 1] - P[j]) * idx[j]
+        F = g * (P[j + 1] + am[j] * (P[j] - P[j + 1])) - D * (P[j + 1] - P[j]) * idx[j]
         out[j] -= F * ih[j]
         out[j + 1] += F * ih[j + 1]
     i0m, i0p, e0 = geo.i0m, geo.i0p, geo.e0
@@ -269,7 +349,7 @@ def _rhs_limited(P, g, Gam, alpha, d_extra, geo, limiter, out):
 
 
 @njit(cache=True, fastmath=FM)
-def build_M(g, D, hd, geo, limiter, P, lo, di, up):
+def build_M(g, D, hd, geo, limiter, am, lo, di, up):
     """M = I - hd * T0, T0 the tridiagonal transport-and-sink operator at fixed (g, D).
 
     Face j+1/2 carries F_j = a_j P_j + c_j P_{j+1} with a_j = g am_j + D / dx_j,
@@ -277,29 +357,29 @@ def build_M(g, D, hd, geo, limiter, P, lo, di, up):
     +F_j / h_{j+1}.  Each row is written once from its two faces (a gather):
     scattering into di[j] and di[j+1] from one face was 13x slower (the
     read-modify-write chain through memory kept LLVM from vectorising).  With a
-    limiter the weights are frozen at P: the Picard linearisation of the limited
-    flux; Rosenbrock23 is a W-method and keeps its order with it.
+    limiter the weights are frozen at P, ``am`` as :func:`rhs` left them there (the
+    right-hand side at P is evaluated before every step): the Picard linearisation
+    of the limited flux; Rosenbrock23 is a W-method and keeps its order with it.
     """
     if limiter == LIMITER_NONE:
-        _build_M(g, D, hd, geo, LIMITER_NONE, P, lo, di, up)
+        _build_M(g, D, hd, geo, 0, geo.wm, lo, di, up)
     else:
-        _build_M(g, D, hd, geo, limiter, P, lo, di, up)
+        _build_M(g, D, hd, geo, 1, am, lo, di, up)
 
 
 @njit(cache=True, fastmath=FM, inline="always")
-def _build_M(g, D, hd, geo, limiter, P, lo, di, up):
+def _build_M(g, D, hd, geo, weighted, am, lo, di, up):
     n = geo.ih.shape[0]
-    ih, idx, theta, wm, wp, dxc = geo.ih, geo.idx, geo.theta, geo.wm, geo.wp, geo.dxc
+    ih, idx, theta, wp = geo.ih, geo.idx, geo.theta, geo.wp
     a_prev = 0.0  # face i-1/2 (none before the first cell: zero-flux wall)
     c_prev = 0.0
     for i in range(n):
         if i < n - 1:
-            if limiter == LIMITER_NONE:
-                am, ap = wm[i], wp[i]
+            a = g * am[i] + D * idx[i]
+            if weighted:
+                c = g * (1.0 - am[i]) - D * idx[i]
             else:
-                am, ap = limited_weights(P, g, D, dxc, wm, wp, theta, limiter, i)
-            a = g * am + D * idx[i]
-            c = g * ap - D * idx[i]
+                c = g * wp[i] - D * idx[i]
         else:  # zero-flux wall after the last cell
             a = 0.0
             c = 0.0

@@ -32,6 +32,7 @@ from .fpenv import FTZ_DAZ, get_fpmode, set_fpmode
 from .linalg import dot
 from .operators import (
     FM,
+    LIMITER_NONE,
     N_W,
     W_CADV,
     W_CDIFF,
@@ -224,6 +225,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     # namedtuple fields are hoisted into locals: read inside a cell loop, each access
     # took a reference (atomic incref/decref per cell, measured 15x slower steps)
     F0, F2, Pn, k1, k2, tmp, tmp2 = wk.F0, wk.F2, wk.Pn, wk.k1, wk.k2, wk.tmp, wk.tmp2
+    amP, amN = wk.amP, wk.amN
     oP, o1, o2, oY = wk.oP, wk.o1, wk.o2, wk.oY
     out_t, out_snap = outs.t, outs.snap
     n_stages = prog.mode.shape[0]
@@ -282,7 +284,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         ge, dge = explicit_rate(prog, k, 0.0)
         Gam = dot(b, Ps)
         g = (ge + dot(c, Ps)) / (dot(h, Ps) if mass_invariant else 1.0) if stress else ge
-        rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0)
+        rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0, amP)
         F0g = g
         if opts.fixed_dt > 0.0:
             dt = opts.fixed_dt
@@ -324,12 +326,15 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             tr = t - t_start
             ge_half, _ = explicit_rate(prog, k, tr + 0.5 * dt)
             ge_new, _ = explicit_rate(prog, k, tr + dt)
-            err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n = step(
+            err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = step(
                 P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, norm, ge_half, ge_new, dge,
                 opts.rtol, opts.atol, gamma_atol, g_atol, wk)
             neg_step = False
             if pos_tol > 0.0 and err <= 1.0:
-                neg_step = goes_negative(P, Pn, k1, k2, dt, pos_tol)
+                if stress:
+                    neg_step = goes_negative(P, Pn, k1, k2, dt, pos_tol)
+                else:  # the same test from the step's own pass (goes_negative)
+                    neg_step = y_min < -pos_tol * min(1.0, max(0.0, pmax_new))
                 if neg_step:
                     err = 4.0  # reject: shrink the step (fac ~ 0.57) and retry
             if not np.isfinite(err):
@@ -342,7 +347,9 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 continue
             # ---- accepted: dense output for the outputs in (t, t + dt]
             t_new = t_stop if last else t + dt
-            pmin_new, finite = min_and_finite(Pn)
+            # a non-finite cell makes the mass sum h.Pn non-finite (no finite density
+            # overflows it): the step's own sum replaces a scan of Pn
+            finite = np.isfinite(mass_n)
             # p_min of an output: the smaller of the two step-end states around it
             # (the computed solution; an O(n) sweep of the interpolant per output
             # cost as much as the rest of the output)
@@ -375,6 +382,9 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 v = Pn[i]
                 P[i] = v if abs(v) >= P_TINY else 0.0
                 F0[i] = F2[i]
+            if lim != LIMITER_NONE:  # the face weights at the new P, for the next Jacobian
+                for i in range(n):
+                    amP[i] = amN[i]
             gam = gamn
             Gam = Gamn
             g = gn
@@ -409,7 +419,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 g = (ge_new + dot(c, P)) / (dot(h, P) if mass_invariant else 1.0) \
                     if stress else ge_new
                 F0g = g
-                rhs(P, g, Gam, alpha, d_extra, geo, lim, F0)
+                rhs(P, g, Gam, alpha, d_extra, geo, lim, F0, amP)
             ge, dge = explicit_rate(prog, k, t - t_start)
             n_steps += 1
             if err > err_max:

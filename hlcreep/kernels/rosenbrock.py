@@ -37,25 +37,28 @@ D_ROS = 1.0 / (2.0 + np.sqrt(2.0))
 E32 = 6.0 + np.sqrt(2.0)
 
 #: work arrays of a run, allocated once
-Work = namedtuple("Work", ["lo", "di", "up", "cp", "inv", "F0", "F1", "F2", "k1", "k2", "k3", "Y",
+#: (amP, amS, amN: limited face weights at P, at the stage-2 state, at the new state)
+Work = namedtuple("Work", ["lo", "di", "up", "fw", "bw", "inv", "F0", "F1", "F2", "k1", "k2", "k3", "Y",
                            "Pn", "u1", "u2", "z1", "z2", "r", "adv", "czero", "cj", "tmp", "tmp2",
-                           "Ps", "oP", "o1", "o2", "oY"])
+                           "Ps", "oP", "o1", "o2", "oY", "amP", "amS", "amN"])
 
 
 @njit(cache=True)
 def make_work(n):
     e = np.empty
-    return Work(e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n),
+    return Work(e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n), e(n),
                 e(n), e(n), e(n), e(n), e(n), e(n), np.zeros(n), e(n), e(n), e(n), e(n),
-                e(N_W), e(N_W), e(N_W), e(N_W))
+                e(N_W), e(N_W), e(N_W), e(N_W), e(n), e(n), e(n))
 
 
-@njit(cache=True, fastmath=FM)
+@njit(cache=True, fastmath=FM, error_model="numpy")
 def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm, ge_half,
          ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
     """One Rosenbrock23 attempt (see :func:`_step`), specialised by control mode and
     face type: with the mode and the limiter as run-time values inside the cell
-    loops LLVM vectorised none of them (measured: 12x slower steps)."""
+    loops LLVM vectorised none of them (measured: 12x slower steps).  IEEE division
+    (error_model "numpy"): Python's zero-division check is a branch in every loop
+    that divides, which kept the error loop scalar (no divisor here can be zero)."""
     if closure:
         return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 1, mass_norm,
                      ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
@@ -74,11 +77,15 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     ``Gam``, ``g``: Gamma and the rate at t; ``F0g`` = g (the strain's right-hand
     side); ``ge_half``, ``ge_new``: the explicit part of the rate at t + dt/2 and
     t + dt; ``dge`` = dg_e/dt at t.  Fills wk.Pn (new state), wk.k1, wk.k2 (dense
-    output), wk.F2 (= f at the new state).  Returns (err, Gamma_new, g_new,
-    gamma_new, k1g, k2g, mass_new, mean_new) with err the error norm in units of the tolerance:
-    the cell-width weighted RMS of P plus the relative errors of Gamma (down to
-    the absolute ``gamma_atol``) and, under stress control, of the rate (down to
-    ``g_atol``).
+    output), wk.F2 (= f at the new state), wk.amN (its limited face weights; the
+    Jacobian takes those at P from wk.amP).  Returns (err, Gamma_new, g_new,
+    gamma_new, k1g, k2g, mass_new, mean_new, pn_min, pn_max, y_min) with err the
+    error norm in units of the tolerance: the cell-width weighted RMS of P plus the
+    relative errors of Gamma (down to the absolute ``gamma_atol``) and, under stress
+    control, of the rate (down to ``g_atol``); pn_min, pn_max the extremes of the new
+    state and y_min (rate control only, else +inf) the least value of the dense
+    output over the step (see :func:`goes_negative`, whose scan it replaces there at
+    no cost: it rides on the error loop).
     """
     n = P.shape[0]
     b, e0, h, hx = geo.b, geo.e0, geo.h, geo.W[W_MEAN]
@@ -97,14 +104,14 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
             gh = g
         for i in range(n):
             cj[i] = (c[i] - gh * h[i]) / mP
-    lo, di, up, cp, inv = wk.lo, wk.di, wk.up, wk.cp, wk.inv
+    lo, di, up, fw, bw, inv = wk.lo, wk.di, wk.up, wk.fw, wk.bw, wk.inv
     F0, F1, F2, k1, k2, k3 = wk.F0, wk.F1, wk.F2, wk.k1, wk.k2, wk.k3
     Y, Pn, u1, u2, z1, z2, r, adv = wk.Y, wk.Pn, wk.u1, wk.u2, wk.z1, wk.z2, wk.r, wk.adv
     hd = D_ROS * dt
     D = alpha * Gam + d_extra
     # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
-    build_M(g, D, hd, geo, limiter, P, lo, di, up)
-    factor_tridiag(lo, di, up, cp, inv)
+    build_M(g, D, hd, geo, limiter, wk.amP, lo, di, up)
+    factor_tridiag(lo, di, up, fw, bw, inv)
     apply_diff(P, geo, u1)
     for i in range(n):
         u1[i] = hd * (alpha * u1[i] + e0[i])
@@ -123,7 +130,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
             r[i] = F0[i] + hd * dge * adv[i]
         r1 = r
     # Z = M^{-1} U and the stage-1 sweep share one pass
-    solve_tridiag3(lo, cp, inv, u1, z1, u2, z2, r1, k1)
+    solve_tridiag3(fw, bw, inv, u1, z1, u2, z2, r1, k1)
     C11, C12, C21, C22 = capacitance(b, cj, z1, z2)
     det = C11 * C22 - C12 * C21
     woodbury(k1, z1, z2, b, cj, C11, C12, C21, C22, det)
@@ -141,11 +148,11 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
         if closure:
             mY += h[i] * Y[i]
     gY = (ge_half + gY) / (mY if mass_norm else 1.0) if closure else ge_half
-    rhs(Y, gY, GamY, alpha, d_extra, geo, limiter, F1)
+    rhs(Y, gY, GamY, alpha, d_extra, geo, limiter, F1, wk.amS)
     F1g = gY
     for i in range(n):
         r[i] = F1[i] - k1[i]
-    solve_W(lo, cp, inv, r, k2, z1, z2, b, cj, C11, C12, C21, C22, det)
+    solve_W(fw, bw, inv, r, k2, z1, z2, b, cj, C11, C12, C21, C22, det)
     k2g = (F1g - k1g) + hd * dot(cj, k2) + k1g
     for i in range(n):
         k2[i] += k1[i]
@@ -155,15 +162,20 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     gn = 0.0
     mn = 0.0
     sn = 0.0
+    pn_min = np.inf
+    pn_max = -np.inf
     for i in range(n):
-        Pn[i] = P[i] + dt * k2[i]
-        Gamn += b[i] * Pn[i]
-        gn += c[i] * Pn[i]
-        mn += h[i] * Pn[i]
-        sn += hx[i] * Pn[i]
+        v = P[i] + dt * k2[i]
+        Pn[i] = v
+        Gamn += b[i] * v
+        gn += c[i] * v
+        mn += h[i] * v
+        sn += hx[i] * v
+        pn_min = min(pn_min, v)
+        pn_max = max(pn_max, v)
     gn = (ge_new + gn) / (mn if mass_norm else 1.0) if closure else ge_new
     gamn = gam + dt * k2g
-    rhs(Pn, gn, Gamn, alpha, d_extra, geo, limiter, F2)
+    rhs(Pn, gn, Gamn, alpha, d_extra, geo, limiter, F2, wk.amN)
 
     # stage 3 (error estimate only)
     for i in range(n):
@@ -171,18 +183,29 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     if dge != 0.0:
         for i in range(n):
             r[i] += hd * dge * adv[i]
-    solve_W(lo, cp, inv, r, k3, z1, z2, b, cj, C11, C12, C21, C22, det)
+    solve_W(fw, bw, inv, r, k3, z1, z2, b, cj, C11, C12, C21, C22, det)
 
-    # error: cell-width weighted RMS of P, and the relative errors of Gamma and g
+    # error: cell-width weighted RMS of P, and the relative errors of Gamma and g;
+    # under rate control also the least value of the dense output (goes_negative)
     eP = 0.0
     bE = 0.0
     cE = 0.0
+    y_min = np.inf
+    cc = dt / (1.0 - 2.0 * D_ROS)
     for i in range(n):
         e = dt / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i])
         bE += b[i] * e
         cE += cj[i] * e
-        sc = atol + rtol * max(abs(P[i]), abs(Pn[i]))
+        # + 1e-300: with atol = 0 a cell with P = Pn = 0 (and e = 0) is no error, not 0/0
+        sc = atol + rtol * max(abs(P[i]), abs(Pn[i])) + 1e-300
         eP += h[i] * (e / sc) ** 2
+        if not closure:
+            qa = k2[i] - k1[i]
+            qb = k1[i] - 2.0 * D_ROS * k2[i]
+            th = -qb / (2.0 * qa)  # vertex of the parabola in th (masked when not inside)
+            inside = qa > 0.0 and qb < 0.0 and -qb < 2.0 * qa
+            yv = P[i] + cc * th * (qb + qa * th)
+            y_min = min(y_min, yv if inside else Pn[i], Pn[i])
     err = np.sqrt(eP / geo.hsum)
     eG = abs(bE) / (rtol * max(abs(Gam), abs(Gamn)) + gamma_atol + 1e-300)
     if eG > err:
@@ -191,7 +214,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
         eg = abs(cE) / (rtol * max(abs(g), abs(gn)) + g_atol + 1e-300)
         if eg > err:
             err = eg
-    return err, Gamn, gn, gamn, k1g, k2g, mn, sn
+    return err, Gamn, gn, gamn, k1g, k2g, mn, sn, pn_min, pn_max, y_min
 
 
 @njit(cache=True, fastmath=FM)
