@@ -185,6 +185,62 @@ def solve_tridiag3(fw, bw, inv, r1, x1, r2, x2, r3, x3):
 
 
 @njit(cache=True, fastmath=FM)
+def solve_tridiag2(fw, bw, inv, r1, x1, r2, x2):
+    """Two solves with the same factors in one sweep (:func:`solve_tridiag` for each)."""
+    n = r1.shape[0]
+    m = n // 2
+    nb = n - 1 - m
+    t1 = 0.0
+    t2 = 0.0
+    b1 = 0.0
+    b2 = 0.0
+    for k in range(nb):
+        i = k
+        j = n - 1 - k
+        vi, fi = inv[i], fw[i]
+        vj, fj = inv[j], fw[j]
+        t1 = r1[i] * vi - fi * t1
+        t2 = r2[i] * vi - fi * t2
+        b1 = r1[j] * vj - fj * b1
+        b2 = r2[j] * vj - fj * b2
+        x1[i] = t1
+        x2[i] = t2
+        x1[j] = b1
+        x2[j] = b2
+    if m > nb:
+        i = m - 1
+        vi, fi = inv[i], fw[i]
+        t1 = r1[i] * vi - fi * t1
+        t2 = r2[i] * vi - fi * t2
+        x1[i] = t1
+        x2[i] = t2
+    vm, fm, gm = inv[m], fw[m], bw[m]
+    t1 = r1[m] * vm - fm * t1 - gm * b1
+    t2 = r2[m] * vm - fm * t2 - gm * b2
+    x1[m] = t1
+    x2[m] = t2
+    b1 = t1
+    b2 = t2
+    for k in range(nb):
+        i = m - 1 - k
+        j = m + 1 + k
+        ci = bw[i]
+        cj = bw[j]
+        t1 = x1[i] - ci * t1
+        t2 = x2[i] - ci * t2
+        b1 = x1[j] - cj * b1
+        b2 = x2[j] - cj * b2
+        x1[i] = t1
+        x2[i] = t2
+        x1[j] = b1
+        x2[j] = b2
+    if m > nb:
+        c0 = bw[0]
+        x1[0] = x1[0] - c0 * t1
+        x2[0] = x2[0] - c0 * t2
+
+
+@njit(cache=True, fastmath=FM)
 def capacitance(b, c, z1, z2):
     """C = I - V^T Z for V = [b, c], Z = [z1, z2], in one pass."""
     s11 = 0.0
@@ -202,18 +258,36 @@ def capacitance(b, c, z1, z2):
 @njit(cache=True, fastmath=FM)
 def woodbury(x, z1, z2, b, c, C11, C12, C21, C22, det):
     """x <- x + Z C^{-1} V^T x, turning x = M^{-1} r into W^{-1} r
-    (Z = M^{-1} U, C = I - V^T Z, V = [b, c])."""
+    (Z = M^{-1} U, C = I - V^T Z, V = [b, c]).  Returns c.x of the corrected x,
+    c.x + (c.z1) a1 + (c.z2) a2 with c.z1 = -C21, c.z2 = 1 - C22: no pass of its own."""
     vb = dot(b, x)
     vc = dot(c, x)
     a1 = (C22 * vb - C12 * vc) / det
     a2 = (-C21 * vb + C11 * vc) / det
     for i in range(x.shape[0]):
         x[i] += z1[i] * a1 + z2[i] * a2
+    return vc - C21 * a1 + (1.0 - C22) * a2
+
+
+@njit(cache=True, fastmath=FM)
+def woodbury1(x, z1, b, C11):
+    """The rank-1 case of :func:`woodbury` (U = [u1], V = [b], C = 1 - b.z1): imposed
+    rates, whose rate does not depend on P."""
+    a1 = dot(b, x) / C11
+    for i in range(x.shape[0]):
+        x[i] += z1[i] * a1
 
 
 @njit(cache=True, fastmath=FM)
 def solve_W(fw, bw, inv, r, x, z1, z2, b, c, C11, C12, C21, C22, det):
     """x = W^{-1} r for W = M - U V^T: a sweep with the factors of M, then the rank-2
-    Woodbury correction."""
+    Woodbury correction; returns c.x (see :func:`woodbury`)."""
     solve_tridiag(fw, bw, inv, r, x)
-    woodbury(x, z1, z2, b, c, C11, C12, C21, C22, det)
+    return woodbury(x, z1, z2, b, c, C11, C12, C21, C22, det)
+
+
+@njit(cache=True, fastmath=FM)
+def solve_W1(fw, bw, inv, r, x, z1, b, C11):
+    """x = W^{-1} r for W = M - u1 b^T (rank-1 :func:`solve_W`)."""
+    solve_tridiag(fw, bw, inv, r, x)
+    woodbury1(x, z1, b, C11)

@@ -161,6 +161,39 @@ def apply_diff(P, geo, out):
         out[j + 1] += F * ih[j + 1]
 
 
+@njit(cache=True, fastmath=FM)
+def woodbury_columns(P, geo, alpha, hd, with_adv, u1, u2, adv):
+    """u1 = hd (alpha Diff P + e0) and, with ``with_adv``, adv = Adv P and u2 = hd adv:
+    the columns of the rank-2 part of the Jacobian (u1 b^T + u2 c^T, times hd), in one
+    pass that gathers each cell's two faces (was five passes: apply_diff, apply_adv
+    and the scalings)."""
+    n = P.shape[0]
+    idx, ih, wm, wp, e0 = geo.idx, geo.ih, geo.wm, geo.wp, geo.e0
+    ad = alpha * hd
+    if with_adv:
+        fd_prev = 0.0  # face i-1/2 (zero-flux wall before the first cell)
+        fa_prev = 0.0
+        for i in range(n):
+            if i < n - 1:
+                fd = -(P[i + 1] - P[i]) * idx[i]
+                fa = wm[i] * P[i] + wp[i] * P[i + 1]
+            else:
+                fd = 0.0
+                fa = 0.0
+            a = (fa_prev - fa) * ih[i]
+            u1[i] = ad * ((fd_prev - fd) * ih[i]) + hd * e0[i]
+            adv[i] = a
+            u2[i] = hd * a
+            fd_prev = fd
+            fa_prev = fa
+    else:
+        fd_prev = 0.0
+        for i in range(n):
+            fd = -(P[i + 1] - P[i]) * idx[i] if i < n - 1 else 0.0
+            u1[i] = ad * ((fd_prev - fd) * ih[i]) + hd * e0[i]
+            fd_prev = fd
+
+
 @njit(cache=True, fastmath=FM, inline="always")
 def limiter_psi(num, den, limiter):
     """Flux limiter psi(r), r = num / den, capped at 1 (never more downwind than the

@@ -30,8 +30,9 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from .linalg import capacitance, dot, factor_tridiag, solve_tridiag3, solve_W, woodbury
-from .operators import FM, LIMITER_NONE, N_W, W_MEAN, apply_adv, apply_diff, build_M, rhs
+from .linalg import (capacitance, dot, factor_tridiag, solve_tridiag2, solve_tridiag3, solve_W,
+                     solve_W1, woodbury, woodbury1)
+from .operators import FM, LIMITER_NONE, N_W, W_MEAN, build_M, rhs, woodbury_columns
 
 D_ROS = 1.0 / (2.0 + np.sqrt(2.0))
 E32 = 6.0 + np.sqrt(2.0)
@@ -109,20 +110,10 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     Y, Pn, u1, u2, z1, z2, r, adv = wk.Y, wk.Pn, wk.u1, wk.u2, wk.z1, wk.z2, wk.r, wk.adv
     hd = D_ROS * dt
     D = alpha * Gam + d_extra
-    # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data
+    # --- W = M - hd (u1 b^T + u2 c^T), Woodbury data (rank 1 under rate control: c = 0)
     build_M(g, D, hd, geo, limiter, wk.amP, lo, di, up)
     factor_tridiag(lo, di, up, fw, bw, inv)
-    apply_diff(P, geo, u1)
-    for i in range(n):
-        u1[i] = hd * (alpha * u1[i] + e0[i])
-    if closure or dge != 0.0:
-        apply_adv(P, geo, adv)
-    if closure:
-        for i in range(n):
-            u2[i] = hd * adv[i]
-    else:
-        for i in range(n):
-            u2[i] = 0.0
+    woodbury_columns(P, geo, alpha, hd, closure != 0 or dge != 0.0, u1, u2, adv)
     # stage-1 right-hand side F0 + hd T, T = dge Adv P
     r1 = F0
     if dge != 0.0:
@@ -130,12 +121,19 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
             r[i] = F0[i] + hd * dge * adv[i]
         r1 = r
     # Z = M^{-1} U and the stage-1 sweep share one pass
-    solve_tridiag3(fw, bw, inv, u1, z1, u2, z2, r1, k1)
-    C11, C12, C21, C22 = capacitance(b, cj, z1, z2)
-    det = C11 * C22 - C12 * C21
-    woodbury(k1, z1, z2, b, cj, C11, C12, C21, C22, det)
+    C11, C12, C21, C22, det = 1.0, 0.0, 0.0, 1.0, 1.0
+    if closure:
+        solve_tridiag3(fw, bw, inv, u1, z1, u2, z2, r1, k1)
+        C11, C12, C21, C22 = capacitance(b, cj, z1, z2)
+        det = C11 * C22 - C12 * C21
+        cjk1 = woodbury(k1, z1, z2, b, cj, C11, C12, C21, C22, det)
+    else:
+        solve_tridiag2(fw, bw, inv, u1, z1, r1, k1)
+        C11 = 1.0 - dot(b, z1)
+        woodbury1(k1, z1, b, C11)
+        cjk1 = 0.0
     # the strain row of the augmented system: W_gg = 1, W_gP = -hd cj^T, T_g = dge
-    k1g = F0g + hd * dge + hd * dot(cj, k1)
+    k1g = F0g + hd * dge + hd * cjk1
 
     # stage 2
     GamY = 0.0
@@ -152,10 +150,12 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     F1g = gY
     for i in range(n):
         r[i] = F1[i] - k1[i]
-    solve_W(fw, bw, inv, r, k2, z1, z2, b, cj, C11, C12, C21, C22, det)
-    k2g = (F1g - k1g) + hd * dot(cj, k2) + k1g
-    for i in range(n):
-        k2[i] += k1[i]
+    if closure:
+        cjk2 = solve_W(fw, bw, inv, r, k2, z1, z2, b, cj, C11, C12, C21, C22, det)
+    else:
+        solve_W1(fw, bw, inv, r, k2, z1, b, C11)
+        cjk2 = 0.0
+    k2g = (F1g - k1g) + hd * cjk2 + k1g
 
     # new solution
     Gamn = 0.0
@@ -165,7 +165,9 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     pn_min = np.inf
     pn_max = -np.inf
     for i in range(n):
-        v = P[i] + dt * k2[i]
+        w = k2[i] + k1[i]  # k2 of the method (W^-1 (F1 - k1) + k1)
+        k2[i] = w
+        v = P[i] + dt * w
         Pn[i] = v
         Gamn += b[i] * v
         gn += c[i] * v
@@ -183,7 +185,10 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     if dge != 0.0:
         for i in range(n):
             r[i] += hd * dge * adv[i]
-    solve_W(fw, bw, inv, r, k3, z1, z2, b, cj, C11, C12, C21, C22, det)
+    if closure:
+        solve_W(fw, bw, inv, r, k3, z1, z2, b, cj, C11, C12, C21, C22, det)
+    else:
+        solve_W1(fw, bw, inv, r, k3, z1, b, C11)
 
     # error: cell-width weighted RMS of P, and the relative errors of Gamma and g;
     # under rate control also the least value of the dense output (goes_negative)
