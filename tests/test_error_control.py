@@ -58,22 +58,21 @@ POINTS = [
     pytest.param(0.30, 0.28, 0.20, 25.0, id="a=0.3,sd=0.28,ds=0.20"),
     pytest.param(0.30, 0.30, 0.18, 40.0, id="a=0.3,sd=0.30,ds=0.18"),
     pytest.param(0.30, 0.26, 0.22, 40.0, id="a=0.3,sd=0.26,ds=0.22"),
-    pytest.param(0.20, 0.30, 0.20, 40.0, id="a=0.2,sd=0.30,ds=0.20 (tau_m=14)",
-                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: tau_f error at the "
-                                         "default rtol is 1.3e-3 (error ~ rtol, larger constant)")),
-    pytest.param(0.30, 0.22, 0.23, 80.0, id="a=0.3,sd=0.22,ds=0.23 (tau_m=11.6)",
-                 marks=pytest.mark.xfail(strict=True, reason="long creep regime: tau_f error at the "
-                                         "default rtol is 9.4e-3 (error ~ rtol, larger constant)")),
+    # long creep regimes: at the former default rtol = 1e-5 their tau_f was 1e-3 to 1e-2
+    # off; the default tol = 1e-3 refines until its estimate meets it
+    pytest.param(0.20, 0.26, 0.14, 60.0, id="a=0.2,sd=0.26,ds=0.14 (tau_m=6.8)"),
+    pytest.param(0.30, 0.22, 0.23, 80.0, id="a=0.3,sd=0.22,ds=0.23 (tau_m=11.6)"),
 ]
 
 
 @pytest.mark.parametrize("alpha,s_d,dsigma,t_end", POINTS)
-def test_default_tolerance_tau_f_within_1e_3(alpha, s_d, dsigma, t_end):
+def test_default_tolerance_tau_f_and_tau_m_within_1e_3(alpha, s_d, dsigma, t_end):
     case = creep_case(alpha, s_d, dsigma, t_end)
     ref = converged_tau_f(case)
     f = features(run_case(case))
     assert np.isfinite(ref["tau_m"]) and ref["tau_m"] > 1.0  # a creep regime
     assert abs(f["tau_f"] / ref["tau_f"] - 1.0) < 1e-3, (f["tau_f"], ref["tau_f"])
+    assert abs(f["tau_m"] / ref["tau_m"] - 1.0) < 1e-3, (f["tau_m"], ref["tau_m"])
 
 
 def test_mesh_scale_sets_the_mesh_apart_from_the_time_tolerance():

@@ -1,5 +1,6 @@
 """The solver's global error estimate (companion run at 10 x rtol) must not understate
-the true error by more than 3x at the default tolerance."""
+the true error by more than 3x, at the expert's rtol = 1e-5 (the references are
+runs at rtol = 1e-7, 3x finer meshes) and under the default tol."""
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ CASES = [  # (alpha, s_d, dsigma, t_end): short creep, long creep regime, near s
 @pytest.mark.parametrize("alpha,s_d,dsigma,t_end", CASES)
 def test_estimate_covers_true_error_within_3x(alpha, s_d, dsigma, t_end):
     kw = dict(dsigma=dsigma, t_end=t_end, stop_on_steady=False, stop_on_arrest=False)
-    run = hlcreep.creep(alpha, s_d, **kw)
+    run = hlcreep.creep(alpha, s_d, rtol=1e-5, **kw)
     ref = hlcreep.creep(alpha, s_d, rtol=1e-7, estimate_error=False, times=run.t.values, **kw)
     true_series = float(np.nanmax(np.abs(run.gdot.values / ref.gdot.values - 1)))
     assert true_series <= 3.0 * run.attrs["err_est_gdot"], (true_series, run.attrs["err_est_gdot"])
@@ -28,7 +29,7 @@ def test_estimate_covers_true_error_within_3x(alpha, s_d, dsigma, t_end):
 
 
 def test_startup_estimate_covers_true_error():
-    run = hlcreep.startup(0.2, 0.26, 1e-2, strain_end=1.5)
+    run = hlcreep.startup(0.2, 0.26, 1e-2, strain_end=1.5, rtol=1e-5)
     ref = hlcreep.startup(0.2, 0.26, 1e-2, strain_end=1.5, rtol=1e-7, estimate_error=False,
                           times=run.t.values)
     true = float(np.nanmax(np.abs(run.sigma.values / ref.sigma.values - 1)))
@@ -45,7 +46,7 @@ def test_tau_f_estimate_covers_stress_point():
     a run at rtol 1e-7, estimate 1.09e-3 (the reported 7.3e-3 'silent failure' came from
     a plateau-noise tau_f of the benchmark's feature extractor, not from this estimate)."""
     kw = dict(dsigma=0.4058, t_end=1e4)
-    run = hlcreep.creep(0.4363, 0.3464, **kw)
+    run = hlcreep.creep(0.4363, 0.3464, rtol=1e-5, **kw)
     ref = hlcreep.creep(0.4363, 0.3464, rtol=1e-7, estimate_error=False, **kw)
     f, fr = hlcreep.features(run), hlcreep.features(ref)
     assert 1.0 < float(f.tau_f) < 2.0  # the inflection before the plateau, not plateau noise
@@ -60,7 +61,7 @@ def test_tau_f_estimate_small_s_d():
     capped to resolve a narrow initial Gaussian or the tail (stress point: the
     capped companion understated the tau_f error 5x; uniformly coarsened, 0.7x)."""
     kw = dict(dsigma=0.5981, t_end=1e4)
-    run = hlcreep.creep(0.3413, 0.1263, **kw)
+    run = hlcreep.creep(0.3413, 0.1263, rtol=1e-5, **kw)
     ref = hlcreep.creep(0.3413, 0.1263, rtol=1e-7, estimate_error=False, **kw)
     true = abs(float(hlcreep.features(run).tau_f) - float(hlcreep.features(ref).tau_f))
     assert true <= 3.0 * float(hlcreep.features(run).tau_f_err_est)

@@ -65,7 +65,8 @@ def remap(src_faces, P, dst_faces, out):
 @njit(cache=True, fastmath=FM)
 def subcell_shift(P, x, h, delta, tmp):
     """Shift P by a sub-cell distance so that its discrete mean sum h x P moves by
-    exactly ``delta``; returns False (P untouched) if the result would be negative.
+    exactly ``delta``; returns False (P untouched) if it would make P negative
+    anywhere (or a round-off-level negative value more negative).
 
     One upwind transport step of a uniform velocity: P_i -= e (F_{i+1/2} - F_{i-1/2})
     / h_i with the upwind face value (F_{j+1/2} = P_j for delta > 0, -P_{j+1} for
@@ -87,8 +88,8 @@ def subcell_shift(P, x, h, delta, tmp):
             inflow = P[i + 1] if i < n - 1 else 0.0
             outflow = P[i] if i > 0 else 0.0
         tmp[i] = P[i] + e * (inflow - outflow) / h[i]
-        if tmp[i] < 0.0:
-            return False
+        if tmp[i] < 0.0 and tmp[i] < P[i]:  # a new or deeper negative value (round-off
+            return False                    # level ones, >= -1e-12 max P, may exist)
     for i in range(n):
         P[i] = tmp[i]
     return True
@@ -121,8 +122,12 @@ def elastic_step(P, faces, x, h, dsigma, tmp, tmp2):
     for i in range(n):
         mass0 += h[i] * P[i]
     mass = remap(faces + dsigma, P, faces, tmp)
-    if abs(mass - mass0) > 1e-12 * mass0:
+    # mass lost through a wall (beyond round-off) is a step the domain cannot take;
+    # the round-off of the overlap sums (~1e-13 on 1e6 cells) is taken out exactly
+    if abs(mass - mass0) > 1e-10 * mass0:
         return 1
+    for i in range(n):
+        tmp[i] *= mass0 / mass
     m1 = discrete_mean(tmp, x, h)
     e = target - m1
     if abs(e) > 1e-15 * max(1.0, abs(target)):
