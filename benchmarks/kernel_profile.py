@@ -13,10 +13,15 @@ sub-threshold tail.
    per call, best of ``--repeat`` blocks of calls): the right-hand side and the
    tridiagonal Jacobian with central and with limited faces, the whole
    Rosenbrock step, the positivity check.
-2. The sub-threshold tail, creep(0.4, 0.26, dsigma=0.18) without the arrest
-   stop: steps in each decade of t (from runs to t_end = 10^k) and the wall
-   time (error estimate included) of the runs to t = 1e8 with and without the
-   arrest stop.
+2. The sub-threshold tail, creep(0.4, 0.26, dsigma=0.18) at rtol 1e-5 (mesh
+   scale 1) without the arrest stop: steps in each decade of t (from runs to
+   t_end = 10^k), and the calls to t = 1e8 with and without the arrest stop: wall
+   time (error estimate included) and the kernel work of all their kernel calls.
+   ``--defaults`` adds the same at the revision's default numerics (its global
+   error control, where it has one, may repeat the run on finer meshes: minutes),
+   ``--floor`` the same with the arrest-level floor of the error control of
+   Gamma and the rate wired in (:func:`arrest_level_floor`: a proposal, patched
+   into the runner here).
 
 Timings on a shared machine are only comparable within one run: the load
 (``os.getloadavg``) is printed with the table.  Writes
@@ -24,6 +29,7 @@ results/benchmarks/kernel_profile.md.
 """
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -115,20 +121,37 @@ def mid_state(kind):
 
 
 def _loops():
+    """Compiled loops over the pieces; the signatures of older revisions (rhs without
+    the face-weight array, the Jacobian from P) are accepted so that the same script
+    measures a base revision."""
+    import inspect
+
     from numba import njit
 
     from hlcreep.kernels import operators as ops
     from hlcreep.kernels import rosenbrock as ros
 
-    @njit
-    def rhs_loop(P, g, Gam, alpha, geo, lim, out, am, n):
-        for _ in range(n):
-            ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, out, am)
+    new_api = "am" in inspect.signature(ops.rhs.py_func).parameters
+    if new_api:
+        @njit
+        def rhs_loop(P, g, Gam, alpha, geo, lim, out, am, n):
+            for _ in range(n):
+                ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, out, am)
 
-    @njit
-    def jac_loop(g, D, hd, geo, lim, am, lo, di, up, n):
-        for _ in range(n):
-            ops.build_M(g, D, hd, geo, lim, am, lo, di, up)
+        @njit
+        def jac_loop(P, g, D, hd, geo, lim, am, lo, di, up, n):
+            for _ in range(n):
+                ops.build_M(g, D, hd, geo, lim, am, lo, di, up)
+    else:
+        @njit
+        def rhs_loop(P, g, Gam, alpha, geo, lim, out, am, n):
+            for _ in range(n):
+                ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, out)
+
+        @njit
+        def jac_loop(P, g, D, hd, geo, lim, am, lo, di, up, n):
+            for _ in range(n):
+                ops.build_M(g, D, hd, geo, lim, P, lo, di, up)
 
     @njit
     def step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol, gatol, wk, n):
@@ -146,7 +169,7 @@ def _loops():
             c += ros.goes_negative(P, Pn, k1, k2, dt, 1e-12)
         return c
 
-    return rhs_loop, jac_loop, step_loop, neg_loop
+    return new_api, rhs_loop, jac_loop, step_loop, neg_loop
 
 
 def _best(f, k, repeat):
@@ -166,14 +189,18 @@ def pieces(kind, repeat, calls=2000):
     from hlcreep.kernels import operators as ops
     from hlcreep.kernels import rosenbrock as ros
 
-    rhs_loop, jac_loop, step_loop, neg_loop = _loops()
+    new_api, rhs_loop, jac_loop, step_loop, neg_loop = _loops()
     geo, P, g, Gam, lim, closure, alpha = mid_state(kind)
     n = P.size
     D = alpha * Gam
     out, lo, di, up = (np.empty(n) for _ in range(4))
     wk = ros.make_work(n)
-    ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, wk.F0, wk.amP)
-    am = wk.amP.copy()
+    am = np.empty(n)
+    if new_api:
+        ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, wk.F0, wk.amP)
+        am[:] = wk.amP
+    else:
+        ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, wk.F0)
     dt = 0.5
     rtol = 1e-5
     atol = 1e-4 * rtol
@@ -184,7 +211,7 @@ def pieces(kind, repeat, calls=2000):
         tag = "central" if L == ops.LIMITER_NONE else "limited"
         res[f"rhs ({tag})"] = _best(lambda k: rhs_loop(P, g, Gam, alpha, geo, L, out, am, k),
                                     calls, repeat) / n * 1e9
-        res[f"Jacobian ({tag})"] = _best(lambda k: jac_loop(g, D, 0.1, geo, L, am, lo, di, up, k),
+        res[f"Jacobian ({tag})"] = _best(lambda k: jac_loop(P, g, D, 0.1, geo, L, am, lo, di, up, k),
                                          calls, repeat) / n * 1e9
     res["step"] = _best(lambda k: step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol,
                                             gatol, wk, k), max(1, calls // 10), repeat) / n * 1e9
@@ -194,13 +221,14 @@ def pieces(kind, repeat, calls=2000):
     return n, res
 
 
-def tail_steps(decades):
-    """Steps taken in each decade [10^(k-1), 10^k] of the sub-threshold run."""
+def tail_steps(decades, **kw):
+    """Steps taken in each decade [10^(k-1), 10^k] of the sub-threshold run (kernel steps
+    of the final run, i.e. on the mesh the layer refinement chose for that t_end)."""
     rows = []
     prev = 0
     for k in range(0, decades + 1):
         ds = sub_run(t_end=10.0 ** k, stop_on_arrest=False, stop_on_steady=False,
-                     estimate_error=False)
+                     estimate_error=False, **kw)
         n = int(ds.attrs["n_steps"])
         rows.append((k, n, n - prev, int(ds.attrs["n_rejected"]), float(ds.gdot[-1]),
                      float(ds.Gamma[-1])))
@@ -208,37 +236,124 @@ def tail_steps(decades):
     return rows
 
 
+class KernelCalls:
+    """Counts every kernel call (hlcreep.kernels.program.run) while active: the calls,
+    their steps and their thread CPU time (refinements and companions included)."""
+
+    def __enter__(self):
+        from hlcreep.kernels import program as kp
+
+        self.kp, self.orig = kp, kp.run
+        self.calls, self.steps, self.cpu = 0, 0, 0.0
+
+        def counted(*args):
+            t0 = time.thread_time()
+            status = self.orig(*args)
+            self.cpu += time.thread_time() - t0
+            self.calls += 1
+            rs = args[14][0]
+            self.steps += int(rs["n_steps"]) + int(rs["n_rejected"])
+            return status
+
+        kp.run = counted
+        return self
+
+    def __exit__(self, *exc):
+        self.kp.run = self.orig
+
+
 def wall(fn, repeat):
-    fn()
-    best = np.inf
-    ds = None
-    for _ in range(repeat):
+    """(best wall ms, Dataset, kernel calls, kernel steps, kernel CPU ms of that call) of fn();
+    a call of more than 2 s is timed once."""
+    with KernelCalls() as kc:
         t0 = time.perf_counter()
         ds = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best * 1e3, ds
+        first = time.perf_counter() - t0
+    best = (first, ds, kc.calls, kc.steps, kc.cpu)
+    for _ in range(repeat if first < 2.0 else 0):
+        with KernelCalls() as kc:
+            t0 = time.perf_counter()
+            ds = fn()
+            w = time.perf_counter() - t0
+        if w < best[0]:
+            best = (w, ds, kc.calls, kc.steps, kc.cpu)
+    w, ds, calls, steps, cpu = best
+    return w * 1e3, ds, calls, steps, cpu * 1e3
+
+
+@contextlib.contextmanager
+def arrest_level_floor():
+    """The proposed wiring (hlcreep.runner, not in the package): stress-controlled
+    stages control the errors of Gamma and of the rate relative to their size down to
+    the arrest level, absolutely below it: gamma_atol = g_atol = r * gamma_floor
+    (1e-12) at step tolerance r.  Patched into the runner's stage factory here."""
+    from dataclasses import replace
+
+    from hlcreep import runner
+
+    init = runner._Solve.__init__
+
+    def patched(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        base = self.kstages_at
+
+        def kstages_at(r):
+            floor = r * float(self.kernel_opts.get("gamma_floor", 1e-12))
+            return [replace(ks, gamma_atol=max(ks.gamma_atol, floor), g_atol=max(ks.g_atol, floor))
+                    if ks.mode == "stress" else ks for ks in base(r)]
+
+        self.kstages_at = kstages_at
+
+    runner._Solve.__init__ = patched
+    try:
+        yield
+    finally:
+        runner._Solve.__init__ = init
+
+
+def sub_section(lines, decades, repeat, numerics, label):
+    lines += [f"### {label}", "",
+              "| t_end | steps in the decade | total steps | rejected | gdot(t_end) | Gamma(t_end) |",
+              "|---|---|---|---|---|---|"]
+    for k, n, dn, rej, gd, G in tail_steps(decades, **numerics):
+        lines.append(f"| 1e{k} | {dn} | {n} | {rej} | {gd:.3e} | {G:.3e} |")
+    lines += ["", "| call (error estimate included) | wall ms | kernel CPU ms | kernel calls | "
+              "kernel steps (all calls) | steps of the run | stop |", "|---|---|---|---|---|---|---|"]
+    t_end = 10.0 ** decades
+    for what, kw in (("no arrest stop", dict(stop_on_arrest=False)), ("arrest stop", {})):
+        ms, ds, calls, steps, cpu = wall(lambda: sub_run(t_end=t_end, **numerics, **kw), repeat)
+        lines.append(f"| to t = {t_end:g}, {what} | {ms:.1f} | {cpu:.1f} | {calls} | {steps} | "
+                     f"{int(ds.attrs['n_steps'])} | {ds.attrs['stop_reason']} at "
+                     f"{float(ds.attrs['t_final']):.3g} |")
+    lines += [""]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7, help="repetitions, best taken (default 7)")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, tail to 1e6 only")
+    ap.add_argument("--defaults", action="store_true",
+                    help="also the sub-threshold calls at the revision's default numerics")
+    ap.add_argument("--floor", action="store_true",
+                    help="also the sub-threshold calls with the arrest-level floor wired in")
     args = ap.parse_args(argv)
     repeat = 3 if args.quick else args.repeat
     lines = [f"# Kernel profile (load average at start {os.getloadavg()[0]:.2f}, "
              f"best of {repeat})", ""]
-    lines += ["## Per cell and step (kernel time / (cells x (steps + rejected)))", "",
+    lines += ["## Per cell and step (thread CPU time / (cells x (steps + rejected)))", "",
               "| run | cells | steps | rejected | kernel ms (CPU) | ns per cell and step |",
               "|---|---|---|---|---|---|"]
     costs = {}
     for name, fn in (("creep (0.3, 0.28, dsigma 0.2)", lambda: creep_run(estimate_error=False)),
-                     ("start-up (0.2, 0.26, gdot 1e-2)", lambda: startup_run(estimate_error=False))):
+                     ("start-up (0.2, 0.26, gdot 1e-2)", lambda: startup_run(estimate_error=False)),
+                     ("sub-threshold (0.4, 0.26, dsigma 0.18), rtol 1e-5, to arrest",
+                      lambda: sub_run(t_end=1e8, rtol=1e-5, estimate_error=False))):
         c, n, s, r, ms = per_cell_step(fn, repeat)
         costs[name] = c
         lines.append(f"| {name} | {n} | {s} | {r} | {ms:.2f} | {c:.1f} |")
-    a, b = costs.values()
+    a, b = list(costs.values())[:2]
     lines += ["", f"start-up / creep per cell and step: {b / a:.2f}", ""]
-    lines += ["## Pieces of a step at a mid-run state (ns per cell and call)", "",
+    lines += ["## Pieces of a step at a mid-run state (ns per cell and call, thread CPU time)", "",
               "| piece | creep | start-up |", "|---|---|---|"]
     nc, pc = pieces("creep", repeat)
     ns, ps = pieces("startup", repeat)
@@ -247,19 +362,21 @@ def main(argv=None):
         lines.append(f"| {key} | {fmt(pc)} | {fmt(ps)} |")
     lines += ["", f"(cells: creep {nc}, start-up {ns})", ""]
     decades = 6 if args.quick else 8
-    lines += ["## Sub-threshold tail: creep(0.4, 0.26, dsigma=0.18), no arrest stop", "",
-              "| t_end | steps in the decade | total steps | rejected | gdot(t_end) | Gamma(t_end) |",
-              "|---|---|---|---|---|---|"]
-    for k, n, dn, rej, gd, G in tail_steps(decades):
-        lines.append(f"| 1e{k} | {dn} | {n} | {rej} | {gd:.3e} | {G:.3e} |")
-    lines += [""]
-    t_end = 10.0 ** decades
-    for label, kw in (("no arrest stop", dict(stop_on_arrest=False)), ("default (arrest stop)", {})):
-        ms, ds = wall(lambda: sub_run(t_end=t_end, **kw), repeat)
-        lines.append(f"* to t = {t_end:g}, {label}: {ms:.1f} ms wall (estimate included), "
-                     f"{int(ds.attrs['n_steps'])} steps, {float(ds.attrs['kernel_time']) * 1e3:.1f} "
-                     f"ms kernel, stop: {ds.attrs['stop_reason']} at t = {float(ds.attrs['t_final']):.4g}")
-    lines.append(f"\nload average at end {os.getloadavg()[0]:.2f}")
+    lines += ["## Sub-threshold tail: creep(0.4, 0.26, dsigma=0.18)", "",
+              "Steps per decade: runs to t_end = 10^k without the arrest stop or the estimate "
+              "(the final run's steps); calls: best wall time, and the kernel work of all "
+              "its kernel calls (layer refinement, companion, tol refinements).", ""]
+    sub_section(lines, decades, repeat, dict(rtol=1e-5), "rtol = 1e-5 (mesh scale 1)")
+    if args.defaults:
+        sub_section(lines, decades, repeat, {}, "the revision's default numerics")
+    if args.floor:
+        with arrest_level_floor():
+            sub_section(lines, decades, repeat, dict(rtol=1e-5),
+                        "rtol = 1e-5 with the arrest-level floor (proposed wiring)")
+            if args.defaults:
+                sub_section(lines, decades, repeat, {},
+                            "default numerics with the arrest-level floor (proposed wiring)")
+    lines.append(f"load average at end {os.getloadavg()[0]:.2f}")
     text = "\n".join(lines) + "\n"
     os.makedirs(OUTDIR, exist_ok=True)
     with open(os.path.join(OUTDIR, "kernel_profile.md"), "w") as fh:

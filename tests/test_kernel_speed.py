@@ -11,7 +11,6 @@ from hlcreep.grid import Grid
 from hlcreep.kernels import fpenv
 from hlcreep.kernels import linalg as la
 from hlcreep.kernels import operators as ops
-from hlcreep.kernels import program as kp
 from hlcreep.kernels import rosenbrock as ros
 
 LIMITERS = [ops.LIMITER_VANLEER, ops.LIMITER_KOREN, ops.LIMITER_MINMOD]
@@ -210,19 +209,21 @@ def test_flush_to_zero_is_on_inside_the_kernel_and_restored_after():
     assert product_under_ftz(tiny, 1e-10) == 0.0  # flushed under FTZ
     assert tiny * 1e-10 > 0.0  # a subnormal outside it
     assert mode() == before
-    ds = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=1e6, stop_on_arrest=False,
+    ds = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=1e6, stop_on_arrest=False, rtol=1e-5,
                        estimate_error=False)
     assert mode() == before  # the kernel restored the caller's mode
     P = ds.P_final.values
-    assert np.all((P == 0.0) | (np.abs(P) >= kp.P_TINY))  # no subnormal state survives
-    assert np.sum(P == 0.0) > 10  # the tail beyond the layer was flushed
+    # no subnormal state survives (the run without the mode held 153 of its 512 cells
+    # subnormal at t = 1e6), though the tail beyond the layer reaches down to it
+    assert np.all((P == 0.0) | (np.abs(P) >= np.finfo(float).tiny))
+    assert np.any((P != 0.0) & (np.abs(P) < 1e-280))
 
 
-def test_subthreshold_tail_keeps_its_power_law_with_the_flush():
-    """With the cells beyond the layer flushed to zero below P_TINY the sub-threshold
-    rate still decays like t^-2 (docs/model.md: exponent -2.00 +- 0.01 by t = 1e4)
-    and mass stays exact."""
-    ds = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=1e5, stop_on_arrest=False,
+def test_subthreshold_tail_keeps_its_power_law_under_the_flush():
+    """With the cells beyond the layer flushed to zero (subnormals, or below P_TINY) the
+    sub-threshold rate still decays like t^-2 (docs/model.md: exponent -2.00 +- 0.01
+    by t = 1e4) and mass stays exact."""
+    ds = hlcreep.creep(0.4, 0.26, dsigma=0.18, t_end=1e5, stop_on_arrest=False, rtol=1e-5,
                        estimate_error=False)
     t, gd = ds.t.values, ds.gdot.values
     sel = (t > 1e3) & (t < 1e5)

@@ -136,37 +136,18 @@ def observable_weights(x, h, b, c, theta, alpha, wm, wp, ih, idx, W):
 
 
 @njit(cache=True, fastmath=FM)
-def apply_adv(P, geo, out):
-    """out = Adv P = df/dg: the advective part per unit rate (volume-weighted faces)."""
-    n = P.shape[0]
-    wm, wp, ih = geo.wm, geo.wp, geo.ih
-    for i in range(n):
-        out[i] = 0.0
-    for j in range(n - 1):
-        F = wm[j] * P[j] + wp[j] * P[j + 1]
-        out[j] -= F * ih[j]
-        out[j + 1] += F * ih[j + 1]
-
-
-@njit(cache=True, fastmath=FM)
-def apply_diff(P, geo, out):
-    """out = Diff P: the diffusive part per unit D (zero-flux walls)."""
-    n = P.shape[0]
-    idx, ih = geo.idx, geo.ih
-    for i in range(n):
-        out[i] = 0.0
-    for j in range(n - 1):
-        F = -(P[j + 1] - P[j]) * idx[j]
-        out[j] -= F * ih[j]
-        out[j + 1] += F * ih[j + 1]
-
-
-@njit(cache=True, fastmath=FM)
 def woodbury_columns(P, geo, alpha, hd, with_adv, u1, u2, adv):
-    """u1 = hd (alpha Diff P + e0) and, with ``with_adv``, adv = Adv P and u2 = hd adv:
-    the columns of the rank-2 part of the Jacobian (u1 b^T + u2 c^T, times hd), in one
-    pass that gathers each cell's two faces (was five passes: apply_diff, apply_adv
-    and the scalings)."""
+    """The columns of the rank-2 part of the Jacobian times hd:
+
+        u1 = hd (alpha Diff P + e0),   Diff P_i = (F_{i-1/2} - F_{i+1/2}) / h_i,
+                                       F_{j+1/2} = -(P_{j+1} - P_j) / (x_{j+1} - x_j),
+        adv = Adv P (= df/dg),         Adv P_i = (G_{i-1/2} - G_{i+1/2}) / h_i,
+                                       G_{j+1/2} = wm_j P_j + wp_j P_{j+1},
+        u2 = hd adv   (with ``with_adv``; zero-flux walls),
+
+    in one pass that gathers each cell's two faces (Diff P, Adv P and their scalings
+    were five passes).
+    """
     n = P.shape[0]
     idx, ih, wm, wp, e0 = geo.idx, geo.ih, geo.wm, geo.wp, geo.e0
     ad = alpha * hd
@@ -210,7 +191,9 @@ def limiter_psi(num, den, limiter):
 
 @njit(cache=True, fastmath=FM, inline="always")
 def limited_weights(P, g, D, dxc, wm, wp, theta, limiter, j):
-    """Face weights (am, ap) of the positivity-limited advective flux at face j+1/2.
+    """Face weights (am, ap) of the positivity-limited advective flux at face j+1/2: the
+    definition, face by face (the time loop uses :func:`face_weights`, all faces in one
+    vectorised pass, tested against this).
 
     The face value is written from the upwind cell u toward the downwind cell d
     (u = j, d = j+1 for g > 0; mirrored for g < 0):

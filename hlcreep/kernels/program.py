@@ -28,6 +28,7 @@ are skipped.
 import numpy as np
 from numba import njit
 
+from .fpenv import ACTIVE as FTZ_ACTIVE
 from .fpenv import FTZ_DAZ, get_fpmode, set_fpmode
 from .linalg import dot
 from .operators import (
@@ -73,14 +74,18 @@ STATUS_NEGATIVE = 7  # steps kept going negative down to the step-size floor
 STATUS_STEP_OUT = 8  # an elastic step moved mass out of the domain
 STATUS_STEP_UNREPRESENTABLE = 9  # the mesh cannot carry the stepped mean
 
-#: state values below this are set to zero after every step.  The cells beyond a thin
-#: absorbing layer fall through the subnormal range and stay there (round-off keeps
-#: them at +-1e-320): a sub-threshold run held 260 of its 512 cells subnormal by
-#: t = 1e8 and every operation on them took a microcode assist.  Values of 1e-200
-#: move no observable; the flush is what keeps the run fast where the
-#: flush-to-zero mode of :mod:`hlcreep.kernels.fpenv` is not available
-#: (measured on x86 without it: 5.1 s -> 0.31 s for the run, vs 0.13 s with it).
-P_TINY = 1.0e-200
+#: state values below this are set to zero after every step where the flush-to-zero mode
+#: of :mod:`hlcreep.kernels.fpenv` is not available.  The cells beyond a thin absorbing
+#: layer fall through the subnormal range and stay there (round-off keeps them at
+#: +-1e-320): a sub-threshold run held 260 of its 512 cells subnormal by t = 1e8 and
+#: every operation on them took a microcode assist.  Measured on x86 with the mode off:
+#: the run took 5.1 s, 0.31 s with this flush, 0.13 s with the mode on (flushing only
+#: the subnormal values themselves left it at 1.4 s: the products of small values
+#: with small coefficients are subnormal too).  Where the mode is on, nothing is
+#: flushed beyond it: setting values below 1e-200 to zero changed the dynamics of a
+#: run whose Gamma collapses below 1e-200 (a mesh too coarse for its layer: 23800
+#: steps instead of 15442 to t = 1e8, measured), although it moves no observable.
+P_TINY = 0.0 if FTZ_ACTIVE else 1.0e-200
 
 # how a stage ended
 END_DURATION = 0
@@ -378,9 +383,14 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 j += 1
             dGam = Gamn - Gam
             t = t_new
+            if P_TINY > 0.0:
+                for i in range(n):
+                    v = Pn[i]
+                    P[i] = v if abs(v) >= P_TINY else 0.0
+            else:
+                for i in range(n):
+                    P[i] = Pn[i]
             for i in range(n):
-                v = Pn[i]
-                P[i] = v if abs(v) >= P_TINY else 0.0
                 F0[i] = F2[i]
             if lim != LIMITER_NONE:  # the face weights at the new P, for the next Jacobian
                 for i in range(n):

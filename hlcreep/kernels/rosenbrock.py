@@ -59,7 +59,8 @@ def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_no
     face type: with the mode and the limiter as run-time values inside the cell
     loops LLVM vectorised none of them (measured: 12x slower steps).  IEEE division
     (error_model "numpy"): Python's zero-division check is a branch in every loop
-    that divides, which kept the error loop scalar (no divisor here can be zero)."""
+    that divides, which kept the error loop scalar; the one divisor here that can
+    be zero, the parabola vertex of the positivity test, is masked where it is."""
     if closure:
         return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 1, mass_norm,
                      ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
@@ -89,7 +90,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     no cost: it rides on the error loop).
     """
     n = P.shape[0]
-    b, e0, h, hx = geo.b, geo.e0, geo.h, geo.W[W_MEAN]
+    b, h, hx = geo.b, geo.h, geo.W[W_MEAN]
     c = geo.c if closure else wk.czero
     # cj = dg/dP of the closure g = (g_e + c.P) / h.P: (c - g h) / h.P.  Its h part is
     # what keeps the mean an exact invariant of the step (with c alone, l^T J = g h^T and
