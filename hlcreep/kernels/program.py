@@ -78,10 +78,10 @@ STATUS_STEP_UNREPRESENTABLE = 9  # the mesh cannot carry the stepped mean
 #: of :mod:`hlcreep.kernels.fpenv` is not available.  The cells beyond a thin absorbing
 #: layer fall through the subnormal range and stay there (round-off keeps them at
 #: +-1e-320): a sub-threshold run held 260 of its 512 cells subnormal by t = 1e8 and
-#: every operation on them took a microcode assist.  Measured on x86 with the mode off:
-#: the run took 5.1 s, 0.31 s with this flush, 0.13 s with the mode on (flushing only
-#: the subnormal values themselves left it at 1.4 s: the products of small values
-#: with small coefficients are subnormal too).  Where the mode is on, nothing is
+#: every operation on them took a microcode assist.  Measured on x86 to t = 1e8, per cell
+#: and step: 590 ns with the mode off, 79 ns with this flush, 33 ns with the mode on;
+#: flushing only the subnormal values themselves left 410 ns (the products of small
+#: values with small coefficients are subnormal too).  Where the mode is on, nothing is
 #: flushed beyond it: setting values below 1e-200 to zero changed the dynamics of a
 #: run whose Gamma collapses below 1e-200 (a mesh too coarse for its layer: 23800
 #: steps instead of 15442 to t = 1e8, measured), although it moves no observable.
