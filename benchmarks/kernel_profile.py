@@ -101,16 +101,18 @@ def per_cell_step(fn, repeat):
 
 def mid_state(kind):
     """(geometry, P, rate, Gamma, limiter, closure, alpha) at a mid-run state of the
-    default creep (t = 5) or start-up (t = 150) run, on its own mesh."""
+    default creep (t = 5) or start-up (t = 150; t = 5 for "startup early", where
+    two thirds of the faces are limited) run, on its own mesh."""
     from hlcreep.grid import Grid
     from hlcreep.kernels import operators as ops
 
     if kind == "creep":
         alpha = CREEP["alpha"]
         ds = creep_run(t_end=10.0, snapshots=[5.0], estimate_error=False)
-    else:
+    else:  # "startup" at t = 150 (few faces limited), "startup early" at t = 5 (most)
         alpha = STARTUP["alpha"]
-        ds = startup_run(t_end=200.0, snapshots=[150.0], estimate_error=False)
+        ds = startup_run(t_end=200.0, snapshots=[5.0 if kind == "startup early" else 150.0],
+                         estimate_error=False)
     g = Grid.from_faces(ds.s_face.values)
     P = np.array(ds.P.values[0])
     geo = ops.make_geometry(g.x, g.h, g.theta, 1, alpha)
@@ -131,17 +133,44 @@ def _loops():
     from hlcreep.kernels import operators as ops
     from hlcreep.kernels import rosenbrock as ros
 
+    # the pieces run in the time loop's floating-point mode: flush-to-zero where the
+    # revision sets it (hlcreep.kernels.fpenv), IEEE subnormals where it does not
+    try:
+        from hlcreep.kernels import fpenv
+
+        @njit
+        def mode_on():
+            old = fpenv.get_fpmode()
+            fpenv.set_fpmode(old | fpenv.FTZ_DAZ)
+            return old
+
+        @njit
+        def mode_off(old):
+            fpenv.set_fpmode(old)
+    except ImportError:
+        @njit
+        def mode_on():
+            return 0
+
+        @njit
+        def mode_off(old):
+            pass
+
     new_api = "am" in inspect.signature(ops.rhs.py_func).parameters
     if new_api:
         @njit
         def rhs_loop(P, g, Gam, alpha, geo, lim, out, am, n):
+            m = mode_on()
             for _ in range(n):
                 ops.rhs(P, g, Gam, alpha, 0.0, geo, lim, out, am)
+            mode_off(m)
 
         @njit
         def jac_loop(P, g, D, hd, geo, lim, am, lo, di, up, n):
+            m = mode_on()
             for _ in range(n):
                 ops.build_M(g, D, hd, geo, lim, am, lo, di, up)
+            mode_off(m)
     else:
         @njit
         def rhs_loop(P, g, Gam, alpha, geo, lim, out, am, n):
@@ -155,18 +184,22 @@ def _loops():
 
     @njit
     def step_loop(P, Gam, g, dt, alpha, geo, lim, closure, rtol, atol, gatol, wk, n):
+        m = mode_on()
         err = 0.0
         for _ in range(n):
             ge = 0.0 if closure else g
             err = ros.step(P, 0.0, Gam, g, g, dt, alpha, 0.0, geo, lim, closure, closure, ge, ge,
                            0.0, rtol, atol, gatol, 0.0, wk)[0]
+        mode_off(m)
         return err
 
     @njit
     def neg_loop(P, Pn, k1, k2, dt, n):
+        m = mode_on()
         c = 0
         for _ in range(n):
             c += ros.goes_negative(P, Pn, k1, k2, dt, 1e-12)
+        mode_off(m)
         return c
 
     return new_api, rhs_loop, jac_loop, step_loop, neg_loop
@@ -185,7 +218,8 @@ def _best(f, k, repeat):
 
 def pieces(kind, repeat, calls=2000):
     """ns per cell and call of the pieces of a step at a mid-run state (thread CPU
-    time, so the time the thread waits for a core on a loaded machine is left out)."""
+    time, so the time the thread waits for a core on a loaded machine is left out),
+    in the floating-point mode of the revision's time loop."""
     from hlcreep.kernels import operators as ops
     from hlcreep.kernels import rosenbrock as ros
 
@@ -354,12 +388,14 @@ def main(argv=None):
     a, b = list(costs.values())[:2]
     lines += ["", f"start-up / creep per cell and step: {b / a:.2f}", ""]
     lines += ["## Pieces of a step at a mid-run state (ns per cell and call, thread CPU time)", "",
-              "| piece | creep | start-up |", "|---|---|---|"]
+              "| piece | creep (t = 5) | start-up (t = 150) | start-up (t = 5) |",
+              "|---|---|---|---|"]
     nc, pc = pieces("creep", repeat)
     ns, ps = pieces("startup", repeat)
+    _, pe = pieces("startup early", repeat)
     for key in sorted(set(pc) | set(ps), key=lambda k: list(ps).index(k) if k in ps else 99):
         fmt = lambda d: f"{d[key]:.2f}" if key in d else ""  # noqa: E731
-        lines.append(f"| {key} | {fmt(pc)} | {fmt(ps)} |")
+        lines.append(f"| {key} | {fmt(pc)} | {fmt(ps)} | {fmt(pe)} |")
     lines += ["", f"(cells: creep {nc}, start-up {ns})", ""]
     decades = 6 if args.quick else 8
     lines += ["## Sub-threshold tail: creep(0.4, 0.26, dsigma=0.18)", "",

@@ -302,7 +302,10 @@ def face_weights(P, g, D, geo, limiter, am):
     or limited, the limiter's cases), which kept the flux loops scalar; here every
     case is a select, the limiter's ratio is formed only as num / (num + den) for van
     Leer, and the division is IEEE (error_model "numpy": the masked lanes may divide
-    by zero), so the loop vectorises (5.2 -> 2.5 ns per cell for rhs, measured).
+    by zero), so the loop vectorises and its cost no longer depends on the state:
+    rhs 4.7 -> 2.7 ns per cell at t = 5 of the default start-up (596 of 877 faces
+    limited), 2.7 -> 2.7 at t = 150 (49 limited); with the stored weights the
+    Jacobian costs what the central one does (4.7 and 2.4 -> 1.6), measured.
     """
     if limiter == LIMITER_VANLEER:
         _face_weights(P, g, D, geo, LIMITER_VANLEER, am)
