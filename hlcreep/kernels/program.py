@@ -28,9 +28,12 @@ are skipped.
 import numpy as np
 from numba import njit
 
+from .fpenv import ACTIVE as FTZ_ACTIVE
+from .fpenv import FTZ_DAZ, get_fpmode, set_fpmode
 from .linalg import dot
 from .operators import (
     FM,
+    LIMITER_NONE,
     N_W,
     W_CADV,
     W_CDIFF,
@@ -70,6 +73,19 @@ STATUS_NONFINITE = 6
 STATUS_NEGATIVE = 7  # steps kept going negative down to the step-size floor
 STATUS_STEP_OUT = 8  # an elastic step moved mass out of the domain
 STATUS_STEP_UNREPRESENTABLE = 9  # the mesh cannot carry the stepped mean
+
+#: state values below this are set to zero after every step where the flush-to-zero mode
+#: of :mod:`hlcreep.kernels.fpenv` is not available.  The cells beyond a thin absorbing
+#: layer fall through the subnormal range and stay there (round-off keeps them at
+#: +-1e-320): a sub-threshold run held 260 of its 512 cells subnormal by t = 1e8 and
+#: every operation on them took a microcode assist.  Measured on x86 to t = 1e8, per cell
+#: and step: 590 ns with the mode off, 79 ns with this flush, 33 ns with the mode on;
+#: flushing only the subnormal values themselves left 410 ns (the products of small
+#: values with small coefficients are subnormal too).  Where the mode is on, nothing is
+#: flushed beyond it: setting values below 1e-200 to zero changed the dynamics of a
+#: run whose Gamma collapses below 1e-200 (a mesh too coarse for its layer: 23800
+#: steps instead of 15442 to t = 1e8, measured), although it moves no observable.
+P_TINY = 0.0 if FTZ_ACTIVE else 1.0e-200
 
 # how a stage ended
 END_DURATION = 0
@@ -214,6 +230,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     # namedtuple fields are hoisted into locals: read inside a cell loop, each access
     # took a reference (atomic incref/decref per cell, measured 15x slower steps)
     F0, F2, Pn, k1, k2, tmp, tmp2 = wk.F0, wk.F2, wk.Pn, wk.k1, wk.k2, wk.tmp, wk.tmp2
+    amP, amN = wk.amP, wk.amN
     oP, o1, o2, oY = wk.oP, wk.o1, wk.o2, wk.oY
     out_t, out_snap = outs.t, outs.snap
     n_stages = prog.mode.shape[0]
@@ -272,7 +289,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         ge, dge = explicit_rate(prog, k, 0.0)
         Gam = dot(b, Ps)
         g = (ge + dot(c, Ps)) / (dot(h, Ps) if mass_invariant else 1.0) if stress else ge
-        rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0)
+        rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0, amP)
         F0g = g
         if opts.fixed_dt > 0.0:
             dt = opts.fixed_dt
@@ -318,12 +335,15 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             tr = t - t_start
             ge_half, _ = explicit_rate(prog, k, tr + 0.5 * dt)
             ge_new, _ = explicit_rate(prog, k, tr + dt)
-            err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n = step(
+            err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = step(
                 P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, norm, ge_half, ge_new, dge,
                 opts.rtol, opts.atol, gamma_atol, g_atol, wk)
             neg_step = False
             if pos_tol > 0.0 and err <= 1.0:
-                neg_step = goes_negative(P, Pn, k1, k2, dt, pos_tol)
+                if stress:
+                    neg_step = goes_negative(P, Pn, k1, k2, dt, pos_tol)
+                else:  # the same test from the step's own pass (goes_negative)
+                    neg_step = y_min < -pos_tol * min(1.0, max(0.0, pmax_new))
                 if neg_step:
                     err = 4.0  # reject: shrink the step (fac ~ 0.57) and retry
             if not np.isfinite(err):
@@ -336,7 +356,9 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 continue
             # ---- accepted: dense output for the outputs in (t, t + dt]
             t_new = t_stop if last else t + dt
-            pmin_new, finite = min_and_finite(Pn)
+            # a non-finite cell makes the mass sum h.Pn non-finite (no finite density
+            # overflows it): the step's own sum replaces a scan of Pn
+            finite = np.isfinite(mass_n)
             # p_min of an output: the smaller of the two step-end states around it
             # (the computed solution; an O(n) sweep of the interpolant per output
             # cost as much as the rest of the output)
@@ -365,9 +387,18 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 j += 1
             dGam = Gamn - Gam
             t = t_new
+            if P_TINY > 0.0:
+                for i in range(n):
+                    v = Pn[i]
+                    P[i] = v if abs(v) >= P_TINY else 0.0
+            else:
+                for i in range(n):
+                    P[i] = Pn[i]
             for i in range(n):
-                P[i] = Pn[i]
                 F0[i] = F2[i]
+            if lim != LIMITER_NONE:  # the face weights at the new P, for the next Jacobian
+                for i in range(n):
+                    amP[i] = amN[i]
             gam = gamn
             Gam = Gamn
             g = gn
@@ -402,7 +433,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 g = (ge_new + dot(c, P)) / (dot(h, P) if mass_invariant else 1.0) \
                     if stress else ge_new
                 F0g = g
-                rhs(P, g, Gam, alpha, d_extra, geo, lim, F0)
+                rhs(P, g, Gam, alpha, d_extra, geo, lim, F0, amP)
             ge, dge = explicit_rate(prog, k, t - t_start)
             n_steps += 1
             if err > err_max:
@@ -476,12 +507,37 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
 
 
 @njit(cache=True, nogil=True)
+def _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, run_stats,
+         stage_stats, fpmode):
+    geo = make_geometry(x, h, theta, reinject, alpha)
+    wk = make_work(P.shape[0])
+    set_fpmode(fpmode | FTZ_DAZ)
+    status = integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
+                               run_stats, stage_stats)
+    set_fpmode(fpmode)
+    return status
+
+
+@njit(cache=True)
+def _fpmode():
+    return get_fpmode()
+
+
+@njit(cache=True)
+def _restore_fpmode(mode):
+    set_fpmode(mode)
+
+
 def run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, run_stats,
         stage_stats):
     """Entry point from Python: builds the geometry and the work arrays in compiled
     code (boxing their namedtuples into Python objects cost ~0.1 ms a run) and runs
-    :func:`integrate_program`."""
-    geo = make_geometry(x, h, theta, reinject, alpha)
-    wk = make_work(P.shape[0])
-    return integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
-                             run_stats, stage_stats)
+    :func:`integrate_program` with subnormals flushed to zero
+    (:mod:`hlcreep.kernels.fpenv`); the caller's floating-point mode is restored
+    on every exit, an exception from the compiled code included."""
+    mode = _fpmode()
+    try:
+        return _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps,
+                    run_stats, stage_stats, mode)
+    finally:
+        _restore_fpmode(mode)
