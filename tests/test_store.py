@@ -243,8 +243,13 @@ def test_static_yield_points_as_stored_are_the_search(tmp_path):
             np.testing.assert_array_equal(got[ran], want[ran], err_msg=name)
             assert b.dtype == np.int32 and "no_data" in b.attrs["flag_meanings"], name
             continue
+        if a.attrs.get("units") == "s":  # wall-clock time of the search: not reproducible
+            assert np.isfinite(b.values).sum() == np.isfinite(a.values).sum(), name
+            continue
         np.testing.assert_array_equal(b.values, a.values, err_msg=name)
-        for key in ("units", "long_name", "description"):
+        # the store writes a model unit as units = "1" with the scale in units_scale (CF)
+        assert b.attrs.get("units_scale", b.attrs.get("units")) == a.attrs.get("units"), name
+        for key in ("long_name", "description"):
             if key in a.attrs:
                 assert b.attrs.get(key) == a.attrs[key], (name, key)
     assert float(out["n_power"].sel(alpha=0.4, s_d=0.26)) == 0

@@ -22,6 +22,9 @@ import numpy as np
 import pytest
 import yaml
 
+from hlcreep.workflow import config as wconfig
+from hlcreep.workflow import sweeps
+
 ROOT = Path(__file__).resolve().parents[1]
 SNAKEFILE = ROOT / "Snakefile"
 TEST_CONFIG = ROOT / "config" / "test.yaml"
@@ -181,7 +184,8 @@ def test_figures_are_valid(done):
 def test_every_batch_has_a_log_and_no_temporary_file_is_left(done):
     wd, _ = done
     runs = sorted((wd / "results" / "runs").rglob("*.nc"))
-    assert len(runs) == 5  # 2 creep rows, 1 start-up row, 1 first-activation row, flow curves
+    plan = sweeps.plan(wconfig.load(yaml.safe_load(TEST_CONFIG.read_text())))
+    assert len(runs) == sum(len(b) for b in plan.batches.values())
     for nc in runs:
         rel = str(nc.relative_to(wd / "results" / "runs"))[: -len(".nc")]
         assert (wd / "results" / "logs" / "runs" / f"{rel}.log").exists(), rel
