@@ -15,7 +15,10 @@ resolve a Gaussian tail entering the sink); the step tolerance contributes
 scale sqrt(tol / 5e-3) (from the short creep's constant); while
 the estimate E exceeds tol, a second companion on the same mesh at 10 x rtol
 separates the time error from the mesh error and each is refined by what it
-needs (:func:`refine`), within a budget of cells (``MAX_CELLS``).
+needs (:func:`refine`), within the run's budget: a refinement whose mesh would
+exceed ``max_cells``, or whose predicted kernel time would exceed what is left of
+``max_wall`` (:class:`hlcreep.solver.Budget`), is not started, and the result is
+flagged ``tol_met = 0`` with ``tol_stopped_by`` naming the limit.
 """
 
 import math
@@ -29,8 +32,6 @@ RTOL_PER_TOL = 0.1
 #: the short creep of benchmark case a is 2.8e-3 at mesh scale 1 (measured), so the
 #: first attempt meets tol there with a margin
 MESH_CONSTANT = 5.0e-3
-#: the refinements stop (flagging tol_met = 0) before a mesh of more cells
-MAX_CELLS = 200_000
 #: refinements after the first attempt
 MAX_REFINEMENTS = 4
 #: a refinement shrinks the mesh scale by at least this factor and at most 10x

@@ -6,12 +6,71 @@ into the two cells that touch it.  The mesh is mirror-symmetric, so those two
 cells have equal widths and the re-injection is stress-neutral.
 """
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 _GAUSS4 = np.polynomial.legendre.leggauss(4)
+
+#: a mesh is never built beyond this many cells, whatever the caller's budget: the
+#: widths are generated cell by cell, and an s_d of 1e-9 once asked for ~1e10 of them
+#: (minutes in the loop, then out of memory)
+HARD_MAX_CELLS = 20_000_000
+
+
+class MeshTooLarge(ValueError):
+    """A mesh would have more cells than allowed (raised before any is built)."""
+
+    def __init__(self, message, n_cells):
+        super().__init__(message)
+        self.n_cells = n_cells
+
+
+def _ramp_cells(h0, ratio, cap, length):
+    """Cells of widths h0, h0 r, h0 r^2, ... (capped at ``cap``) that cover ``length``."""
+    if length <= 0.0:
+        return 0.0
+    lr = math.log(ratio)
+    if cap > h0:
+        n_ramp = math.ceil(math.log(cap / h0) / lr)
+        ramp = h0 * math.expm1(n_ramp * lr) / (ratio - 1.0)
+    else:
+        n_ramp, ramp, cap = 0, 0.0, h0
+    if ramp >= length:
+        return math.ceil(math.log1p(length * (ratio - 1.0) / h0) / lr)
+    return n_ramp + math.ceil((length - ramp) / cap)
+
+
+def segment_cells(length, h_end, ratio, h_cap, h_start=None, near=None, h_far=None):
+    """Number of cells :func:`_graded_segment` makes (to a few per cent), in O(1)."""
+    if near is None or h_far is None or h_far <= h_cap:
+        near, h_far = length, h_cap
+    near = min(near, length)
+    n = _ramp_cells(h_end, ratio, h_cap, near)
+    if length > near:
+        n += _ramp_cells(h_cap, ratio, h_far, length - near)
+    if h_start is not None:
+        # width of the cell at the start: the far width, the cap, or the last width
+        # of a ramp from h_end that covers the segment before reaching the cap
+        w0 = h_far if length > near else min(h_cap, (length * (ratio - 1.0) + h_end) / ratio)
+        if h_start < w0:
+            # a ramp from h_start up to w0 replaces the leading cells it covers
+            n_r = math.ceil(math.log(w0 / h_start) / math.log(ratio))
+            ramp = h_start * math.expm1(n_r * math.log(ratio)) / (ratio - 1.0)
+            rest = length - ramp
+            n = n_r + (_ramp_cells(h_end, ratio, h_cap, rest) if rest > 0 else 0)
+    return int(n)
+
+
+def graded_cells(L=15.0, h_min=2.0e-4, ratio=1.2, h_in=0.02, h_out=0.05, h_zero=None,
+                 near=None, h_far=0.5):
+    """Number of cells :meth:`Grid.graded` builds from these parameters, without
+    building it (both sides; to within a few cells)."""
+    inner = segment_cells(1.0, h_min, ratio, h_in, h_start=h_zero)
+    outer = segment_cells(L - 1.0, h_min, ratio, h_out, near=near, h_far=h_far)
+    return 2 * (inner + outer)
 
 
 def _graded_segment(length, h_end, ratio, h_cap, h_start=None, near=None, h_far=None):
@@ -87,7 +146,7 @@ class Grid:
 
     @classmethod
     def graded(cls, L=15.0, h_min=2.0e-4, ratio=1.2, h_in=0.02, h_out=0.05, h_zero=None,
-               near=None, h_far=0.5):
+               near=None, h_far=0.5, max_cells=None):
         """Mesh graded geometrically toward |s| = 1 from both sides.
 
         h_min: width of the cells touching |s| = 1 (they must resolve the
@@ -95,7 +154,9 @@ class Grid:
         between neighbours (<= 1.3); h_in / h_out: caps inside |s| < 1 and in the
         near field outside |s| = 1 (up to a distance ``near``, default all of it);
         beyond ``near`` the widths grow again up to ``h_far``; h_zero: optional
-        refinement toward the kink at s = 0.
+        refinement toward the kink at s = 0.  The number of cells is computed first
+        (:func:`graded_cells`); more than ``max_cells`` (default ``HARD_MAX_CELLS``)
+        raises :class:`MeshTooLarge` before any is built.
         """
         for name, v in dict(L=L, h_min=h_min, ratio=ratio, h_in=h_in, h_out=h_out).items():
             if not np.isfinite(v) or v <= 0:
@@ -106,6 +167,15 @@ class Grid:
             raise ValueError(f"grid ratio must be in (1, 1.5], got {ratio!r}")
         if h_min > min(h_in, h_out):
             raise ValueError("h_min must not exceed h_in and h_out")
+        if h_zero is not None and not (np.isfinite(h_zero) and h_zero > 0):
+            raise ValueError(f"grid parameter h_zero must be positive and finite, got {h_zero!r}")
+        limit = HARD_MAX_CELLS if max_cells is None else max_cells
+        n = graded_cells(L, h_min, ratio, h_in, h_out, h_zero, near, h_far)
+        if n > limit:
+            raise MeshTooLarge(
+                f"the mesh would have ~{n:.3g} cells (L = {L:g}, h_min = {h_min:.3g}, "
+                f"h_in = {h_in:.3g}, h_out = {h_out:.3g}, ratio = {ratio:g}), more than "
+                f"{limit:.3g}: widen the cells", n)
         # inside (0, 1): graded toward 1 (end), optionally toward 0 (start)
         inner = _graded_segment(1.0, h_min, ratio, h_in, h_start=h_zero)
         # outside (1, L): graded toward 1, i.e. reversed segment

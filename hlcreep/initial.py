@@ -168,6 +168,11 @@ class Gaussian(InitialState):
         g0, G0 = gaussian_tails(self.center / sigma_c, self.s_d / sigma_c)
         return Hints(self.center / sigma_c, self.s_d / sigma_c, g0, G0)
 
+    def extent(self, sigma_c=1.0):
+        """The largest |s| (units of sigma_c) where the density is not negligible: 12 s_d
+        beyond the centre (the mesh policy's span of a Gaussian)."""
+        return (abs(self.center) + 12.0 * self.s_d) / sigma_c
+
     def describe(self):
         return {"type": "Gaussian", "s_d": self.s_d, "center": self.center}
 
@@ -306,6 +311,14 @@ class Stationary(InitialState):
             return Hints(st["sigma"], 0.3, self._nd_rate(), st["Gamma"])
         D = self.rest_D()
         return Hints(0.0, 0.3, 0.0, D / self.model.alpha_reduced)
+
+    def extent(self, sigma_c=1.0):
+        """The largest |s| (units of sigma_c) where the density is not negligible: 40 decay
+        lengths of its tail beyond the threshold."""
+        from .solver import decay_length
+
+        h = self.hints(sigma_c)
+        return 1.0 + 40.0 * decay_length(h.g0, self.model.alpha_reduced * h.Gamma0)
 
     def describe(self):
         return {"type": "Stationary", "gdot": self.gdot}

@@ -25,10 +25,20 @@ from .program import Program
 from .solution import run_dataset
 
 MESH_KEYS = ("L", "h_min", "ratio", "h_in", "h_out", "h_zero", "near", "h_far")
-KERNEL_KEYS = ("atol", "h0", "max_steps", "steady_tol", "steady_slope", "steady_hold",
-               "gamma_floor", "wall_tol")
+KERNEL_KEYS = ("atol", "h0", "steady_tol", "steady_slope", "steady_hold", "gamma_floor",
+               "wall_tol")
 #: options of the stages that impose a nonzero rate (fronts advected while D ~ 0)
 RATE_KEYS = ("limiter", "gamma_atol", "pos_tol")
+#: the cost budget of a run (:class:`hlcreep.solver.Budget`)
+BUDGET_KEYS = ("max_cells", "max_steps", "max_wall")
+#: how each numeric option is checked: "positive", "nonnegative" or "ratio"
+_OPTION_RULES = {"L": "positive", "h_min": "positive", "ratio": "ratio", "h_in": "positive",
+                 "h_out": "positive", "h_zero": "positive", "near": "positive",
+                 "h_far": "positive", "atol": "positive", "h0": "nonnegative",
+                 "steady_tol": "positive", "steady_slope": "positive",
+                 "steady_hold": "positive", "gamma_floor": "nonnegative",
+                 "wall_tol": "positive", "gamma_atol": "nonnegative", "pos_tol": "nonnegative",
+                 "max_wall": "positive"}
 #: advective-face limiter of imposed-rate stages (stress control keeps central faces)
 RATE_LIMITER = "vanleer"
 # Imposed rates carry sharp fronts (an initial Gaussian, the trailing edge leaving
@@ -53,30 +63,74 @@ def check_mesh_scale(mesh_scale, rtol):
 
 
 def split_options(options):
-    """(mesh, kernel, rate) option dicts; an unknown key is a ValueError naming it."""
-    allowed = set(MESH_KEYS + KERNEL_KEYS + RATE_KEYS)
+    """(mesh, kernel, rate, budget) from the options, each value validated (a number
+    where a number is meant: strings and booleans refused; counts integral); an
+    unknown key or a bad value is a ValueError naming it."""
+    allowed = set(MESH_KEYS + KERNEL_KEYS + RATE_KEYS + BUDGET_KEYS)
     unknown = set(options) - allowed
     if unknown:
         raise ValueError(f"unknown option(s): {sorted(unknown)}; allowed: {sorted(allowed)}")
-    pick = lambda keys: {k: options[k] for k in keys if k in options}  # noqa: E731
-    rate = pick(RATE_KEYS)
-    if "limiter" in rate:
-        _solver.limiter_code(rate["limiter"])  # validate before any work
-    return pick(MESH_KEYS), pick(KERNEL_KEYS), rate
+    checked = {}
+    for k, v in options.items():
+        if k == "limiter":
+            _solver.limiter_code(v)  # validate before any work
+            checked[k] = v
+        elif k in ("max_cells", "max_steps"):
+            checked[k] = _solver.check_count(k, v)
+        elif _OPTION_RULES[k] == "ratio":
+            r = check_finite(k, v)
+            if not 1.0 < r <= 1.5:
+                raise ValueError(f"{k} must be in (1, 1.5], got {v!r}")
+            checked[k] = r
+        else:
+            checked[k] = check_finite(k, v, **{_OPTION_RULES[k]: True})
+    if "L" in checked and not checked["L"] > 1.0:
+        raise ValueError(f"L must exceed sigma_c = 1 (the domain must contain the sink), got "
+                         f"{options['L']!r}")
+    pick = lambda keys: {k: checked[k] for k in keys if k in checked}  # noqa: E731
+    return pick(MESH_KEYS), pick(KERNEL_KEYS), pick(RATE_KEYS), pick(BUDGET_KEYS)
+
+
+def check_count(name, value, minimum=1):
+    """A count option (``per_decade``, ``n_out``, ``points_per_cycle``): an integer >= 1."""
+    return _solver.check_count(name, value, minimum)
+
+
+def check_flag(name, value):
+    """A boolean option: True or False (a string such as "no" would be truthy)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
 
 
 def mesh_hints(model, init, kstages):
-    """(center, width, g_max, D_max) for the mesh policy (kernel units): where P will
-    sit (the initial state and every imposed stress) and the fastest rate and
-    largest diffusion the program can produce (initial state, steady states of its
-    stresses and rates)."""
-    from .stationary import stationary_state
+    """Keywords of :func:`hlcreep.solver.default_grid` (kernel units) from the model, the
+    initial state and the program:
+
+    * ``center``, ``s_d``: where P sits (the initial state and every imposed stress)
+      and how wide it starts;
+    * ``g_max``, ``D_max``: the fastest rate and the largest diffusion the program
+      can produce (initial state, steady states of its stresses and rates);
+    * ``reach``: the farthest |s| the density can get to, for programs without a
+      stress stage (the initial extent plus, per stage, the strain it imposes and
+      six diffusion lengths sqrt(2 alpha t)); None otherwise;
+    * ``ell_layer``: the thinnest absorbing layer of the steady states and of the
+      initial state;
+    * ``peclet``: (2 D / gdot, the tail's extent, gdot, D) of the steady flows under
+      stress control (central faces; the smallest 2 D / gdot), or None.
+    """
+    from .stationary import gdot_of_sigma, stationary_state
 
     h = init.hints(model.sigma_c)
     a = model.alpha_reduced
     center = h.center
     g_max = abs(h.g0)
     gam_max = h.Gamma0
+    layers = []
+    if h.Gamma0 > 0.0:
+        layers.append(_solver.decay_length(h.g0, a * h.Gamma0))
+    pe_width, pe_extent, pe_flow = math.inf, 0.0, (math.nan, math.nan)
+    reach = init.extent(model.sigma_c) if hasattr(init, "extent") else None
     for ks in kstages:
         if ks.mode == "stress":
             sig = abs(ks.offset) + abs(ks.amplitude)
@@ -84,34 +138,67 @@ def mesh_hints(model, init, kstages):
                 center = math.copysign(sig, ks.offset or 1.0)
             g = abs(ks.steady_target)
             g += abs(ks.amplitude * ks.omega)
+            reach = None  # the rate under stress control is not known in advance
+            # the steady flow at the largest stress of the stage
+            g_flow = abs(ks.steady_target) if ks.amplitude == 0.0 else (
+                gdot_of_sigma(a, sig) if (a >= 0.5 or sig > _yield(a)) else 0.0)
+            if g_flow > 0.0:
+                D_flow = a * stationary_state(a, g_flow)["Gamma"]
+                if 2.0 * D_flow / g_flow < pe_width:
+                    pe_width, pe_flow = 2.0 * D_flow / g_flow, (g_flow, D_flow)
+                pe_extent = max(pe_extent, _solver.PECLET_TAIL_LENGTHS
+                                * _solver.decay_length(g_flow, D_flow))
+                layers.append(_solver.decay_length(g_flow, D_flow))
         else:
             g = abs(ks.offset) + abs(ks.amplitude)
+            if reach is not None and ks.duration > 0:
+                strain = g * ks.duration
+                if ks.amplitude != 0.0 and ks.omega > 0.0:
+                    strain = min(strain, abs(ks.offset) * ks.duration
+                                 + 2.0 * abs(ks.amplitude) / ks.omega)
+                reach += strain + 6.0 * math.sqrt(2.0 * a * ks.duration)
+            if ks.offset != 0.0 and ks.amplitude == 0.0:
+                layers.append(_solver.decay_length(
+                    g, a * stationary_state(a, abs(ks.offset))["Gamma"]))
         if g > g_max:
             g_max = g
         if g > 0.0:
             gam_max = max(gam_max, stationary_state(a, g)["Gamma"])
-    return center, h.width, g_max, a * gam_max
+    layers = [e for e in layers if e > 0.0 and math.isfinite(e)]
+    return dict(center=center, s_d=h.width, g_max=g_max, D_max=a * gam_max, reach=reach,
+                ell_layer=min(layers) if layers else None,
+                peclet=(pe_width, pe_extent) + pe_flow if pe_width < math.inf else None)
+
+
+def _yield(a):
+    from .stationary import yield_stress
+
+    return yield_stress(a) if a < 0.5 else 0.0
 
 
 class _Solve:
     """One program on one model, solvable at any tolerance and mesh coarsening (the
-    main run and its companion share everything else)."""
+    main run and its companion share everything else, the budget included)."""
 
     def __init__(self, model, init, program, kstages_at, outputs, mesh_opts, kernel_opts,
-                 rate_opts, scale, reinject):
+                 rate_opts, scale, reinject, budget):
         self.model, self.init, self.program = model, init, program
         self.kstages_at, self.outputs = kstages_at, outputs
         self.mesh_opts, self.kernel_opts, self.rate_opts = mesh_opts, kernel_opts, rate_opts
         self.scale, self.reinject = scale, reinject
+        self.budget = budget
         self.hints = None
         self.rate_stages = any(program.imposes_rate(k) for k in range(len(program)))
+        #: the h_min an earlier solve refined to for the absorbing layer (a property of
+        #: the solution, not of the mesh): later solves start from it instead of
+        #: rediscovering it on a discarded attempt
+        self.layer_h_min = None
 
-    def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None):
+    def grid_maker(self, rtol, coarsen=1.0, scale=None):
+        """(make_grid(mesh), base mesh options) of a solve at ``rtol``."""
         m = self.model
-        kstages = self.kstages_at(rtol)
         if self.hints is None:  # the same for every tolerance
-            self.hints = mesh_hints(m, self.init, kstages)
-        center, width, g_max, D_max = self.hints
+            self.hints = mesh_hints(m, self.init, self.kstages_at(rtol))
         scale = self.scale if scale is None else scale
         base_mesh = dict(self.mesh_opts)
         if self.rate_stages:
@@ -119,23 +206,37 @@ class _Solve:
                          "ratio": 1.0 + min(0.3, RATE_RATIO_M1 * scale)} | base_mesh
         stored = self.init.grid if (coarsen == 1.0 and not self.mesh_opts
                                     and scale == self.scale) else None
+        fixed = set(self.mesh_opts)
 
-        def make_grid(mesh):
+        def make_grid(mesh, count_only=False):
             if stored is not None and mesh == base_mesh:
-                return stored
-            return _solver.default_grid(m.alpha_reduced, rtol, s_d=width, center=center,
-                                        g_max=g_max, D_max=D_max, scale=scale, coarsen=coarsen,
-                                        **mesh)
+                return stored.n_cells if count_only else stored
+            return _solver.default_grid(m.alpha_reduced, rtol, scale=scale, coarsen=coarsen,
+                                        max_cells=self.budget.max_cells, fixed=fixed,
+                                        count_only=count_only, **self.hints, **mesh)
 
+        return make_grid, base_mesh
+
+    def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None):
+        m = self.model
+        kstages = self.kstages_at(rtol)
+        make_grid, base_mesh = self.grid_maker(rtol, coarsen, scale)
         outputs, flags = self.outputs
         if not snapshots:
             outputs = [_solver.StageOutputs(o.times, o.snapshot & False) for o in outputs]
-        kopts = dict(self.kernel_opts)
-        return _solver.solve(
+        start = {}
+        if self.layer_h_min is not None and "h_min" not in base_mesh:
+            start["h_min"] = self.layer_h_min
+        raw = _solver.solve(
             make_grid, lambda grid: self.init.cell_averages(grid, m.sigma_c), m.alpha_reduced,
             kstages, outputs, mesh_opts=base_mesh, refine=not self.init.fixed_mesh,
-            keep_negative=keep_negative, gamma0=self.init.gamma0 / m.strain_unit,
-            t0=self.init.t0 / m.tau, reinject=self.reinject, rtol=rtol, is_output=flags, **kopts)
+            keep_negative=keep_negative, budget=self.budget, start_mesh=start,
+            gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
+            reinject=self.reinject, rtol=rtol, is_output=flags, **self.kernel_opts)
+        if "h_min" in raw.mesh and "h_min" not in base_mesh:
+            h = raw.mesh["h_min"]
+            self.layer_h_min = h if self.layer_h_min is None else min(h, self.layer_h_min)
+        return raw
 
 
 @dataclass
@@ -143,7 +244,8 @@ class Plan:
     """What :func:`prepare` validated and derived: the model, the program, the
     initial state, the solve callable, and the numerics: ``tol`` (global error
     control; None in the expert mode of an explicit ``rtol`` / mesh) with the
-    first attempt's ``rtol`` and mesh ``scale``."""
+    first attempt's ``rtol`` and mesh ``scale``; the cost ``budget`` and the
+    estimate made before any work (``estimate``: cells, steps, kernel seconds)."""
 
     model: object
     program: object
@@ -152,6 +254,8 @@ class Plan:
     rtol: float
     scale: float
     tol: float = None
+    budget: object = None
+    estimate: dict = None
 
 
 def numerics(tol, rtol, mesh_scale, mesh_opts):
@@ -173,20 +277,57 @@ def numerics(tol, rtol, mesh_scale, mesh_opts):
     return tol, r, scale
 
 
+def estimate_cost(plan):
+    """The cost of a prepared run, from its parameters alone: cells of the first
+    attempt's mesh (exact to a few per cent), steps (rough, x3: see
+    :func:`hlcreep.solver.estimate_steps`) and kernel seconds (cells x steps x
+    ``COST_PER_CELL_STEP``, the companion's third included).  Raises
+    :class:`~hlcreep.solver.BudgetError` if a limit of ``plan.budget`` would be
+    exceeded: the mesh (``max_cells``, naming what makes it large), the steps
+    (``max_steps``) or the time (``max_wall``)."""
+    b = plan.budget
+    make_grid, base_mesh = plan.solve.grid_maker(plan.rtol)
+    cells = int(make_grid(base_mesh, count_only=True))
+    kstages = plan.solve.kstages_at(plan.rtol)
+    steps = _solver.estimate_steps(kstages, plan.rtol)
+    seconds = _solver.COST_PER_CELL_STEP * cells * steps * 4.0 / 3.0
+    what = "; ".join(
+        f"stage {k} ({type(st).__name__}): {_solver.estimate_steps([ks], plan.rtol)} steps"
+        for k, (st, ks) in enumerate(zip(plan.program.stages, kstages)))
+    if steps > b.max_steps:
+        raise _solver.BudgetError(
+            f"the program needs ~{steps:.3g} steps (rough estimate: {what}), more than "
+            f"max_steps = {b.max_steps}: a shorter program (fewer cycles, a shorter duration), "
+            "or raise max_steps", "max_steps")
+    if seconds > b.max_wall:
+        raise _solver.BudgetError(
+            f"~{cells} cells x ~{steps} steps (rough: {what}) would take ~{seconds:.3g} s of "
+            f"kernel time, more than max_wall = {b.max_wall:g} s: a coarser mesh or looser "
+            "tol / rtol, a shorter program, or raise max_wall", "max_wall")
+    return dict(cells=cells, steps=steps, seconds=seconds)
+
+
 def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=(), sigma_c=1.0,
             G0=1.0, tau=1.0, mesh_scale=None, per_decade=50, n_out=1000, points_per_cycle=None,
             reinject=True, **options):
-    """Everything :func:`run` validates and derives before any work (a :class:`Plan`)."""
+    """Everything :func:`run` validates and derives before any work (a :class:`Plan`),
+    the cost estimate included (:func:`estimate_cost`)."""
     model = HLModel(alpha, sigma_c=sigma_c, G0=G0, tau=tau)
-    mesh_opts, kernel_opts, rate_opts = split_options(options)
+    mesh_opts, kernel_opts, rate_opts, budget_opts = split_options(options)
+    budget = _solver.Budget.from_options(**budget_opts)
     tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts)
-    init = as_initial_state(initial, model)
-    program = Program(stages)
+    per_decade = check_count("per_decade", per_decade)
+    n_out = check_count("n_out", n_out)
     from .program import POINTS_PER_CYCLE
 
+    points_per_cycle = POINTS_PER_CYCLE if points_per_cycle is None \
+        else check_count("points_per_cycle", points_per_cycle)
+    reinject = check_flag("reinject", reinject)
+    init = as_initial_state(initial, model)
+    program = Program(stages)
     outputs = program.outputs(model, times=times, snapshots=snapshots, t0=init.t0,
                               per_decade=per_decade, n_out=n_out,
-                              points_per_cycle=points_per_cycle or POINTS_PER_CYCLE)
+                              points_per_cycle=points_per_cycle)
 
     base = program.kernel_stages(model, rtol, {})
 
@@ -200,8 +341,10 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
                 else replace(ks, g_atol=ks.g_atol * r / rtol) for k, ks in enumerate(base)]
 
     solve = _Solve(model, init, program, kstages_at, outputs, mesh_opts, kernel_opts, rate_opts,
-                   scale, reinject)
-    return Plan(model, program, init, solve, rtol, scale, tol)
+                   scale, reinject, budget)
+    plan = Plan(model, program, init, solve, rtol, scale, tol, budget)
+    plan.estimate = estimate_cost(plan)
+    return plan
 
 
 def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=(), sigma_c=1.0,
@@ -225,24 +368,39 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
         what it did (``tol_met``, ``tol_attempts``, ``err_est_total``).
     rtol : the expert's step tolerance instead of tol (no global control); the mesh
         follows it (widths ~ sqrt(rtol / 1e-5)) unless ``mesh_scale`` sets it apart.
-    times, snapshots : global output times and the times at which P(s) is stored;
-        default outputs: per stage, ``per_decade`` log-spaced points per decade
-        under constant stress and at rest, ``n_out`` uniform points under a
-        constant rate, ``points_per_cycle`` (64) per cycle of an oscillation.
+    times, snapshots : global output times and the times at which P(s) is stored,
+        strictly increasing, within the program's span (its nominal span: every
+        stage at its full duration); default outputs: per stage, ``per_decade``
+        log-spaced points per decade under constant stress and at rest, ``n_out``
+        uniform points under a constant rate, ``points_per_cycle`` (64) per cycle
+        of an oscillation.  A stage that ends early at an event (``until``) writes
+        none of its outputs after the event: they are counted in
+        ``attrs["n_outputs_skipped"]`` (and per stage in
+        ``attrs["stage_n_outputs_skipped"]``), and the Dataset has only the rows
+        that were reached.
     estimate_error : repeat the run on a coarser mesh at 10 x rtol and report the
         estimated error of each stage's response (``gdot_err_est`` under stress
         control, ``sigma_err_est`` under rate control).
     reinject : False drops the delta re-injection (the never-activated population
         P_q of paper Eq. 4).
     **options : mesh keys (L, h_min, ratio, h_in, h_out, h_zero, near, h_far), kernel
-        keys (atol, h0, max_steps, steady_tol, steady_slope, steady_hold,
-        gamma_floor, wall_tol) and the imposed-rate keys (limiter, gamma_atol, pos_tol).
+        keys (atol, h0, steady_tol, steady_slope, steady_hold, gamma_floor,
+        wall_tol), the imposed-rate keys (limiter, gamma_atol, pos_tol) and the
+        cost budget: ``max_cells`` (largest mesh, default 200000), ``max_steps``
+        (steps of one kernel call, default 1000000) and ``max_wall`` (kernel seconds
+        of the whole run, every attempt included, default 600).
+
+    The cost is estimated before any work (``attrs["estimated_cells"]``,
+    ``estimated_steps``, ``estimated_kernel_time``); a run predicted or found to
+    exceed its budget raises :class:`hlcreep.solver.BudgetError` (a RuntimeError)
+    naming the limit, what drives the cost and what to change.
 
     Returns an xarray Dataset over the global time ``t`` (see
     :mod:`hlcreep.solution`); bad input raises a ValueError naming the stage and
     the field before any work starts.
     """
     wall0 = _time.perf_counter()
+    estimate_error = check_flag("estimate_error", estimate_error)
     plan = prepare(alpha, initial, stages, tol=tol, rtol=rtol, times=times, snapshots=snapshots,
                    sigma_c=sigma_c, G0=G0, tau=tau, mesh_scale=mesh_scale, per_decade=per_decade,
                    n_out=n_out, points_per_cycle=points_per_cycle, reinject=reinject, **options)
@@ -252,6 +410,7 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
 def _solve_once(plan, rtol, scale, estimate_error):
     """The main run and, with ``estimate_error``, its companion and estimate."""
     raw = plan.solve(rtol, scale=scale)
+    raw.companion_time = 0.0
     if not estimate_error:
         return raw, None
     r_c, coarsen = _est.companion_settings(rtol)
@@ -264,20 +423,27 @@ def _solve_once(plan, rtol, scale, estimate_error):
     return raw, estimate
 
 
+def _attempt_cost(raw):
+    """Kernel seconds of one attempt (main, companion and what they discarded)."""
+    return raw.kernel_time + raw.discarded_time + raw.companion_time
+
+
 def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     """Solve a prepared program (with its companion, and with tol refining until the
-    estimate meets it) and build the Dataset."""
+    estimate meets it, within the budget) and build the Dataset."""
     import json
     import warnings
 
     from . import accuracy
 
+    budget = plan.budget
     rtol, scale = plan.rtol, plan.scale
     raw, estimate = _solve_once(plan, rtol, scale, estimate_error)
     extra = {}
     if plan.tol is not None:
         attempts = [(scale, raw.grid.n_cells)]
         discarded = 0.0
+        stopped_by = ""
         err = _est.error_norm(estimate[1]) if estimate else math.nan
         while estimate is not None and not err <= plan.tol \
                 and len(attempts) <= accuracy.MAX_REFINEMENTS:
@@ -289,9 +455,20 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit})[1])
             discarded += raw_t.kernel_time + raw_t.discarded_time
             r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time)
-            if raw.grid.n_cells * scale / s_next > accuracy.MAX_CELLS:
+            make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
+            try:
+                n_next = int(make_grid(base_mesh, count_only=True))
+            except _solver.BudgetError:
+                stopped_by = "max_cells"
                 break  # the next mesh would exceed the budget: flagged below
-            discarded += raw.kernel_time + raw.discarded_time + getattr(raw, "companion_time", 0.0)
+            # the next attempt costs about this one times the cells ratio and the
+            # steps ratio (rtol^(-1/3))
+            predicted = _attempt_cost(raw) * n_next / raw.grid.n_cells \
+                * (r_next / rtol) ** (-1.0 / 3.0)
+            if predicted > budget.remaining:
+                stopped_by = "max_wall"
+                break
+            discarded += _attempt_cost(raw)
             rtol, scale = r_next, s_next
             raw, estimate = _solve_once(plan, rtol, scale, estimate_error)
             err = _est.error_norm(estimate[1])
@@ -303,19 +480,31 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                                           "0: not met within the refinements; -1: not checked "
                                           "(estimate_error=False)"),
                      tol_attempts=len(attempts), err_est_total=err,
+                     tol_stopped_by=stopped_by,
+                     tol_stopped_by_description=(
+                         "the budget that ended the refinements before tol was met (max_cells: "
+                         "the next mesh would exceed it; max_wall: its predicted time would); "
+                         "empty otherwise"),
                      attempt_mesh_scales=np.array([a[0] for a in attempts]),
                      attempt_n_cells=np.array([a[1] for a in attempts], dtype=np.int64))
         if met is False:
+            limit = {"max_cells": f"the next mesh would exceed max_cells = {budget.max_cells}",
+                     "max_wall": f"the next attempt would exceed max_wall = {budget.max_wall:g} s",
+                     "": f"{accuracy.MAX_REFINEMENTS} refinements"}[stopped_by]
             warnings.warn(f"{protocol} run: tol = {plan.tol:g} not met after {len(attempts)} "
                           f"attempts (estimated error {err:.2e} at mesh scale {scale:.3g}, "
-                          f"{raw.grid.n_cells} cells; budget {accuracy.MAX_CELLS} cells); the "
-                          "result is flagged tol_met = 0",
-                          RuntimeWarning, stacklevel=3)
+                          f"{raw.grid.n_cells} cells; stopped: {limit}); the result is flagged "
+                          "tol_met = 0", RuntimeWarning, stacklevel=3)
     elif estimate is not None:
         extra = dict(err_est_total=_est.error_norm(estimate[1]))
+    est = plan.estimate or {}
     base = dict(program=plan.program.to_json(), initial_state=json.dumps(plan.init.describe(),
                                                                           default=float),
-                mesh_scale=scale)
+                mesh_scale=scale, max_cells=budget.max_cells, max_steps=budget.max_steps,
+                max_wall=budget.max_wall, estimated_cells=est.get("cells", -1),
+                estimated_steps=est.get("steps", -1),
+                estimated_kernel_time=est.get("seconds", math.nan),
+                companion_kernel_time=raw.companion_time, total_kernel_time=budget.spent)
     ds = run_dataset(raw, plan.model, attrs=base | extra | (attrs or {}), estimate=estimate,
                      protocol=protocol, drop=drop)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0

@@ -8,6 +8,7 @@ once, :func:`solve` repeats it on refined meshes until the thinnest absorbing
 layer is resolved and the density stays non-negative.
 """
 
+import contextlib
 import math
 import time as _time
 from collections import namedtuple
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .grid import Grid
+from .grid import Grid, MeshTooLarge, graded_cells
 from .kernels import operators as ops
 from .kernels import program as kp
 from .model import check_finite
@@ -45,6 +46,21 @@ _MAX_LAYER_REFINEMENTS = 3
 #: runs that went negative are repeated on meshes halved this many times at most
 _MAX_NEGATIVE_REFINEMENTS = 2
 
+# ---- the cost budget of a run (all its attempts: refinements, companions, tol attempts)
+#: default largest mesh (the tol refinements stop before it; a first mesh above it
+#: is refused before any work)
+DEFAULT_MAX_CELLS = 200_000
+#: default step limit of one kernel call (accepted and rejected steps)
+DEFAULT_MAX_STEPS = 1_000_000
+#: default limit on the kernel wall time of a run, all attempts together (s)
+DEFAULT_MAX_WALL = 600.0
+#: a kernel call on a budget first runs at most this many cell-steps (~5 s at the
+#: ~30-40 ns per cell and step measured); if that is not enough, the per-step cost it
+#: measured decides whether the whole run fits in the rest of ``max_wall``, and the
+#: run is restarted from its initial state with the steps that fit (the kernel cannot
+#: be interrupted or resumed: a run that needs more is refused after the probe)
+PROBE_CELL_STEPS = 1.5e8
+
 LIMITERS = {"none": ops.LIMITER_NONE, "vanleer": ops.LIMITER_VANLEER,
             "koren": ops.LIMITER_KOREN, "minmod": ops.LIMITER_MINMOD}
 
@@ -59,6 +75,118 @@ KernelOutputs = namedtuple("KernelOutputs", ["t", "snap"])
 KernelOptions = namedtuple("KernelOptions", ["rtol", "atol", "h0", "max_steps", "steady_tol",
                                              "steady_slope", "steady_hold", "gamma_floor",
                                              "wall_tol", "d_extra", "fixed_dt"])
+
+
+class BudgetError(RuntimeError):
+    """A run would exceed (or exceeded) its cost budget.
+
+    ``budget`` names the option ("max_cells", "max_steps" or "max_wall"); the
+    message names what drives the cost and what to change.  Raised before the
+    work when the cost is predicted from the parameters (a mesh from its
+    widths, a refinement from the attempt before it), else as soon as it is
+    found (a kernel call out of steps or out of time)."""
+
+    def __init__(self, message, budget):
+        super().__init__(f"over budget ({budget}): {message}")
+        self.budget = budget
+
+
+@dataclass
+class Budget:
+    """The cost limits of one run and what it has spent: ``max_cells`` (cells of any
+    mesh), ``max_steps`` (steps of one kernel call), ``max_wall`` (kernel wall time
+    of all attempts together, seconds); ``spent`` is that time so far."""
+
+    max_cells: int = DEFAULT_MAX_CELLS
+    max_steps: int = DEFAULT_MAX_STEPS
+    max_wall: float = DEFAULT_MAX_WALL
+    spent: float = 0.0
+
+    @classmethod
+    def from_options(cls, max_cells=None, max_steps=None, max_wall=None):
+        """A budget from user options (None: the default), validated."""
+        return cls(DEFAULT_MAX_CELLS if max_cells is None else check_count("max_cells", max_cells),
+                   DEFAULT_MAX_STEPS if max_steps is None else check_count("max_steps", max_steps),
+                   DEFAULT_MAX_WALL if max_wall is None
+                   else check_finite("max_wall", max_wall, positive=True))
+
+    @property
+    def remaining(self):
+        return self.max_wall - self.spent
+
+
+def check_count(name, value, minimum=1):
+    """An integer option (a float with an integral value is accepted; bools, strings
+    and fractions are refused), at least ``minimum``."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be an integer, got {value!r}") from None
+    if not math.isfinite(v) or v != math.floor(v):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if v < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+    return int(v)
+
+
+#: bit of the x86 MXCSR register: flush subnormal results to zero (FTZ), and treat
+#: subnormal inputs as zero (DAZ)
+_MXCSR_FTZ_DAZ = 0x8040
+_fenv = None
+
+
+def _fenv_lib():
+    """(libm, size of fenv_t, offset of mxcsr) where the x86-64 glibc layout is known."""
+    global _fenv
+    if _fenv is None:
+        _fenv = False
+        import platform
+        import sys
+
+        if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64") \
+                and platform.libc_ver()[0] == "glibc":
+            import ctypes
+            import ctypes.util
+
+            try:
+                _fenv = (ctypes.CDLL(ctypes.util.find_library("m")), 32, 28)
+            except OSError:
+                _fenv = False
+    return _fenv
+
+
+@contextlib.contextmanager
+def flush_subnormals():
+    """Run the block with subnormal floats flushed to zero (this thread only).
+
+    An exponential tail beyond a thin absorbing layer decays below 2.2e-308 within
+    a few cells, and arithmetic on subnormal numbers is ~100x slower on x86: a
+    start-up at gdot = 1e-8 spent 8x more CPU time per step with 81 of 432 cells
+    subnormal (measured).  Values that small carry no information here (P is a
+    density of order 1), so the kernel runs with FTZ and DAZ set in the MXCSR
+    register, through glibc's fegetenv/fesetenv (x86-64 Linux; elsewhere a no-op),
+    and the previous mode is restored afterwards."""
+    lib = _fenv_lib()
+    if not lib:
+        yield
+        return
+    import ctypes
+    import struct
+
+    libm, size, off = lib
+    saved = ctypes.create_string_buffer(size)
+    if libm.fegetenv(saved) != 0:
+        yield
+        return
+    mode = ctypes.create_string_buffer(saved.raw, size)
+    struct.pack_into("I", mode, off, struct.unpack_from("I", saved.raw, off)[0] | _MXCSR_FTZ_DAZ)
+    libm.fesetenv(mode)
+    try:
+        yield
+    finally:
+        libm.fesetenv(saved)
 
 
 @dataclass(frozen=True)
@@ -125,6 +253,7 @@ class RawSolution:
     discarded_time: float = 0.0  # kernel time of the attempts a refinement discarded
     mass_drift: float = 0.0  # largest change of the mass in one step (projected back)
     mean_drift: float = 0.0  # same for the imposed mean stress (relative)
+    mesh: dict = field(default_factory=dict)  # the mesh options the accepted attempt used
 
     def column(self, name):
         return self.diag[:, kp.DIAG_FIELDS.index(name)]
@@ -166,9 +295,41 @@ def mesh_scale(rtol):
     return min(3.0, max(0.05, math.sqrt(rtol / DEFAULT_RTOL)))
 
 
+#: steps per decade of stage time and per cycle of an oscillation at DEFAULT_RTOL (the
+#: count scales like rtol^(-1/3), order 2 with an order-3 error estimate): a creep run to
+#: steady flow at t ~ 1e2 takes ~200 steps, a start-up ~250, a cycle ~40 (measured);
+#: a rough figure (x3 either way), for the cost estimate before a run
+STEPS_PER_DECADE = 50.0
+STEPS_PER_CYCLE = 40.0
+#: kernel time per cell and step (s), measured 30-40 ns on one core; for the estimate
+COST_PER_CELL_STEP = 4.0e-8
+
+
+def estimate_steps(stages, rtol):
+    """A rough step count of a program (kernel stages) at step tolerance ``rtol``: per
+    stage, ``STEPS_PER_DECADE`` per decade of its duration above 1e-2 (plus one) or
+    ``STEPS_PER_CYCLE`` per cycle of an oscillation, times (rtol / DEFAULT_RTOL)^(-1/3)."""
+    f = (rtol / DEFAULT_RTOL) ** (-1.0 / 3.0)
+    n = 0.0
+    for ks in stages:
+        if not ks.duration > 0:
+            continue
+        if ks.amplitude != 0.0 and ks.omega > 0.0:
+            n += STEPS_PER_CYCLE * ks.omega * ks.duration / (2.0 * math.pi)
+        else:
+            n += STEPS_PER_DECADE * (1.0 + max(0.0, math.log10(ks.duration / 1e-2)))
+    return int(math.ceil(n * f))
+
+
+#: the tail beyond sigma_c matters down to exp(-27.6) = 1e-12 of its start (the
+#: negativity tolerance): the reach of the central faces' Péclet limit, in decay lengths
+PECLET_TAIL_LENGTHS = 27.6
+
+
 def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=None,
                  h_min=None, ratio=None, h_in=None, h_out=None, h_zero=None, near=None,
-                 h_far=None, scale=None, coarsen=1.0, refine=1.0):
+                 h_far=None, scale=None, coarsen=1.0, refine=1.0, reach=None, ell_layer=None,
+                 peclet=None, max_cells=None, count_only=False, fixed=None):
     """Mesh and domain chosen from the tolerance and the parameters (dimensionless).
 
     * widths and ratio - 1 scale like sqrt(rtol / DEFAULT_RTOL) (second order in h);
@@ -177,22 +338,52 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
       (P ~ exp(mu (s - 1))) for the fastest rate ``g_max`` and largest
       diffusion ``D_max`` expected, and the initial distribution; beyond it the
       cells grow to ``h_far``;
-    * L holds 40 decay lengths and the initial distribution (|center| + 12 s_d).
+    * L holds 40 decay lengths and the initial distribution (|center| + 12 s_d);
+      with ``reach`` (the farthest |s| the density can get to during the program:
+      the initial distribution moved by every strain the program can impose) the
+      tail is cut there: a start-up at gdot = 1e3 to strain 5 needs L = 15, not the
+      40 decay lengths (4e4) of its steady tail;
+    * ``ell_layer``, the thinnest absorbing layer predicted (steady states of the
+      program's rates and stresses, the initial state), caps h_min at
+      ``ell_layer / CELLS_PER_LAYER``, so the first attempt resolves it (an
+      unresolved layer made a start-up at gdot = 1e-8 take 7.5e3 steps and 6.8e3
+      rejections where the resolved one takes 290);
+    * ``peclet = (width, extent, gdot, D)``: under stress control the faces are central, and
+      oscillate where the cell Péclet number gdot h / D exceeds 2; h_in, h_out and
+      h_zero are capped at ``width`` = 2 D / gdot (the steady flows of the
+      program's stresses) and the near field reaches ``extent`` (creep at
+      sigma_ext = 30 went negative on every mesh the halving refinement could
+      afford, and stays positive with these caps).
 
     ``scale`` overrides the mesh scale; ``coarsen`` then multiplies every width
     (h_in, h_out, and h_min unless given) and ratio - 1, after the caps that
     resolve the initial Gaussian and the tail: the error-estimate companion uses
     it, since a coarser *scale* alone leaves the capped widths unchanged and
-    hides their error from the difference of the two runs.  ``refine`` multiplies
-    the same way (runs that went negative are repeated with refine = 1/2).
+    hides their error from the difference of the two runs.  The layer and Péclet
+    caps are applied after it (they keep the companion positive and resolved,
+    not accurate).  ``refine`` then multiplies every width and ratio - 1 (runs
+    that went negative are repeated with refine = 1/2).
+
+    The number of cells is computed before the mesh is built
+    (:func:`hlcreep.grid.graded_cells`); above ``max_cells`` (default
+    ``DEFAULT_MAX_CELLS``) a :class:`BudgetError` names what drives it.  With
+    ``count_only`` the number is returned instead of the mesh.  ``fixed``: the mesh
+    keys the user set (default: all given); the others may be tightened by the caps.
     """
     if scale is None:
         scale = mesh_scale(rtol)
-    ell = decay_length(g_max, alpha if D_max is None else D_max)
+    D_ = alpha if D_max is None else D_max
+    ell = decay_length(g_max, D_)
+    # the keys the user fixed (default: every one given); the others are policy values
+    # that the Péclet cap may tighten
+    user = set(fixed) if fixed is not None else {
+        k for k, v in dict(L=L, near=near, h_in=h_in, h_out=h_out, h_min=h_min).items()
+        if v is not None}
+    tail = 40.0 * ell if reach is None else min(40.0 * ell, max(reach - 1.0, 0.0))
     if L is None:
-        L = max(15.0, 1.0 + 40.0 * ell, abs(center) + 12.0 * s_d + 1.0)
-    if near is None:
-        near = min(L - 1.0, max(2.0, 12.0 * ell, abs(center) + 8.0 * s_d - 1.0))
+        L = max(15.0, 1.0 + tail, abs(center) + 12.0 * s_d + 1.0)
+    pe_width, pe_extent, pe_g, pe_D = (tuple(peclet) + (math.nan, math.nan))[:4] \
+        if peclet is not None else (math.inf, 0.0, math.nan, math.nan)
     h_min_given = h_min is not None  # by the user or by the layer refinement: kept
     if h_min is None:
         h_min = _H_MIN_AT_DEFAULT * scale
@@ -200,20 +391,100 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
         h_in = min(_H_IN_AT_DEFAULT * scale, s_d / 6.0)
     if h_out is None:
         h_out = min(_H_OUT_AT_DEFAULT * scale, max(s_d / 6.0, ell / 4.0))
+    # the Péclet cap binds where a width it may tighten exceeds it (after coarsening)
+    pe_binds = any(k not in user and w * coarsen > pe_width
+                   for k, w in (("h_in", h_in), ("h_out", h_out)))
+    if near is None:
+        near_tail = 12.0 * ell if reach is None else min(12.0 * ell, max(reach - 1.0, 0.0))
+        if pe_binds:
+            near_tail = max(near_tail, pe_extent)
+        near = min(L - 1.0, max(2.0, near_tail, abs(center) + 8.0 * s_d - 1.0))
     if ratio is None:
         ratio = 1.0 + min(0.3, _RATIO_M1_AT_DEFAULT * scale)
     if h_far is None:
         h_far = max(_H_FAR, h_out)
-    coarsen = coarsen * refine
+    h_in_gauss = h_in == s_d / 6.0 and "h_in" not in user
     if coarsen != 1.0:
         h_in, h_out = coarsen * h_in, coarsen * h_out
         if not h_min_given:
             h_min = coarsen * h_min
         ratio = 1.0 + min(0.5, (ratio - 1.0) * coarsen)
         h_far = max(h_far, h_out)
+    if ell_layer is not None and ell_layer > _ELL_FLOOR and not h_min_given:
+        h_min = min(h_min, ell_layer / CELLS_PER_LAYER)
+    pe_capped = False
+    if pe_width < math.inf:
+        if "h_in" not in user and h_in > pe_width:
+            h_in, pe_capped = pe_width, True
+        if "h_out" not in user and h_out > pe_width:
+            h_out, pe_capped = pe_width, True
+    h_zero_pe = h_zero is None and pe_capped
+    if h_zero_pe:
+        h_zero = pe_width / 4.0  # the kink of the re-injection at s = 0
+    if refine != 1.0:
+        h_in, h_out = refine * h_in, refine * h_out
+        if not h_min_given:
+            h_min = refine * h_min
+        if h_zero_pe:
+            h_zero = refine * h_zero
+        ratio = 1.0 + min(0.5, (ratio - 1.0) * refine)
+        h_far = max(h_far, h_out)
     h_min = min(h_min, h_in, h_out)
-    return Grid.graded(L=L, h_min=h_min, ratio=ratio, h_in=h_in, h_out=h_out, h_zero=h_zero,
-                       near=near, h_far=h_far)
+    if h_zero is not None and h_zero >= h_in:
+        h_zero = None
+    limit = DEFAULT_MAX_CELLS if max_cells is None else max_cells
+    from .grid import segment_cells
+
+    n_in = 2 * segment_cells(1.0, h_min, ratio, h_in, h_start=h_zero)
+    n_out = 2 * segment_cells(L - 1.0, h_min, ratio, h_out, near=near, h_far=h_far)
+    if n_in + n_out > limit:
+        raise BudgetError(_mesh_driver(n_in, n_out, limit, s_d=s_d, h_in=h_in, h_out=h_out,
+                                       h_min=h_min, near=near, L=L, ell=ell, g_max=g_max, D=D_,
+                                       scale=scale, user=user, h_in_gauss=h_in_gauss,
+                                       pe_capped=pe_capped, pe_width=pe_width,
+                                       pe_extent=pe_extent, pe_g=pe_g, pe_D=pe_D), "max_cells")
+    if count_only:
+        return n_in + n_out
+    try:
+        return Grid.graded(L=L, h_min=h_min, ratio=ratio, h_in=h_in, h_out=h_out, h_zero=h_zero,
+                           near=near, h_far=h_far, max_cells=max(limit, n_in + n_out) * 2)
+    except MeshTooLarge as exc:  # the estimate is good to a few per cent: not reached
+        raise BudgetError(str(exc), "max_cells") from None
+
+
+def _mesh_driver(n_in, n_out, limit, *, s_d, h_in, h_out, h_min, near, L, ell, g_max, D, scale,
+                 user, h_in_gauss, pe_capped, pe_width, pe_extent, pe_g, pe_D):
+    """The message of a mesh over budget: its size, what makes it that large, what to change."""
+    head = f"the mesh would have ~{n_in + n_out:.3g} cells, more than max_cells = {limit:g} " \
+           "(lengths in units of sigma_c): "
+    if user:
+        tail = f"; the mesh keys {sorted(user)} were given: widen them, or raise max_cells"
+    else:
+        tail = "; or raise max_cells"
+    if pe_capped:
+        why = (f"under stress control the central faces need cells of at most 2 D / gdot = "
+               f"{pe_width:.3g} (cell Péclet number <= 2 in the steady flow, D = alpha Gamma) "
+               f"over {pe_extent:.3g} beyond sigma_c (the tail down to 1e-12; steady flow at "
+               f"gdot = {pe_g:.3g} sigma_c / (G0 tau) with D = {pe_D:.3g} sigma_c^2 / tau): lower "
+               "the imposed stress or raise alpha (both raise D / gdot)")
+    elif n_in >= n_out and h_in_gauss:
+        why = (f"{n_in:.3g} interior cells of h_in = s_d / 6 = {h_in:.3g} resolve the initial "
+               f"distribution of width s_d = {s_d:.3g}: start from a wider one (s_d >~ "
+               f"{12.0 / limit:.2g} fits the budget)")
+    elif n_in >= n_out:
+        why = (f"{n_in:.3g} interior cells of h_in = {h_in:.3g} (mesh scale {scale:.3g}, from "
+               "tol / rtol / mesh_scale): loosen tol or rtol, or raise mesh_scale")
+    elif near >= 2.0 and 12.0 * ell >= near * 0.99:
+        why = (f"{n_out:.3g} cells of h_out = {h_out:.3g} span the near field of 12 decay lengths "
+               f"({near:.3g}, domain L = {L:.3g}) of the steady tail at the fastest rate the "
+               f"program can reach (gdot = {g_max:.3g} in units sigma_c / (G0 tau), D = {D:.3g}): "
+               "impose a smaller rate or stress, or a shorter rate stage (the domain follows "
+               "the strain it imposes)")
+    else:
+        why = (f"{n_out:.3g} cells of h_out = {h_out:.3g} over the domain L = {L:.3g} beyond "
+               f"sigma_c (h_min = {h_min:.3g}, mesh scale {scale:.3g}): loosen tol or rtol, or "
+               "raise mesh_scale")
+    return head + why + tail
 
 
 def output_times(t_end, per_decade=50, t_min=1.0e-2):
@@ -268,9 +539,9 @@ def compile_program(stages, outputs):
 
 
 def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=True,
-              rtol=DEFAULT_RTOL, atol=None, h0=0.0, max_steps=1_000_000, steady_tol=1.0e-2,
+              rtol=DEFAULT_RTOL, atol=None, h0=0.0, max_steps=None, steady_tol=1.0e-2,
               steady_slope=1.0e-4, steady_hold=3.0, gamma_floor=1.0e-12, wall_tol=1.0e-10,
-              d_extra=0.0, fixed_dt=0.0, theta=None, is_output=None):
+              d_extra=0.0, fixed_dt=0.0, theta=None, is_output=None, budget=None):
     """Run the kernel once on dimensionless inputs; raise RuntimeError on a failed run.
 
     ``stages``: list of :class:`KernelStage`; ``outputs``: one :class:`StageOutputs`
@@ -279,27 +550,76 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     ``theta`` overrides the yield indicator of the grid and ``d_extra`` adds a
     constant diffusion (both only for tests: theta = 0, g = 0 and d_extra > 0 is
     the pure diffusion equation); ``fixed_dt`` > 0 takes constant steps.
+
+    ``budget`` (a :class:`Budget`; default: the default limits) bounds the call:
+    at most ``max_steps`` steps (``max_steps`` given here overrides the budget's),
+    and the kernel time charged to ``budget.spent`` stays within ``max_wall``: the
+    call first runs at most ``PROBE_CELL_STEPS`` cell-steps; a run that needs more
+    is restarted from P0 with the steps that the measured cost per step fits in the
+    rest of ``max_wall`` (the probe's time is reported as discarded), and a
+    :class:`BudgetError` is raised when those are not enough.  The kernel runs with
+    subnormals flushed to zero (:func:`flush_subnormals`).
     """
+    budget = Budget() if budget is None else budget
+    max_steps = budget.max_steps if max_steps is None else check_count("max_steps", max_steps)
     prog, outs, n_snap = compile_program(stages, outputs)
     n_out = outs.t.size
-    diag = np.full((n_out, kp.N_DIAG), np.nan)
-    snaps = np.full((n_snap, grid.n_cells), np.nan)
-    run_stats = np.zeros(1, dtype=kp.RUN_STATS)
-    run_stats[0]["failed_stage"] = -1
-    stage_stats = np.zeros(len(stages), dtype=kp.STAGE_STATS)
-    P = np.array(P0, dtype=np.float64, copy=True)
     if atol is None:
         atol = ATOL_FACTOR * rtol
     th = grid.theta if theta is None else np.asarray(theta, dtype=np.float64)
-    opts = KernelOptions(float(rtol), float(atol), float(h0), int(max_steps), float(steady_tol),
-                         float(steady_slope), float(steady_hold), float(gamma_floor),
-                         float(wall_tol), float(d_extra), float(fixed_dt))
-    t_start = _time.perf_counter()
-    status = kp.run(P, float(gamma0), float(t0), grid.x, grid.h, th, grid.faces,
-                    int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps, run_stats,
-                    stage_stats)
-    kernel_time = _time.perf_counter() - t_start
+    n = grid.n_cells
+
+    def call(limit):
+        diag = np.full((n_out, kp.N_DIAG), np.nan)
+        snaps = np.full((n_snap, n), np.nan)
+        run_stats = np.zeros(1, dtype=kp.RUN_STATS)
+        run_stats[0]["failed_stage"] = -1
+        stage_stats = np.zeros(len(stages), dtype=kp.STAGE_STATS)
+        P = np.array(P0, dtype=np.float64, copy=True)
+        opts = KernelOptions(float(rtol), float(atol), float(h0), int(limit), float(steady_tol),
+                             float(steady_slope), float(steady_hold), float(gamma_floor),
+                             float(wall_tol), float(d_extra), float(fixed_dt))
+        t_start = _time.perf_counter()
+        with flush_subnormals():
+            status = kp.run(P, float(gamma0), float(t0), grid.x, grid.h, th, grid.faces,
+                            int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps,
+                            run_stats, stage_stats)
+        elapsed = _time.perf_counter() - t_start
+        budget.spent += elapsed
+        return status, P, diag, snaps, run_stats, stage_stats, elapsed
+
+    if not budget.remaining > 0:
+        raise BudgetError(f"no kernel time left of max_wall = {budget.max_wall:g} s before a run "
+                          f"on {n} cells; raise max_wall", "max_wall")
+    probe = min(max_steps, max(1000, int(PROBE_CELL_STEPS / n)))
+    status, P, diag, snaps, run_stats, stage_stats, kernel_time = call(probe)
+    discarded = 0.0
+    if status == kp.STATUS_MAX_STEPS and probe < max_steps:
+        rs = run_stats[0]
+        attempts = int(rs["n_steps"] + rs["n_rejected"])
+        per_step = kernel_time / max(attempts, 1)
+        affordable = int(budget.remaining / per_step)
+        if affordable <= probe:
+            raise BudgetError(
+                f"{attempts} steps on {n} cells took {kernel_time:.3g} s and reached t = "
+                f"{float(rs['t_reached']):.4g} (kernel units) of the program; at "
+                f"{per_step * 1e3:.3g} ms a step the {max(budget.remaining, 0.0):.3g} s left of "
+                f"max_wall = {budget.max_wall:g} s allow no more: raise max_wall, or make the "
+                "run cheaper (a looser tol / rtol, a coarser mesh, a shorter program)", "max_wall")
+        discarded = kernel_time
+        limit = min(max_steps, affordable)
+        status, P, diag, snaps, run_stats, stage_stats, kernel_time = call(limit)
+        if status == kp.STATUS_MAX_STEPS and limit < max_steps:
+            rs = run_stats[0]
+            raise BudgetError(
+                f"the run needs more than the {limit} steps that fit in max_wall = "
+                f"{budget.max_wall:g} s ({n} cells, {kernel_time / limit * 1e3:.3g} ms a step; "
+                f"t = {float(rs['t_reached']):.4g} of the program, kernel units, reached): raise "
+                "max_wall, or make the run cheaper (a looser tol / rtol, a coarser mesh, a "
+                "shorter program)", "max_wall")
     rs = run_stats[0]
+    if status == kp.STATUS_MAX_STEPS:
+        raise BudgetError(_failure_text(status, rs, grid, max_steps, stage_stats), "max_steps")
     if status != kp.STATUS_OK:
         raise RuntimeError(_failure_text(status, rs, grid, max_steps, stage_stats))
     _check_invariants(P, grid, stages, rs, stage_stats, reinject)
@@ -327,7 +647,8 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         n_steps=int(rs["n_steps"]), n_rejected=int(rs["n_rejected"]), err_est=float(rs["err_max"]),
         kernel_time=kernel_time, rtol=float(rtol), atol=float(atol), P_final=P,
         t_final=float(rs["t_reached"]), gamma_final=float(rs["gamma_final"]),
-        mass_drift=float(rs["mass_drift"]), mean_drift=float(rs["mean_drift"]))
+        mass_drift=float(rs["mass_drift"]), mean_drift=float(rs["mean_drift"]),
+        discarded_time=discarded)
 
 
 def _failure_text(status, rs, grid, max_steps, stage_stats):
@@ -337,7 +658,9 @@ def _failure_text(status, rs, grid, max_steps, stage_stats):
     reasons = {
         kp.STATUS_WALL: (f"mass reached the domain wall at t = {t:.4g}{where}: the domain "
                          f"is too small, increase L (now L = {grid.L:g} sigma_c)"),
-        kp.STATUS_MAX_STEPS: f"step limit max_steps = {max_steps} reached at t = {t:.4g}{where}",
+        kp.STATUS_MAX_STEPS: (f"step limit max_steps = {max_steps} reached at t = {t:.4g}{where} "
+                              f"({grid.n_cells} cells): raise max_steps, or make the run cheaper "
+                              "(a looser tol / rtol, a shorter program)"),
         kp.STATUS_STEP_UNDERFLOW: (f"time step underflow at t = {t:.4g}{where}: the problem "
                                    "is too stiff or the tolerance too tight for this mesh"),
         kp.STATUS_NONFINITE: f"the solution became non-finite at t = {t:.4g}{where}",
@@ -411,7 +734,7 @@ def thinnest_layer(raw, alpha):
 
 
 def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
-          keep_negative=False, **kernel_opts):
+          keep_negative=False, budget=None, start_mesh=None, **kernel_opts):
     """Run the kernel, refining the mesh until the run is resolved.
 
     ``make_grid(mesh)`` builds the mesh from mesh options, ``make_P0(grid)`` the
@@ -425,19 +748,30 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
     whose own positivity nobody sees); only programs with a stress-controlled
     stage (central faces) are refined so, since imposed rates have
     their own positivity machinery.
+
+    Every attempt is charged to ``budget`` (:class:`Budget`): a refinement whose
+    mesh exceeds ``max_cells``, or whose cost predicted from the attempt before it
+    (kernel time x cells ratio) exceeds what is left of ``max_wall``, raises a
+    :class:`BudgetError` naming the refinement and its cause before it starts.
     Returns the RawSolution with ``refinements``, ``ell_min`` and
-    ``discarded_time`` filled in.
+    ``discarded_time`` (the kernel time of every discarded attempt, the probes of
+    :func:`integrate` included) filled in.  ``start_mesh`` (e.g. the h_min an earlier
+    solve of the same program found for its layer) is merged into the first attempt's
+    mesh options without fixing them.
     """
-    mesh = dict(mesh_opts)
+    budget = Budget() if budget is None else budget
+    mesh = dict(mesh_opts) | dict(start_mesh or {})
     # only stress-controlled stages keep central faces everywhere; imposed rates
     # have their own positivity guard (limited faces and step rejection)
     central_faces = any(s.mode == "stress" for s in stages)
     layer_refinements = 0
     negative_refinements = 0
     discarded = 0.0
+    grid = make_grid(mesh)
     while True:
-        grid = make_grid(mesh)
-        raw = integrate(make_P0(grid), grid, alpha, stages, outputs, **kernel_opts)
+        raw = integrate(make_P0(grid), grid, alpha, stages, outputs, budget=budget,
+                        **kernel_opts)
+        discarded += raw.discarded_time
         ell = thinnest_layer(raw, alpha)
         h_min = float(grid.h.min())
         layer_ok = (not refine or "h_min" in mesh_opts or h_min <= ell / CELLS_PER_LAYER
@@ -445,6 +779,10 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
         if not layer_ok:
             mesh["h_min"] = ell / (1.5 * CELLS_PER_LAYER)
             layer_refinements += 1
+            grid = _next_grid(make_grid, mesh, raw, budget,
+                              f"the absorbing layer beyond sigma_c got {ell:.3g} thin (sigma_c "
+                              f"units; Gamma collapsed toward arrest) and needs cells of "
+                              f"h_min = {mesh['h_min']:.3g}")
             discarded += raw.kernel_time
             continue
         neg = negativity(raw)
@@ -455,6 +793,9 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
             if negative_refinements < _MAX_NEGATIVE_REFINEMENTS:
                 mesh["refine"] = 0.5 * mesh.get("refine", 1.0)
                 negative_refinements += 1
+                grid = _next_grid(make_grid, mesh, raw, budget,
+                                  f"the density went negative (min P / max P = {neg:.2e}: "
+                                  "central faces under a fast front) and every width is halved")
                 discarded += raw.kernel_time
                 continue
             if not keep_negative:
@@ -465,4 +806,23 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
         raw.ell_min = ell
         raw.refinements = layer_refinements + negative_refinements
         raw.discarded_time = discarded
+        raw.mesh = dict(mesh)
         return raw
+
+
+def _next_grid(make_grid, mesh, raw, budget, why):
+    """The mesh of a refinement, refused (BudgetError) if it exceeds ``max_cells`` or
+    its predicted cost what is left of ``max_wall``."""
+    try:
+        grid = make_grid(mesh)
+    except BudgetError as exc:
+        raise BudgetError(f"refinement after {raw.grid.n_cells} cells: {why}; "
+                          + str(exc).split(": ", 1)[1], exc.budget) from None
+    predicted = raw.kernel_time * grid.n_cells / raw.grid.n_cells
+    if predicted > budget.remaining:
+        raise BudgetError(
+            f"refinement to {grid.n_cells} cells: {why}; predicted {predicted:.3g} s from the "
+            f"attempt on {raw.grid.n_cells} cells ({raw.kernel_time:.3g} s), but "
+            f"{max(budget.remaining, 0.0):.3g} s are left of max_wall = {budget.max_wall:g} s: "
+            "raise max_wall, or make the run cheaper (a looser tol / rtol)", "max_wall")
+    return grid

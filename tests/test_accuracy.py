@@ -63,13 +63,10 @@ def test_contradicting_or_bad_tolerances_are_refused(kwargs, match):
         h.creep(0.3, 0.28, dsigma=0.2, t_end=1.0, **kwargs)
 
 
-def test_a_tol_beyond_the_budget_is_flagged_not_silent(monkeypatch):
-    from hlcreep import accuracy
-
-    monkeypatch.setattr(accuracy, "MAX_CELLS", 4000)
-    with pytest.warns(RuntimeWarning, match="tol = 0.0001 not met"):
-        ds = h.creep(0.3, 0.22, dsigma=0.23, t_end=80.0, tol=1e-4)
-    assert ds.attrs["tol_met"] == 0
+def test_a_tol_beyond_the_budget_is_flagged_not_silent():
+    with pytest.warns(RuntimeWarning, match="tol = 0.0001 not met.*max_cells = 4000"):
+        ds = h.creep(0.3, 0.22, dsigma=0.23, t_end=80.0, tol=1e-4, max_cells=4000)
+    assert ds.attrs["tol_met"] == 0 and ds.attrs["tol_stopped_by"] == "max_cells"
     assert ds.attrs["err_est_total"] > 1e-4
     assert ds.attrs["n_cells"] <= 4000
 

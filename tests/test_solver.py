@@ -296,16 +296,21 @@ def test_limiter_names_are_validated():
 
 def test_creep_that_goes_negative_is_repeated_on_a_finer_mesh():
     """Stress edge: a fast front from a narrow Gaussian at small alpha made the central
-    creep faces go to min P / max P = -7.9e-3 on the default interior; the run is
-    repeated with halved widths and ends positive, stress-conserving, without a warning."""
+    creep faces go to min P / max P = -7.9e-3 on the old default mesh (h_out = 0.05, cell
+    Péclet number 2.8 in the steady flow); the run is repeated with halved widths and
+    ends positive, stress-conserving, without a warning.  The default mesh now caps the
+    widths at the Péclet limit 2 D / gdot = 0.036 and needs no repetition."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("error", RuntimeWarning)
-        ds = hlcreep.creep(0.05, 0.02, dsigma=1.5, t_end=20.0, estimate_error=False, rtol=1e-5)
-    assert ds.attrs["mesh_refinements"] >= 1
-    assert ds.attrs["negativity"] >= -1e-12
-    assert float(np.max(np.abs(ds.sigma.values - ds.attrs["sigma_ext"]))) < 1e-9
+        old = hlcreep.creep(0.05, 0.02, dsigma=1.5, t_end=20.0, estimate_error=False, rtol=1e-5,
+                            h_out=0.05)
+        new = hlcreep.creep(0.05, 0.02, dsigma=1.5, t_end=20.0, estimate_error=False, rtol=1e-5)
+    assert old.attrs["mesh_refinements"] >= 1 and new.attrs["mesh_refinements"] == 0
+    for ds in (old, new):
+        assert ds.attrs["negativity"] >= -1e-12
+        assert float(np.max(np.abs(ds.sigma.values - ds.attrs["sigma_ext"]))) < 1e-9
 
 
 def test_initial_gaussian_narrower_than_its_cells_is_refused():
