@@ -279,31 +279,35 @@ def numerics(tol, rtol, mesh_scale, mesh_opts):
 
 def estimate_cost(plan):
     """The cost of a prepared run, from its parameters alone: cells of the first
-    attempt's mesh (exact to a few per cent), steps (rough, x3: see
+    attempt's mesh (exact to a few per cent), steps (rough: see
     :func:`hlcreep.solver.estimate_steps`) and kernel seconds (cells x steps x
     ``COST_PER_CELL_STEP``, the companion's third included).  Raises
     :class:`~hlcreep.solver.BudgetError` if a limit of ``plan.budget`` would be
     exceeded: the mesh (``max_cells``, naming what makes it large), the steps
-    (``max_steps``) or the time (``max_wall``)."""
+    (``max_steps``) or the time (``max_wall``), the last two only if even the lower
+    figure of the steps is over (the guards of the kernel calls catch the rest)."""
     b = plan.budget
     make_grid, base_mesh = plan.solve.grid_maker(plan.rtol)
     cells = int(make_grid(base_mesh, count_only=True))
     kstages = plan.solve.kstages_at(plan.rtol)
     steps = _solver.estimate_steps(kstages, plan.rtol)
+    low = _solver.estimate_steps(kstages, plan.rtol, lower=True)
     seconds = _solver.COST_PER_CELL_STEP * cells * steps * 4.0 / 3.0
+    low_seconds = _solver.COST_PER_CELL_STEP * cells * low * 4.0 / 3.0
     what = "; ".join(
-        f"stage {k} ({type(st).__name__}): {_solver.estimate_steps([ks], plan.rtol)} steps"
+        f"stage {k} ({type(st).__name__}): {_solver.estimate_steps([ks], plan.rtol)}"
         for k, (st, ks) in enumerate(zip(plan.program.stages, kstages)))
-    if steps > b.max_steps:
+    if low > b.max_steps:
         raise _solver.BudgetError(
-            f"the program needs ~{steps:.3g} steps (rough estimate: {what}), more than "
-            f"max_steps = {b.max_steps}: a shorter program (fewer cycles, a shorter duration), "
-            "or raise max_steps", "max_steps")
-    if seconds > b.max_wall:
+            f"the program needs at least ~{low:.3g} steps (estimate ~{steps:.3g}: {what}), more "
+            f"than max_steps = {b.max_steps}: a shorter program (fewer cycles, a shorter "
+            "duration), a looser tol / rtol, or raise max_steps", "max_steps")
+    if low_seconds > b.max_wall:
         raise _solver.BudgetError(
-            f"~{cells} cells x ~{steps} steps (rough: {what}) would take ~{seconds:.3g} s of "
-            f"kernel time, more than max_wall = {b.max_wall:g} s: a coarser mesh or looser "
-            "tol / rtol, a shorter program, or raise max_wall", "max_wall")
+            f"{cells} cells x at least ~{low} steps (estimate ~{steps}: {what}) take at least "
+            f"~{low_seconds:.3g} s of kernel time, more than max_wall = {b.max_wall:g} s: a "
+            "coarser mesh or looser tol / rtol, a shorter program, or raise max_wall",
+            "max_wall")
     return dict(cells=cells, steps=steps, seconds=seconds)
 
 
@@ -325,10 +329,6 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     reinject = check_flag("reinject", reinject)
     init = as_initial_state(initial, model)
     program = Program(stages)
-    outputs = program.outputs(model, times=times, snapshots=snapshots, t0=init.t0,
-                              per_decade=per_decade, n_out=n_out,
-                              points_per_cycle=points_per_cycle)
-
     base = program.kernel_stages(model, rtol, {})
 
     def kstages_at(r):
@@ -340,10 +340,13 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
         return [replace(ks, **rate) if program.imposes_rate(k)
                 else replace(ks, g_atol=ks.g_atol * r / rtol) for k, ks in enumerate(base)]
 
-    solve = _Solve(model, init, program, kstages_at, outputs, mesh_opts, kernel_opts, rate_opts,
+    solve = _Solve(model, init, program, kstages_at, None, mesh_opts, kernel_opts, rate_opts,
                    scale, reinject, budget)
     plan = Plan(model, program, init, solve, rtol, scale, tol, budget)
-    plan.estimate = estimate_cost(plan)
+    plan.estimate = estimate_cost(plan)  # before the outputs: 1e5 cycles made 6e6 of them
+    solve.outputs = program.outputs(model, times=times, snapshots=snapshots, t0=init.t0,
+                                    per_decade=per_decade, n_out=n_out,
+                                    points_per_cycle=points_per_cycle)
     return plan
 
 

@@ -34,7 +34,8 @@ _H_OUT_AT_DEFAULT = 0.05
 _RATIO_M1_AT_DEFAULT = 0.2
 _H_FAR = 0.5
 # Solver version: bump when the numerics change so the pipeline reruns the runs.
-SOLVER_VERSION = "fv-ros23-3"  # 3: loading programs (stages, elastic steps, sigma'(t))
+SOLVER_VERSION = "fv-ros23-4"  # 4: mesh from the predicted layer, Péclet limit, reach
+#                                   3: loading programs (stages, elastic steps, sigma'(t))
 
 #: relative negativity min(P)/min(1, max P) beyond which a run is refined or warns
 NEGATIVITY_TOL = 1.0e-12
@@ -55,11 +56,17 @@ DEFAULT_MAX_STEPS = 1_000_000
 #: default limit on the kernel wall time of a run, all attempts together (s)
 DEFAULT_MAX_WALL = 600.0
 #: a kernel call on a budget first runs at most this many cell-steps (~5 s at the
-#: ~30-40 ns per cell and step measured); if that is not enough, the per-step cost it
+#: ~30-40 ns per cell and step measured), and at most half of what is left of
+#: ``max_wall`` at COST_PER_CELL_STEP; if that is not enough, the per-step cost it
 #: measured decides whether the whole run fits in the rest of ``max_wall``, and the
 #: run is restarted from its initial state with the steps that fit (the kernel cannot
-#: be interrupted or resumed: a run that needs more is refused after the probe)
+#: be interrupted or resumed: a run that needs more is refused after the probe).  A
+#: call that finishes is kept even if it ran past the limit: ``max_wall`` bounds what
+#: is started, to the granularity of a probe
 PROBE_CELL_STEPS = 1.5e8
+#: kernel time per cell and step (s), measured 30-40 ns on one core: the a-priori
+#: figure of the estimates
+COST_PER_CELL_STEP = 4.0e-8
 
 LIMITERS = {"none": ops.LIMITER_NONE, "vanleer": ops.LIMITER_VANLEER,
             "koren": ops.LIMITER_KOREN, "minmod": ops.LIMITER_MINMOD}
@@ -301,24 +308,29 @@ def mesh_scale(rtol):
 #: a rough figure (x3 either way), for the cost estimate before a run
 STEPS_PER_DECADE = 50.0
 STEPS_PER_CYCLE = 40.0
-#: kernel time per cell and step (s), measured 30-40 ns on one core; for the estimate
-COST_PER_CELL_STEP = 4.0e-8
 
 
-def estimate_steps(stages, rtol):
+def estimate_steps(stages, rtol, lower=False):
     """A rough step count of a program (kernel stages) at step tolerance ``rtol``: per
     stage, ``STEPS_PER_DECADE`` per decade of its duration above 1e-2 (plus one) or
-    ``STEPS_PER_CYCLE`` per cycle of an oscillation, times (rtol / DEFAULT_RTOL)^(-1/3)."""
+    ``STEPS_PER_CYCLE`` per cycle of an oscillation, times (rtol / DEFAULT_RTOL)^(-1/3).
+
+    The decades are an upper figure (a stage that stops at an event takes fewer, the
+    count per decade varies x3); the cycles are good to ~30%.  ``lower`` returns the
+    figure below which a run is not expected to get: a third of the decades' count and
+    two thirds of the cycles'."""
     f = (rtol / DEFAULT_RTOL) ** (-1.0 / 3.0)
-    n = 0.0
+    decades = cycles = 0.0
     for ks in stages:
         if not ks.duration > 0:
             continue
         if ks.amplitude != 0.0 and ks.omega > 0.0:
-            n += STEPS_PER_CYCLE * ks.omega * ks.duration / (2.0 * math.pi)
+            cycles += STEPS_PER_CYCLE * ks.omega * ks.duration / (2.0 * math.pi)
         else:
-            n += STEPS_PER_DECADE * (1.0 + max(0.0, math.log10(ks.duration / 1e-2)))
-    return int(math.ceil(n * f))
+            decades += STEPS_PER_DECADE * (1.0 + max(0.0, math.log10(ks.duration / 1e-2)))
+    if lower:
+        return int(math.ceil(f * (decades / 3.0 + cycles / 1.5)))
+    return int(math.ceil(f * (decades + cycles)))
 
 
 #: the tail beyond sigma_c matters down to exp(-27.6) = 1e-12 of its start (the
@@ -591,7 +603,9 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     if not budget.remaining > 0:
         raise BudgetError(f"no kernel time left of max_wall = {budget.max_wall:g} s before a run "
                           f"on {n} cells; raise max_wall", "max_wall")
-    probe = min(max_steps, max(1000, int(PROBE_CELL_STEPS / n)))
+    # the probe fits in half of what is left at the a-priori cost per cell-step
+    cell_steps = min(PROBE_CELL_STEPS, 0.5 * budget.remaining / COST_PER_CELL_STEP)
+    probe = min(max_steps, max(100, int(cell_steps / n)))
     status, P, diag, snaps, run_stats, stage_stats, kernel_time = call(probe)
     discarded = 0.0
     if status == kp.STATUS_MAX_STEPS and probe < max_steps:
@@ -602,7 +616,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         if affordable <= probe:
             raise BudgetError(
                 f"{attempts} steps on {n} cells took {kernel_time:.3g} s and reached t = "
-                f"{float(rs['t_reached']):.4g} (kernel units) of the program; at "
+                f"{float(rs['t_reached']):.4g} tau of the program; at "
                 f"{per_step * 1e3:.3g} ms a step the {max(budget.remaining, 0.0):.3g} s left of "
                 f"max_wall = {budget.max_wall:g} s allow no more: raise max_wall, or make the "
                 "run cheaper (a looser tol / rtol, a coarser mesh, a shorter program)", "max_wall")
@@ -614,7 +628,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
             raise BudgetError(
                 f"the run needs more than the {limit} steps that fit in max_wall = "
                 f"{budget.max_wall:g} s ({n} cells, {kernel_time / limit * 1e3:.3g} ms a step; "
-                f"t = {float(rs['t_reached']):.4g} of the program, kernel units, reached): raise "
+                f"t = {float(rs['t_reached']):.4g} tau of the program reached): raise "
                 "max_wall, or make the run cheaper (a looser tol / rtol, a coarser mesh, a "
                 "shorter program)", "max_wall")
     rs = run_stats[0]
@@ -658,7 +672,7 @@ def _failure_text(status, rs, grid, max_steps, stage_stats):
     reasons = {
         kp.STATUS_WALL: (f"mass reached the domain wall at t = {t:.4g}{where}: the domain "
                          f"is too small, increase L (now L = {grid.L:g} sigma_c)"),
-        kp.STATUS_MAX_STEPS: (f"step limit max_steps = {max_steps} reached at t = {t:.4g}{where} "
+        kp.STATUS_MAX_STEPS: (f"step limit max_steps = {max_steps} reached at t = {t:.4g} tau{where} "
                               f"({grid.n_cells} cells): raise max_steps, or make the run cheaper "
                               "(a looser tol / rtol, a shorter program)"),
         kp.STATUS_STEP_UNDERFLOW: (f"time step underflow at t = {t:.4g}{where}: the problem "
