@@ -7,8 +7,20 @@ paper scheme can take an hour, so its start line says what it will cost).
 """
 
 import argparse
+import os
 import sys
 import time
+
+#: extensions --plot can write (matplotlib picks the format from it)
+PLOT_FORMATS = (".png", ".pdf", ".svg")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument errors in the one-line form of every other error (status 2)."""
+
+    def error(self, message):
+        where = self.prog.partition(" ")[2]
+        self.exit(2, f"hlcreep: error: {where + ': ' if where else ''}{message}\n")
 
 
 def _add_model(p):
@@ -18,20 +30,29 @@ def _add_model(p):
     p.add_argument("--tau", type=float, default=1.0, help="plastic relaxation time (default 1)")
 
 
-def _add_run(p):
+def _add_run(p, schemes=("fv", "paper")):
     p.add_argument("--s-d", type=float, required=True, help="width of the initial Gaussian (age proxy)")
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default 1e-5)")
-    p.add_argument("--scheme", choices=("fv", "paper"), default="fv",
-                   help="fv: error-controlled default; paper: the paper's explicit Euler baseline")
-    p.add_argument("--N", type=int, default=None, help="paper scheme: grid points (default 8192)")
-    p.add_argument("--dt", type=float, default=None, help="paper scheme: time step (default 1e-5)")
-    p.add_argument("-o", "--output", default=None, help="write the result to this netCDF file")
-    p.add_argument("--plot", default=None, help="save a plot (png/pdf) of the run")
+    p.add_argument("--rtol", type=float, default=None,
+                   help="step tolerance, the expert's setting (default: chosen by tol = 1e-3)")
+    if len(schemes) > 1:
+        p.add_argument("--scheme", choices=schemes, default="fv",
+                       help="fv: error-controlled default; paper: the paper's explicit Euler "
+                            "baseline")
+        p.add_argument("--N", type=int, default=None, help="paper scheme: grid points (default 8192)")
+        p.add_argument("--dt", type=float, default=None, help="paper scheme: time step (default 1e-5)")
+    else:
+        p.add_argument("--scheme", choices=("fv", "paper"), default="fv",
+                       help="fv only: the paper's explicit scheme has no first-activation split")
+    _add_out(p)
 
 
 def _add_out(p):
-    p.add_argument("-o", "--output", default=None, help="write the result to this netCDF file")
-    p.add_argument("--plot", default=None, help="save a plot (png/pdf) of the run")
+    p.add_argument("-o", "--output", default=None,
+                   help="write the result to this netCDF file (its directory must exist)")
+    p.add_argument("--plot", default=None,
+                   help=f"save a plot of the run ({'/'.join(e[1:] for e in PLOT_FORMATS)})")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing -o / --plot file (refused otherwise)")
 
 
 def _read_program(path, alpha=None):
@@ -80,11 +101,13 @@ def _read_program(path, alpha=None):
     options = doc.get("options") or {}
     if not isinstance(options, dict):
         raise ValueError(f"{path}: options must be a mapping")
-    return float(alpha), initial, stages, options
+    from .model import check_finite
+
+    return check_finite("alpha", alpha, positive=True), initial, stages, options
 
 
 def _parser():
-    ap = argparse.ArgumentParser(prog="hlcreep", description=__doc__.splitlines()[0])
+    ap = _Parser(prog="hlcreep", description=__doc__.splitlines()[0])
     from ._version import __version__
 
     ap.add_argument("--version", action="version", version=f"hlcreep {__version__}")
@@ -96,15 +119,17 @@ def _parser():
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--dsigma", type=float, help="sigma_ext - sigma_y(alpha)")
     g.add_argument("--sigma-ext", type=float, help="applied stress")
-    p.add_argument("--t-end", type=float, default=1e4, help="final time (default 1e4 tau)")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="final time, in the unit of --tau (default 1e4 tau)")
 
     p = sub.add_parser("first-activation", help="creep run with the first-activation split (Eqs. 4-5)")
     _add_model(p)
-    _add_run(p)
+    _add_run(p, schemes=("fv",))
     g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--dsigma", type=float)
-    g.add_argument("--sigma-ext", type=float)
-    p.add_argument("--t-end", type=float, default=1e4)
+    g.add_argument("--dsigma", type=float, help="sigma_ext - sigma_y(alpha)")
+    g.add_argument("--sigma-ext", type=float, help="applied stress")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="final time, in the unit of --tau (default 1e4 tau)")
 
     p = sub.add_parser("startup", help="start-up run (imposed strain rate)")
     _add_model(p)
@@ -144,7 +169,8 @@ def _parser():
     p.add_argument("--t-pre", type=float, default=None,
                    help="pre-shear duration from a Gaussian (default: the steady state)")
     p.add_argument("--s-d", type=float, default=None, help="Gaussian width (with --t-pre)")
-    p.add_argument("--t-creep", type=float, default=1e4, help="longest creep time (default 1e4 tau)")
+    p.add_argument("--t-creep", type=float, default=None,
+                   help="longest creep time, in the unit of --tau (default 1e4 tau)")
     p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
     _add_out(p)
 
@@ -163,16 +189,19 @@ def _parser():
     _add_out(p)
 
     p = sub.add_parser("yield-stress", help="dynamic yield stress sigma_y(alpha) (exact)")
-    p.add_argument("--alpha", type=float, required=True)
-    p.add_argument("--sigma-c", type=float, default=1.0)
+    p.add_argument("--alpha", type=float, required=True,
+                   help="mechanical coupling alpha (< sigma_c^2 / 2 for a yield stress)")
+    p.add_argument("--sigma-c", type=float, default=1.0, help="local yield threshold (default 1)")
 
     p = sub.add_parser("flow-curve", help="exact stationary flow curve sigma(gdot)")
     _add_model(p)
-    p.add_argument("--gdot-min", type=float, default=1e-8)
-    p.add_argument("--gdot-max", type=float, default=10.0)
-    p.add_argument("--n", type=int, default=81)
-    p.add_argument("-o", "--output", default=None)
-    p.add_argument("--plot", default=None)
+    p.add_argument("--gdot-min", type=float, default=1e-8,
+                   help="smallest strain rate, in the units of the model (default 1e-8)")
+    p.add_argument("--gdot-max", type=float, default=10.0,
+                   help="largest strain rate (default 10)")
+    p.add_argument("--n", type=int, default=81,
+                   help="number of rates, log-spaced from --gdot-min to --gdot-max (default 81)")
+    _add_out(p)
 
     _add_fit(sub)
     return ap
@@ -203,8 +232,13 @@ def _add_fit(sub):
                    help="units of a column that has none in the header; repeatable")
     p.add_argument("--no-elastic-step", action="store_true",
                    help="creep: the measured strain does not include the elastic step sigma/G0")
-    p.add_argument("-o", "--output", default=None, help="write the fit result to this netCDF file")
-    p.add_argument("--plot", default=None, help="save the plot of data, fit and residuals")
+    p.add_argument("-o", "--output", default=None,
+                   help="write the fit result to this netCDF file (its directory must exist)")
+    p.add_argument("--plot", default=None,
+                   help="save the plot of data, fit and residuals "
+                        f"({'/'.join(e[1:] for e in PLOT_FORMATS)})")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing -o / --plot file (refused otherwise)")
 
 
 def _pairs(items, option, number=True):
@@ -256,21 +290,81 @@ def _fit(args):
 
 def _main_fit(args):
     try:
+        output, plot = _check_targets(args)
         ds = _fit(args)
-        if args.output:
-            from .results import write_netcdf
-
-            write_netcdf(ds, args.output)
-            print(f"wrote {args.output}", file=sys.stderr)
-        if args.plot:
+        if output:
+            _write(ds, output, args.force)
+        if plot:
             from .plotting.fit import save_fit_plot
 
-            save_fit_plot(ds, args.plot)
+            save_fit_plot(ds, plot)
             print(f"wrote {args.plot}", file=sys.stderr)
     except (ValueError, RuntimeError, OSError) as exc:
         print(f"hlcreep: error: {exc}", file=sys.stderr)
         return 2
     return 0 if ds.attrs["success"] else 1
+
+
+# ----------------------------------------------------------------------------- output files
+def _check_target(path, option, force, extensions=None):
+    """The file to write for ``option`` (checked before any work): its directory exists
+    and is writable; an existing file is replaced only with --force, and only if it is
+    a regular file (a symlink is followed to its target, which must be one); anything
+    else (a directory, a device, a pipe) is refused.  ``extensions``: allowed suffixes."""
+    if extensions is not None:
+        ext = os.path.splitext(path)[1].lower()
+        if ext not in extensions:
+            raise ValueError(f"{option} {path}: the file name must end in one of "
+                             f"{', '.join(extensions)} (got {ext or 'no extension'!r})")
+    target = os.path.realpath(path) if os.path.islink(path) else os.path.abspath(path)
+    if os.path.lexists(target) or os.path.islink(path):
+        import stat
+
+        try:
+            mode = os.stat(target).st_mode
+        except FileNotFoundError:  # a dangling symlink: write its target
+            mode = None
+        if mode is not None and not stat.S_ISREG(mode):
+            raise ValueError(f"{option} {path}: exists and is not a regular file (a directory, "
+                             "a device or a pipe); refusing to write to it")
+        if mode is not None and not force:
+            raise ValueError(f"{option} {path}: the file exists; pass --force to replace it")
+    directory = os.path.dirname(target)
+    if not os.path.isdir(directory):
+        raise ValueError(f"{option} {path}: directory {os.path.dirname(path) or '.'} does not "
+                         "exist")
+    if not os.access(directory, os.W_OK | os.X_OK):
+        raise ValueError(f"{option} {path}: directory {os.path.dirname(path) or '.'} is not "
+                         "writable")
+    return target
+
+
+def _check_targets(args):
+    """(netCDF path, plot path) of the command, checked before the solve (None if not asked)."""
+    out = getattr(args, "output", None)
+    plot = getattr(args, "plot", None)
+    force = getattr(args, "force", False)
+    out = _check_target(out, "-o", force) if out else None
+    plot = _check_target(plot, "--plot", force, PLOT_FORMATS) if plot else None
+    if out and plot and out == plot:
+        raise ValueError(f"-o and --plot name the same file {args.output}")
+    return out, plot
+
+
+def _write(ds, target, force):
+    """Write the netCDF file to the checked target (:func:`_check_target`: an existing
+    regular file only with --force).  A writer that takes ``overwrite=`` is told;
+    one that does not replaces the file atomically by its rename, so nothing is
+    unlinked beforehand (a failed write leaves the old file in place)."""
+    import inspect
+
+    from .results import write_netcdf
+
+    if "overwrite" in inspect.signature(write_netcdf).parameters:
+        write_netcdf(ds, target, overwrite=force)
+    else:
+        write_netcdf(ds, target)
+    print(f"wrote {target}", file=sys.stderr)
 
 
 def _plot(ds, path):
@@ -322,11 +416,24 @@ def _run(args):
     if args.command == "flow-curve":
         import numpy as np
 
-        ds = hlcreep.flow_curve(args.alpha, np.geomspace(args.gdot_min, args.gdot_max, args.n), **units)
+        from .model import check_finite
+
+        if not args.n >= 1:
+            raise ValueError(f"--n must be >= 1 (the number of rates), got {args.n}")
+        lo = check_finite("--gdot-min", args.gdot_min, positive=True)
+        hi = check_finite("--gdot-max", args.gdot_max, positive=True)
+        if not lo < hi and not (args.n == 1 and lo == hi):
+            raise ValueError(f"--gdot-min ({lo:g}) must be below --gdot-max ({hi:g})")
+        ds = hlcreep.flow_curve(args.alpha, np.geomspace(lo, hi, args.n), **units)
         print(ds[["sigma", "Gamma"]].to_dataframe().to_string())
         return ds
+    if args.command == "first-activation" and args.scheme != "fv":
+        raise ValueError("--scheme paper: first-activation is implemented for the fv scheme "
+                         "only (the paper's explicit scheme has no split into never-activated "
+                         "and activated sites); drop --scheme")
     opts = _paper_opts(args) if args.scheme == "paper" else {}
-    if args.scheme != "paper" and (args.N is not None or args.dt is not None):
+    if args.scheme != "paper" and (getattr(args, "N", None) is not None
+                                   or getattr(args, "dt", None) is not None):
         raise ValueError("--N and --dt apply to --scheme paper only")
     t0 = time.perf_counter()
     print(f"hlcreep {args.command}: alpha={args.alpha:g} s_d={args.s_d:g} scheme={args.scheme} ...",
@@ -336,9 +443,8 @@ def _run(args):
                              rtol=args.rtol, scheme=args.scheme, **units, **opts)
     else:
         fn = hlcreep.creep if args.command == "creep" else hlcreep.first_activation
-        kw = dict(scheme=args.scheme) if args.command == "creep" else {}
         ds = fn(args.alpha, args.s_d, dsigma=args.dsigma, sigma_ext=args.sigma_ext,
-                t_end=args.t_end, rtol=args.rtol, **kw, **units, **opts)
+                t_end=args.t_end, rtol=args.rtol, scheme=args.scheme, **units, **opts)
     a = ds.attrs
     print(f"hlcreep {args.command}: done in {time.perf_counter() - t0:.3f} s "
           f"(stop: {a.get('stop_reason')}, t_stop={a.get('t_stop', float('nan')):.4g}, "
@@ -401,14 +507,13 @@ def main(argv=None):
     if args.command == "fit":
         return _main_fit(args)
     try:
+        output, plot = _check_targets(args)
         ds = _run(args)
         if ds is not None:
-            if getattr(args, "output", None):
-                from .results import write_netcdf
-
-                write_netcdf(ds, args.output)
-                print(f"wrote {args.output}", file=sys.stderr)
-            if getattr(args, "plot", None):
+            if output:
+                _write(ds, output, args.force)
+            if plot:
+                args.plot = plot
                 if args.command == "flow-curve":
                     import matplotlib
 
@@ -420,6 +525,7 @@ def main(argv=None):
                     ax.set_xlabel(r"$\dot\gamma$ [$1/\tau$]")
                     ax.set_ylabel(r"$\sigma$ [$\sigma_c$]")
                     fig.savefig(args.plot)
+                    plt.close(fig)
                 elif args.command in ("creep", "startup", "first-activation"):
                     _plot(ds, args.plot)
                 else:

@@ -84,7 +84,8 @@ def estimate(raw, raw_c, controls, scale):
             columns["dlngdot_dlnt_companion"] = slope
         with np.errstate(invalid="ignore", divide="ignore"):
             scale_ = np.nanmax(np.abs(value[on])) if np.any(on) else np.nan
-            rel = err / np.maximum(np.abs(value), FLOOR * scale_)
+            # a response that is exactly zero in both runs (a frozen state) has no error
+            rel = np.where(err == 0.0, 0.0, err / np.maximum(np.abs(value), FLOOR * scale_))
         rel = rel[np.isfinite(rel) & raw.is_output]
         attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
         attrs[f"err_est_{var}_description"] = (

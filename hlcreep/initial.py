@@ -104,6 +104,30 @@ def _with_mean(grid, averages_at, target, shift0, what):
         s0, s1, m0, P0 = s1, s1 + (target - m1) * (s1 - s0) / (m1 - m0), m1, P
         P, m1 = mean_for(s1)
     mean = float(np.sum(h * x * P))
+    w = h * P / np.sum(h * P)
+    spread = math.sqrt(max(float(np.sum(w * (x - mean) ** 2)), 0.0))
+    resolved = spread >= 2.0 * float(np.sum(w * h))  # wider than two of its own cells
+    if abs(mean - target) > 1e-15 * max(1.0, abs(target)) and resolved:
+        # A discontinuous density (a box) has cell averages that do not move with a
+        # shift smaller than the quadrature's node spacing (m1 == m0 above), so the
+        # secant cannot correct its O(h) mean error: move it instead by a sub-cell
+        # upwind transport, exact in mass, positive, and exact in the mean (each pass
+        # moves it by at most a fraction of a cell).  Not for a density narrower than
+        # its cells: its shape is not represented, and it is refused below
+        from .kernels.remap import subcell_shift
+
+        P = np.array(P, dtype=np.float64)
+        tmp = np.empty_like(P)
+        for _ in range(50):
+            d = target - float(np.sum(h * x * P))
+            if abs(d) <= 1e-15 * max(1.0, abs(target)):
+                break
+            step = d
+            while not subcell_shift(P, x, h, step, tmp):
+                step *= 0.5
+                if abs(step) < 1e-300:
+                    break
+        mean = float(np.sum(h * x * P))
     if abs(mean - target) > _MEAN_TOL * max(1.0, abs(target)):
         i = int(np.argmax(P))
         raise ValueError(
@@ -180,15 +204,23 @@ class Gaussian(InitialState):
 @dataclass(frozen=True)
 class Density(InitialState):
     """A user density ``func(s)`` (s in stress units), optionally evaluated at
-    s - ``shift``, with its discrete mean set exactly to ``mean`` if given."""
+    s - ``shift``, with its discrete mean set exactly to ``mean`` if given;
+    ``width`` (stress units, default 0.3 sigma_c) is the smallest feature the mesh
+    must resolve (cells <= width / 6 where it sits)."""
 
     func: object
     shift: float = 0.0
     mean: float = None
+    width: float = None
 
     def __post_init__(self):
         if not callable(self.func):
             raise ValueError("Density needs a callable P0(s)")
+        object.__setattr__(self, "shift", check_finite("shift", self.shift))
+        if self.mean is not None:
+            object.__setattr__(self, "mean", check_finite("mean", self.mean))
+        if self.width is not None:
+            object.__setattr__(self, "width", check_finite("width", self.width, positive=True))
 
     def cell_averages(self, grid, sigma_c=1.0):
         def at(shift):
@@ -208,15 +240,19 @@ class Density(InitialState):
         p = np.where(np.isfinite(p), p, 0.0)
         out = np.abs(s) > 1.0
         mass = np.trapezoid(p, s)
+        width = 0.3 if self.width is None else self.width / sigma_c
         if not mass > 0:
-            return Hints(shift, 0.3, 0.0, 1.0)
+            return Hints(shift, width, 0.0, 1.0)
         g0 = float(np.trapezoid(np.where(out, s * p, 0.0), s) / mass)
         G0 = float(np.trapezoid(np.where(out, p, 0.0), s) / mass)
-        return Hints(shift, 0.3, g0, G0)
+        return Hints(shift, width, g0, G0)
 
     def describe(self):
-        return {"type": "Density", "func": getattr(self.func, "__name__", "callable"),
-                "shift": self.shift}
+        d = {"type": "Density", "func": getattr(self.func, "__name__", "callable"),
+             "shift": self.shift}
+        if self.width is not None:
+            d["width"] = self.width
+        return d
 
 
 @dataclass(frozen=True, eq=False)

@@ -50,6 +50,44 @@ def _events(until, index, allowed):
     return frozenset(items)
 
 
+def check_times(name, values, lo=None, hi=None):
+    """``values`` as a float array of strictly increasing, finite times within [lo, hi]
+    (user units); a ValueError naming ``name`` otherwise.
+
+    Unsorted or repeated times are refused rather than sorted and merged (a list in
+    the wrong order is a mistake to report), and so are strings and booleans
+    (``np.asarray(["1", "2"], float)`` would convert them)."""
+    raw = np.asarray(values, dtype=object).ravel() if not isinstance(values, np.ndarray) \
+        else values.ravel()
+    if raw.dtype.kind in "bUSO" and raw.size:
+        for v in raw.tolist():
+            if isinstance(v, (bool, np.bool_, str, bytes)) or v is None:
+                raise ValueError(f"{name} must be real numbers, got {v!r} in {name}")
+    try:
+        t = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be real numbers, got {values!r}") from None
+    if not np.all(np.isfinite(t)):
+        raise ValueError(f"{name} must be finite (NaN or inf given)")
+    if t.size > 1:
+        d = np.diff(t)
+        if not np.all(d > 0):
+            i = int(np.flatnonzero(~(d > 0))[0])
+            what = "repeats" if d[i] == 0 else "is below"
+            raise ValueError(f"{name} must be strictly increasing: {name}[{i + 1}] = {t[i + 1]:g} "
+                             f"{what} {name}[{i}] = {t[i]:g} (sort them and drop repeats)")
+    tol = lambda x: 1e-12 * max(1.0, abs(x))  # noqa: E731
+    if lo is not None and t.size and t[0] < lo - tol(lo):
+        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] (the program's span), got "
+                         f"{t[0]:g}")
+    if hi is not None and t.size and t[-1] > hi + tol(hi):
+        raise ValueError(f"{name} must lie in [{lo:g}, {hi:g}] (the program's span), got "
+                         f"{t[-1]:g}")
+    if lo is not None and hi is not None:
+        t = np.clip(t, lo, hi)
+    return t
+
+
 def _num(index, name, value, **kw):
     if isinstance(value, (bool, np.bool_)) or isinstance(value, str):
         raise ValueError(f"stage {index}: {name} must be a real number, got {value!r}")
@@ -343,9 +381,12 @@ class Program:
         """One :class:`~hlcreep.solver.StageOutputs` per stage (kernel units), and the
         per-stage flags of which times are time-series outputs.
 
-        ``times`` and ``snapshots`` are global times (user units), each assigned to
+        ``times`` and ``snapshots`` are global times (user units), strictly increasing
+        within the program's nominal span (:func:`check_times`), each assigned to
         the stage whose nominal interval [start, start + duration) holds it (the last
-        stage also takes its end); without ``times`` every stage has its default grid:
+        stage also takes its end); a stage that ended early at an event starts the
+        next one earlier, and that stage's requests keep their offsets from its
+        start; without ``times`` every stage has its default grid:
         log-spaced (``per_decade`` per decade from 1e-2 tau) under constant stress and
         at rest, ``n_out`` uniform points under a constant rate, ``points_per_cycle``
         per cycle of an oscillation.
@@ -369,15 +410,14 @@ class Program:
                 per_stage_t[k].extend(np.asarray(tk, dtype=np.float64).tolist())
                 per_stage_out[k].extend([True] * len(tk))
         else:
-            t = np.asarray(times, dtype=np.float64).ravel()
-            if t.size and (t.min() < t0 - 1e-12 * max(1.0, abs(t0))
-                           or t.max() > ends[-1] * (1 + 1e-12) + 1e-300):
-                raise ValueError(f"times must lie in [{t0:g}, {ends[-1]:g}] (the program's span)")
-            k, tr = assign(np.minimum(t, ends[-1]))
+            t = check_times("times", times, t0, ends[-1])
+            if t.size == 0:
+                raise ValueError("times must not be empty (None gives the default grid)")
+            k, tr = assign(t)
             for kk, tt in zip(k, tr):
                 per_stage_t[kk].append(max(float(tt), 0.0))
                 per_stage_out[kk].append(True)
-        snap = np.asarray(snapshots, dtype=np.float64).ravel()
+        snap = check_times("snapshots", () if snapshots is None else snapshots, t0, ends[-1])
         if snap.size:
             k, tr = assign(snap)
             for kk, tt in zip(k, tr):

@@ -28,21 +28,32 @@ _SCHEMES = ("fv", "paper")
 
 
 # ----------------------------------------------------------------------------- validation
+#: default duration of a creep run, in units of tau
+T_END_TAU = 1.0e4
+
+
 def _check_times(times, t_end):
+    """Requested output times: strictly increasing, finite, in [0, t_end] (refused, not
+    sorted or merged, otherwise)."""
+    from .program import check_times
+
     if times is None:
         return None
-    t = np.asarray(times, dtype=np.float64).ravel()
+    t = check_times("times", times, 0.0, t_end)
     if t.size == 0:
-        raise ValueError("times must not be empty")
-    if not np.all(np.isfinite(t)):
-        raise ValueError("times must be finite (NaN or inf given)")
-    if np.any(t < 0) or np.any(t > t_end * (1 + 1e-12)):
-        raise ValueError(f"times must lie in [0, t_end = {t_end:g}]")
-    return np.unique(np.minimum(t, t_end))
+        raise ValueError("times must not be empty (None gives the default grid)")
+    return t
 
 
-def _check_scheme(scheme, allowed=_SCHEMES):
+def _t_end(t_end, model, name="t_end"):
+    """``t_end`` validated; None is the default 1e4 tau (in the user's unit of time)."""
+    return T_END_TAU * model.tau if t_end is None else check_finite(name, t_end, positive=True)
+
+
+def _check_scheme(scheme, allowed=_SCHEMES, what=None):
     if scheme not in allowed:
+        if what is not None and scheme in _SCHEMES:
+            raise ValueError(f"scheme={scheme!r}: {what}")
         raise ValueError(f"scheme must be one of {allowed}, got {scheme!r}")
 
 
@@ -64,17 +75,27 @@ def _resolve_stress(model, dsigma, sigma_ext):
 
 def _quenched(s_d, P0, center):
     """The quenched initial state centred at ``center``: the Gaussian of width s_d, or
-    the user density P0 shifted there (its discrete mean set exactly to ``center``)."""
+    the user density P0 shifted there (its discrete mean set exactly to ``center``),
+    whose mesh then resolves the width ``s_d`` if given (default 0.3 sigma_c)."""
     if P0 is None:
         if s_d is None:
             raise ValueError("s_d is required unless an initial density P0 is given")
-        return Gaussian(check_finite("s_d", s_d, positive=True), center), float(s_d)
+        s_d = check_finite("s_d", s_d, positive=True)
+        return Gaussian(s_d, center), s_d
     if s_d is not None:
-        check_finite("s_d", s_d, positive=True)
+        s_d = check_finite("s_d", s_d, positive=True)
     if not callable(P0):
         raise ValueError("P0 must be a callable P0(s) (cell averages on a solver mesh go to "
                          "hlcreep.run with an explicit program)")
-    return Density(P0, shift=center, mean=center), (float(s_d) if s_d is not None else math.nan)
+    return Density(P0, shift=center, mean=center, width=s_d), \
+        (s_d if s_d is not None else math.nan)
+
+
+def _flags(**flags):
+    from .runner import check_flag
+
+    for name, value in flags.items():
+        check_flag(name, value)
 
 
 def _until(stop_on_steady, stop_on_arrest):
@@ -83,7 +104,7 @@ def _until(stop_on_steady, stop_on_arrest):
 
 
 # ----------------------------------------------------------------------------- paper presets
-def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, tol=None, rtol=None,
+def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=None, tol=None, rtol=None,
           times=None,
           scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0,
           stop_on_steady=True, stop_on_arrest=True, per_decade=50, estimate_error=True,
@@ -92,20 +113,25 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, tol=None
 
     Solves paper Eq. (1) with the stress-control closure Eq. (3), which keeps
     <s> = sigma_ext.  The initial state is P0(s) = P0_int(s - sigma_ext) with
-    P0_int a zero-mean Gaussian of width ``s_d`` unless ``P0`` (a callable of s,
-    or cell averages on the solver mesh) is given.  Give exactly one of
+    P0_int a zero-mean Gaussian of width ``s_d`` unless ``P0`` (a callable of s) is
+    given; with ``P0``, ``s_d`` (optional) is the width the mesh must resolve
+    (h <= s_d / 6 around it; default 0.3 sigma_c) and is recorded as such
+    (``attrs["s_d"]``, NaN if not given).  Give exactly one of
     ``sigma_ext`` and ``dsigma = sigma_ext - sigma_y(alpha)``.  ``gamma`` is the
     strain since the step, int_0^t gdot (the elastic jump sigma_ext/G0 of the
     step itself is not counted, as in the paper).
 
-    Stopping rules: ``t_end``; steady flow (gdot within ``steady_tol`` of the
+    Stopping rules: ``t_end`` (default 1e4 tau); steady flow (gdot within ``steady_tol`` of the
     exact stationary rate for sigma_ext and d ln gdot / d ln t as small, held
     for a factor ``steady_hold`` in time); arrest (Gamma below ``gamma_floor``
     and decreasing).  The reason is in ``attrs["stop_reason"]``.
 
     Returns a Dataset over ``t`` (default: ``per_decade`` log-spaced points per
-    decade from 1e-2 tau to t_end) with gdot, gamma, Gamma, D, dlngdot_dlnt,
-    sigma, mass, s2, K, p_min, and ``P`` over (t_snap, s) at ``snapshots``.
+    decade from 1e-2 tau to t_end; ``times`` strictly increasing in [0, t_end])
+    with gdot, gamma, Gamma, D, dlngdot_dlnt, sigma, mass, s2, K, p_min, and ``P``
+    over (t_snap, s) at ``snapshots``.  A run that stops at steady flow or arrest
+    has no rows after the stop: ``attrs["n_outputs_skipped"]`` counts the
+    requested times it did not reach.
 
     ``estimate_error`` (default) repeats the run at 10 x rtol (a coarser mesh and
     looser steps, ~1/3 of the cost) and stores ``gdot_err_est`` and
@@ -119,8 +145,10 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, tol=None
     """
     wall0 = _time.perf_counter()
     _check_scheme(scheme)
+    _flags(stop_on_steady=stop_on_steady, stop_on_arrest=stop_on_arrest,
+           estimate_error=estimate_error)
     model = HLModel(alpha, sigma_c=sigma_c, G0=G0, tau=tau)
-    t_end = check_finite("t_end", t_end, positive=True)
+    t_end = _t_end(t_end, model)
     sigma_ext, dsigma, sigma_y = _resolve_stress(model, dsigma, sigma_ext)
     times = _check_times(times, t_end)
     from .stationary import gdot_of_sigma
@@ -164,6 +192,7 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, tol=None
     """
     wall0 = _time.perf_counter()
     _check_scheme(scheme)
+    _flags(estimate_error=estimate_error)
     gdot = check_finite("gdot", gdot, positive=True)
     if strain_end is not None and t_end is not None:
         raise ValueError("give at most one of strain_end and t_end")
@@ -192,7 +221,8 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, tol=None
         return _paper_preset(model, func, "startup", t_end, times, attrs, options | {"tol": tol},
                              wall0, rtol=rtol, gdot=gdot / model.rate_unit)
     if isinstance(initial, Density):
-        initial = Density(initial.func)  # start-up takes P0 as given (no shift of its mean)
+        # start-up takes P0 as given (no shift of its mean)
+        initial = Density(initial.func, width=initial.width)
     attrs["limiter"] = str(options.get("limiter", _run.RATE_LIMITER))
     plan = _run.prepare(alpha, initial, [Rate(gdot, t=t_end)], tol=tol, rtol=rtol, times=times,
                         snapshots=snapshots, sigma_c=sigma_c, G0=G0, tau=tau,
@@ -201,7 +231,7 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, tol=None
                        protocol="startup", drop=("dlngdot_dlnt", "stage"))
 
 
-def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e4, tol=None,
+def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=None, tol=None,
                      rtol=None, times=None, P0=None, sigma_c=1.0, G0=1.0, tau=1.0, per_decade=50,
                      mesh_scale=None, scheme="fv", **options):
     """First-activation split (paper Eqs. 4-5) beside the full creep solution.
@@ -214,7 +244,9 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=1.0e
     Returns gdot (full model), gdot_q, Gamma, Gamma_q, mass_q over t.
     """
     wall0 = _time.perf_counter()
-    _check_scheme(scheme, ("fv",))
+    _check_scheme(scheme, ("fv",), "first_activation is implemented for scheme='fv' only: the "
+                  "paper's explicit scheme has no split into never-activated and activated sites "
+                  "(P_q, P_a); run it with scheme='fv'")
     full = creep(alpha, s_d, dsigma=dsigma, sigma_ext=sigma_ext, t_end=t_end, tol=tol, rtol=rtol,
                  times=times, P0=P0, sigma_c=sigma_c, G0=G0, tau=tau, per_decade=per_decade,
                  stop_on_steady=False, estimate_error=False, mesh_scale=mesh_scale, **options)
@@ -279,18 +311,20 @@ def recovery(alpha, s_d, sigma, t_load, t_recover, *, tol=None, rtol=None, sigma
     return ds
 
 
-def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=1.0e4,
+def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=None,
                tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0, until=("steady", "arrest"),
                estimate_error=True, **kwargs):
     """Creep after aging: a steady pre-shear at ``gdot_pre`` (the exact stationary state;
     or, with ``t_pre``, a start-up of that length from the Gaussian of width ``s_d``),
     rest at fixed strain for the waiting time ``t_w``, then the stress ``sigma``
-    for up to ``t_creep`` (stopping at steady flow or arrest by default).
+    for up to ``t_creep`` (default 1e4 tau; stopping at steady flow or arrest by default).
 
     The paper's s_d is a stand-in for this history.  Attributes: ``sigma_residual``
     (the stress left after the rest) and ``t_creep_start``."""
     from .initial import Stationary
 
+    if t_creep is None:
+        t_creep = T_END_TAU * check_finite("tau", tau, positive=True)
     if t_pre is None:
         initial, stages = Stationary(gdot_pre), []
     else:

@@ -501,6 +501,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     elif estimate is not None:
         extra = dict(err_est_total=_est.error_norm(estimate[1]))
     est = plan.estimate or {}
+    extra |= _outputs_and_invariants(plan, raw)
     base = dict(program=plan.program.to_json(), initial_state=json.dumps(plan.init.describe(),
                                                                           default=float),
                 mesh_scale=scale, max_cells=budget.max_cells, max_steps=budget.max_steps,
@@ -512,3 +513,31 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                      protocol=protocol, drop=drop)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return ds
+
+
+def _outputs_and_invariants(plan, raw):
+    """Attributes of what a run wrote and how well it kept its invariants: the
+    requested output times it skipped because a stage ended early at an event (in
+    total and per stage), the largest change of mass and mean stress in one step
+    before their projection, and their errors in the final state."""
+    flags = plan.solve.outputs[1]
+    n_stages = len(flags)
+    written = np.bincount(raw.stage[raw.is_output], minlength=n_stages)[:n_stages]
+    requested = np.array([int(np.sum(f)) for f in flags], dtype=np.int64)
+    skipped = np.maximum(requested - written, 0).astype(np.int64)
+    mass_err, mean_err = _solver.invariant_errors(raw, plan.solve.kstages_at(raw.rtol),
+                                                  plan.solve.reinject)
+    return dict(
+        n_outputs_requested=int(requested.sum()), n_outputs_skipped=int(skipped.sum()),
+        stage_n_outputs_skipped=skipped,
+        n_outputs_skipped_description=(
+            "requested output times that were not written because their stage ended early at "
+            "an event (steady flow or arrest, see stage_ends): the Dataset has no rows there"),
+        mass_drift_step=raw.mass_drift, mean_drift_step=raw.mean_drift,
+        mass_error_final=mass_err, mean_error_final=mean_err,
+        invariants_description=(
+            "mass_drift_step, mean_drift_step: largest change of the mass and of the imposed "
+            "mean stress (relative) in one step before their projection; mass_error_final, "
+            "mean_error_final: |sum h P - 1| and |sum h s P - sigma| / max(1, |sigma|) of the "
+            f"final state (NaN where not an invariant); a run fails above "
+            f"{_solver.INVARIANT_TOL:g} (final) or {_solver.STEP_DRIFT_TOL:g} (one step)"))

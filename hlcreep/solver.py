@@ -698,6 +698,22 @@ INVARIANT_TOL = 1.0e-9
 STEP_DRIFT_TOL = 1.0e-6
 
 
+def invariant_errors(raw, stages, reinject=True):
+    """(mass error, mean-stress error) of a run's final state against their exact
+    values: |sum h P - 1| (NaN without re-injection, whose mass decays) and, when the
+    last stage imposes the stress, |sum h x P - sigma(t_end)| / max(1, |sigma|) (NaN
+    otherwise)."""
+    g, P = raw.grid, raw.P_final
+    mass = abs(float(np.sum(g.h * P)) - 1.0) if reinject else math.nan
+    last = stages[-1]
+    mean = math.nan
+    if last.mode == "stress" and reinject and raw.stages[-1]["end"] != "not_run":
+        tr = raw.stages[-1]["t_end"] - raw.stages[-1]["t_start"]
+        target = last.offset + last.amplitude * math.sin(last.omega * tr + last.phase)
+        mean = abs(float(np.sum(g.h * g.x * P)) - target) / max(1.0, abs(target))
+    return mass, mean
+
+
 def _check_invariants(P, grid, stages, rs, stage_stats, reinject):
     """Mass (with re-injection) and, after a stress-controlled stage, the mean of the
     final state against their exact values; the largest change of either in one step

@@ -429,7 +429,13 @@ def flow_curve(alpha, gdot, **units):
     tau = float(units.get("tau", 1.0))
     _check_units(sigma_c, G0, tau)
     a = _alpha_nd(alpha, sigma_c)
-    gd = np.atleast_1d(np.asarray(gdot, dtype=float)).ravel()
+    raw = np.atleast_1d(np.asarray(gdot, dtype=object)).ravel()
+    if raw.size == 0:
+        raise ValueError("gdot must not be empty: give the rates of the flow curve")
+    for v in raw.tolist():  # strings and booleans are not rates (float("1e-3") would pass)
+        if isinstance(v, (bool, np.bool_, str, bytes)) or v is None:
+            raise ValueError(f"gdot must be real numbers, got {v!r}")
+    gd = np.asarray(raw, dtype=float)
     sig = np.empty(gd.size)
     Gam = np.empty(gd.size)
     Dd = np.empty(gd.size)
@@ -472,12 +478,7 @@ def gdot_of_sigma(alpha, sigma, **units):
     G0 = float(units.get("G0", 1.0))
     tau = float(units.get("tau", 1.0))
     _check_units(sigma_c, G0, tau)
-    try:
-        sv = float(sigma)
-    except (TypeError, ValueError):
-        raise ValueError(f"sigma must be a real number, got {sigma!r}") from None
-    if not math.isfinite(sv):
-        raise ValueError(f"sigma must be finite, got sigma={sigma!r}")
+    sv = check_finite("sigma", sigma)
     a = _alpha_nd(alpha, sigma_c)
     s_nd = sv / sigma_c
     sy = yield_stress(alpha, sigma_c) / sigma_c if a < 0.5 else 0.0
