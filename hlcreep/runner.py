@@ -50,6 +50,14 @@ RATE_LIMITER = "vanleer"
 # The interior is finer and more gently graded, for accuracy.
 RATE_H_IN = 0.005
 RATE_RATIO_M1 = 0.05
+#: absolute floor of the error control of Gamma and of the rate under stress control,
+#: per unit of rtol.  Relative control alone kept the steps of an arrested creep run
+#: (Gamma -> 1e-40, the rate with it) at ~100 tau: 1e6 steps did not reach t = 1.3e8;
+#: with the floor it reaches 1e9 in ~2000.  It is far below any Gamma or rate that
+#: matters (the arrest floor is 1e-12) and adds nothing to the tolerance of larger
+#: ones in double precision (1e-20 beside rtol x 1e-3 or more), so runs that do not
+#: arrest are unchanged to the last bit.
+FLOOR_PER_RTOL = 1.0e-20
 
 
 def check_mesh_scale(mesh_scale, rtol):
@@ -337,8 +345,11 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
         atol = kernel_opts.get("atol") or _solver.ATOL_FACTOR * r
         rate = {"limiter": RATE_LIMITER, "pos_tol": _solver.NEGATIVITY_TOL,
                 "gamma_atol": atol} | rate_opts
+        floor = FLOOR_PER_RTOL * r
         return [replace(ks, **rate) if program.imposes_rate(k)
-                else replace(ks, g_atol=ks.g_atol * r / rtol) for k, ks in enumerate(base)]
+                else replace(ks, g_atol=max(ks.g_atol * r / rtol, floor),
+                             gamma_atol=max(ks.gamma_atol, floor))
+                for k, ks in enumerate(base)]
 
     solve = _Solve(model, init, program, kstages_at, None, mesh_opts, kernel_opts, rate_opts,
                    scale, reinject, budget)
@@ -501,6 +512,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     elif estimate is not None:
         extra = dict(err_est_total=_est.error_norm(estimate[1]))
     est = plan.estimate or {}
+    _project_outputs(raw, plan.solve.kstages_at(raw.rtol), plan.solve.reinject)
     extra |= _outputs_and_invariants(plan, raw)
     base = dict(program=plan.program.to_json(), initial_state=json.dumps(plan.init.describe(),
                                                                           default=float),
@@ -541,3 +553,42 @@ def _outputs_and_invariants(plan, raw):
             "mean_error_final: |sum h P - 1| and |sum h s P - sigma| / max(1, |sigma|) of the "
             f"final state (NaN where not an invariant); a run fails above "
             f"{_solver.INVARIANT_TOL:g} (final) or {_solver.STEP_DRIFT_TOL:g} (one step)"))
+
+
+def _project_outputs(raw, kstages, reinject):
+    """Project the output rows onto the invariants, as the kernel projects every step's
+    end state: unit mass (the linear observables divided by the row's mass) and, under
+    stress control, the mean at the imposed stress (the residual moved into the strain,
+    as the kernel does).
+
+    The rows are the dense output inside a step, a combination of its stage vectors;
+    those conserve both invariants up to the round-off of the flux sums times dt, which
+    the step-end projection removes but the interpolant keeps: rows of a steady flow to
+    t = 1e9 (steps up to 1e8) were off by 2.4e-8 in mass and 9.6e-9 in stress while
+    every step end was exact to 1e-15 (measured).  Snapshots are normalised to unit
+    mass.  The kernel could do this itself when it writes a row (a hook for it: scale
+    oY by 1 / oY[W_MASS] and set its mean to the forcing); then this is the identity."""
+    if not reinject or raw.diag.shape[0] == 0:
+        return
+    from .kernels import program as kp
+
+    d = raw.diag
+    col = {name: kp.DIAG_FIELDS.index(name) for name in ("mass", "Gamma", "sigma", "s2", "K",
+                                                          "gamma")}
+    m = d[:, col["mass"]].copy()
+    ok = np.isfinite(m) & (m > 0)
+    for name in ("Gamma", "sigma", "s2", "K"):
+        d[ok, col[name]] /= m[ok]
+    d[ok, col["mass"]] = 1.0
+    for k, ks in enumerate(kstages):
+        if ks.mode != "stress":
+            continue
+        rows = ok & (raw.stage == k)
+        tr = raw.t_stage[rows]
+        target = ks.offset + ks.amplitude * np.sin(ks.omega * tr + ks.phase)
+        d[rows, col["gamma"]] += target - d[rows, col["sigma"]]
+        d[rows, col["sigma"]] = target
+    if raw.snaps.shape[0]:
+        ms = raw.snaps @ raw.grid.h
+        good = np.isfinite(ms) & (ms > 0)
+        raw.snaps[good] /= ms[good, None]
