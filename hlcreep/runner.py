@@ -26,7 +26,7 @@ from .solution import run_dataset
 
 MESH_KEYS = ("L", "h_min", "ratio", "h_in", "h_out", "h_zero", "near", "h_far")
 KERNEL_KEYS = ("atol", "h0", "steady_tol", "steady_slope", "steady_hold", "gamma_floor",
-               "wall_tol")
+               "wall_tol", "strain_tol")
 #: options of the stages that impose a nonzero rate (fronts advected while D ~ 0)
 RATE_KEYS = ("limiter", "gamma_atol", "pos_tol")
 #: the cost budget of a run (:class:`hlcreep.solver.Budget`)
@@ -37,7 +37,8 @@ _OPTION_RULES = {"L": "positive", "h_min": "positive", "ratio": "ratio", "h_in":
                  "h_far": "positive", "atol": "positive", "h0": "nonnegative",
                  "steady_tol": "positive", "steady_slope": "positive",
                  "steady_hold": "positive", "gamma_floor": "nonnegative",
-                 "wall_tol": "positive", "gamma_atol": "nonnegative", "pos_tol": "nonnegative",
+                 "wall_tol": "positive", "strain_tol": "nonnegative",
+                 "gamma_atol": "nonnegative", "pos_tol": "nonnegative",
                  "max_wall": "positive"}
 #: advective-face limiter of imposed-rate stages (stress control keeps central faces)
 RATE_LIMITER = "vanleer"

@@ -8,7 +8,6 @@ once, :func:`solve` repeats it on refined meshes until the thinnest absorbing
 layer is resolved and the density stays non-negative.
 """
 
-import contextlib
 import math
 import time as _time
 from collections import namedtuple
@@ -81,7 +80,7 @@ KernelOutputs = namedtuple("KernelOutputs", ["t", "snap"])
 #: scalar options of the kernel
 KernelOptions = namedtuple("KernelOptions", ["rtol", "atol", "h0", "max_steps", "steady_tol",
                                              "steady_slope", "steady_hold", "gamma_floor",
-                                             "wall_tol", "d_extra", "fixed_dt"])
+                                             "wall_tol", "d_extra", "fixed_dt", "strain_tol"])
 
 
 class BudgetError(RuntimeError):
@@ -136,64 +135,6 @@ def check_count(name, value, minimum=1):
     if v < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
     return int(v)
-
-
-#: bit of the x86 MXCSR register: flush subnormal results to zero (FTZ), and treat
-#: subnormal inputs as zero (DAZ)
-_MXCSR_FTZ_DAZ = 0x8040
-_fenv = None
-
-
-def _fenv_lib():
-    """(libm, size of fenv_t, offset of mxcsr) where the x86-64 glibc layout is known."""
-    global _fenv
-    if _fenv is None:
-        _fenv = False
-        import platform
-        import sys
-
-        if sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64") \
-                and platform.libc_ver()[0] == "glibc":
-            import ctypes
-            import ctypes.util
-
-            try:
-                _fenv = (ctypes.CDLL(ctypes.util.find_library("m")), 32, 28)
-            except OSError:
-                _fenv = False
-    return _fenv
-
-
-@contextlib.contextmanager
-def flush_subnormals():
-    """Run the block with subnormal floats flushed to zero (this thread only).
-
-    An exponential tail beyond a thin absorbing layer decays below 2.2e-308 within
-    a few cells, and arithmetic on subnormal numbers is ~100x slower on x86: a
-    start-up at gdot = 1e-8 spent 8x more CPU time per step with 81 of 432 cells
-    subnormal (measured).  Values that small carry no information here (P is a
-    density of order 1), so the kernel runs with FTZ and DAZ set in the MXCSR
-    register, through glibc's fegetenv/fesetenv (x86-64 Linux; elsewhere a no-op),
-    and the previous mode is restored afterwards."""
-    lib = _fenv_lib()
-    if not lib:
-        yield
-        return
-    import ctypes
-    import struct
-
-    libm, size, off = lib
-    saved = ctypes.create_string_buffer(size)
-    if libm.fegetenv(saved) != 0:
-        yield
-        return
-    mode = ctypes.create_string_buffer(saved.raw, size)
-    struct.pack_into("I", mode, off, struct.unpack_from("I", saved.raw, off)[0] | _MXCSR_FTZ_DAZ)
-    libm.fesetenv(mode)
-    try:
-        yield
-    finally:
-        libm.fesetenv(saved)
 
 
 @dataclass(frozen=True)
@@ -553,12 +494,15 @@ def compile_program(stages, outputs):
 def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=True,
               rtol=DEFAULT_RTOL, atol=None, h0=0.0, max_steps=None, steady_tol=1.0e-2,
               steady_slope=1.0e-4, steady_hold=3.0, gamma_floor=1.0e-12, wall_tol=1.0e-10,
-              d_extra=0.0, fixed_dt=0.0, theta=None, is_output=None, budget=None):
+              d_extra=0.0, fixed_dt=0.0, theta=None, is_output=None, budget=None,
+              strain_tol=1.0e-4):
     """Run the kernel once on dimensionless inputs; raise RuntimeError on a failed run.
 
     ``stages``: list of :class:`KernelStage`; ``outputs``: one :class:`StageOutputs`
     per stage; ``is_output`` (optional, one bool array per stage): which output
     times are time-series outputs (the others are snapshot-only).
+    ``strain_tol``: the arrest event's bound on the strain still to come of a
+    converging power-law tail (0: Gamma floor only; see kernels.program).
     ``theta`` overrides the yield indicator of the grid and ``d_extra`` adds a
     constant diffusion (both only for tests: theta = 0, g = 0 and d_extra > 0 is
     the pure diffusion equation); ``fixed_dt`` > 0 takes constant steps.
@@ -569,8 +513,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     call first runs at most ``PROBE_CELL_STEPS`` cell-steps; a run that needs more
     is restarted from P0 with the steps that the measured cost per step fits in the
     rest of ``max_wall`` (the probe's time is reported as discarded), and a
-    :class:`BudgetError` is raised when those are not enough.  The kernel runs with
-    subnormals flushed to zero (:func:`flush_subnormals`).
+    :class:`BudgetError` is raised when those are not enough.
     """
     budget = Budget() if budget is None else budget
     max_steps = budget.max_steps if max_steps is None else check_count("max_steps", max_steps)
@@ -590,12 +533,11 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         P = np.array(P0, dtype=np.float64, copy=True)
         opts = KernelOptions(float(rtol), float(atol), float(h0), int(limit), float(steady_tol),
                              float(steady_slope), float(steady_hold), float(gamma_floor),
-                             float(wall_tol), float(d_extra), float(fixed_dt))
+                             float(wall_tol), float(d_extra), float(fixed_dt), float(strain_tol))
         t_start = _time.perf_counter()
-        with flush_subnormals():
-            status = kp.run(P, float(gamma0), float(t0), grid.x, grid.h, th, grid.faces,
-                            int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps,
-                            run_stats, stage_stats)
+        status = kp.run(P, float(gamma0), float(t0), grid.x, grid.h, th, grid.faces,
+                        int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps,
+                        run_stats, stage_stats)
         elapsed = _time.perf_counter() - t_start
         budget.spent += elapsed
         return status, P, diag, snaps, run_stats, stage_stats, elapsed

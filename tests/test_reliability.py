@@ -168,16 +168,6 @@ def test_mesh_count_matches_the_mesh_built():
     assert time.perf_counter() - t0 < 0.1
 
 
-def test_subnormals_are_flushed_in_the_kernel_only():
-    tiny = np.array([1e-310])
-    with solver.flush_subnormals():
-        inside = (tiny * 0.5)[0]
-    after = (tiny * 0.5)[0]
-    assert after > 0.0
-    if solver._fenv_lib():  # x86-64 glibc
-        assert inside == 0.0
-
-
 # ----------------------------------------------------------------------------- long runs
 def test_arrested_run_reaches_1e9_in_few_steps():
     """Below sigma_y^S Gamma falls to 1e-40 and the rate with it; relative error control
