@@ -103,7 +103,8 @@ def estimate(raw, raw_c, controls, scale):
             slope[on] = raw_c.column("dlngdot_dlnt")[row[on]]
             columns["dlngdot_dlnt_companion"] = slope
         with np.errstate(invalid="ignore", divide="ignore"):
-            rel = err / _reference_size(value, raw.stage, on)
+            # a response that is exactly zero in both runs (a frozen state) has no error
+            rel = np.where(err == 0.0, 0.0, err / _reference_size(value, raw.stage, on))
         rel = rel[np.isfinite(rel) & raw.is_output]
         attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
         attrs[f"err_est_{var}_description"] = (
