@@ -479,6 +479,8 @@ def true_error(ds, ref, p):
     if common.size == 0:
         return np.nan, np.nan, np.nan
     y, yr = ds[var].values[i], ref[var].values[j]
+    if not np.isfinite(yr).any():
+        return np.nan, np.nan, np.nan
     with np.errstate(divide="ignore", invalid="ignore"):
         floor = 1e-6 * np.nanmax(np.abs(yr))
         e_series = float(np.nanmax(np.abs(y - yr) / np.maximum(np.abs(yr), floor)))

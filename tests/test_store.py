@@ -233,7 +233,8 @@ def test_static_yield_points_as_stored_are_the_search(tmp_path):
     out = static_yield(_cube(tmp_path, plan, "static_yield"))
     direct = xr.combine_by_coords(
         [static_yield_point(0.3, 0.3, tol=2e-3, n_power=4),
-         static_yield_point(0.4, 0.26, tol=2e-3, n_power=0)], combine_attrs="drop_conflicts")
+         static_yield_point(0.4, 0.26, tol=2e-3, n_power=0)], combine_attrs="drop_conflicts",
+        join="outer", compat="no_conflicts")
     for name in direct.data_vars:
         a, b = direct[name], out[name].transpose(*direct[name].dims)
         if "flag_meanings" in a.attrs:
