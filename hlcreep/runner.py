@@ -226,9 +226,13 @@ class _Solve:
 
         return make_grid, base_mesh
 
-    def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None):
+    def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None,
+                 pinned=None):
         m = self.model
         kstages = self.kstages_at(rtol)
+        if pinned:  # stages ended by an event in another run: its durations, no event
+            kstages = [replace(ks, duration=pinned[k], until=frozenset()) if k in pinned else ks
+                       for k, ks in enumerate(kstages)]
         make_grid, base_mesh = self.grid_maker(rtol, coarsen, scale)
         outputs, flags = self.outputs
         if not snapshots:
@@ -400,7 +404,7 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
         P_q of paper Eq. 4).
     **options : mesh keys (L, h_min, ratio, h_in, h_out, h_zero, near, h_far), kernel
         keys (atol, h0, steady_tol, steady_slope, steady_hold, gamma_floor,
-        wall_tol), the imposed-rate keys (limiter, gamma_atol, pos_tol) and the
+        wall_tol, strain_tol), the imposed-rate keys (limiter, gamma_atol, pos_tol) and the
         cost budget: ``max_cells`` (largest mesh, default 200000), ``max_steps``
         (steps of one kernel call, default 1000000) and ``max_wall`` (kernel seconds
         of the whole run, every attempt included, default 600).
@@ -422,6 +426,24 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
     return finish(plan, estimate_error=estimate_error, wall0=wall0)
 
 
+def pinned_ends(raw):
+    """{stage index: duration} of the stages of ``raw`` that an event (steady flow,
+    arrest) ended, except the program's last stage.
+
+    A comparison run (the companion, the time-only check of tol) runs these stages
+    for the same durations instead of detecting the events itself: an event fires
+    at a threshold (steady: within 1e-2 of the stationary rate), so two runs leave
+    such a stage at different times, in states up to that threshold apart, and
+    every later stage inherits the difference.  Creep until steady flow, then
+    unloading to zero (alpha 0.3, s_d 0.28, sigma 0.42, rtol 1e-5): the estimate
+    of the recovery was 2.1e-2 from the strain gathered in the ~2 tau between the
+    two runs' steady stops and 1.3e-2 from the rate's tail (measured), neither of
+    them an error of the solution of the program as it ran."""
+    last = len(raw.stages) - 1
+    return {k: st["t_end"] - st["t_start"] for k, st in enumerate(raw.stages)
+            if k < last and st["end"] in ("steady", "arrested")}
+
+
 def _solve_once(plan, rtol, scale, estimate_error):
     """The main run and, with ``estimate_error``, its companion and estimate."""
     raw = plan.solve(rtol, scale=scale)
@@ -429,7 +451,8 @@ def _solve_once(plan, rtol, scale, estimate_error):
     if not estimate_error:
         return raw, None
     r_c, coarsen = _est.companion_settings(rtol)
-    raw_c = plan.solve(r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale)
+    raw_c = plan.solve(r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale,
+                       pinned=pinned_ends(raw))
     m = plan.model
     u = {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit}
     estimate = _est.estimate(raw, raw_c, [s.control for s in plan.program.stages], u)
@@ -463,7 +486,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
         while estimate is not None and not err <= plan.tol \
                 and len(attempts) <= accuracy.MAX_REFINEMENTS:
             raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
-                               keep_negative=True, scale=scale)
+                               keep_negative=True, scale=scale, pinned=pinned_ends(raw))
             m = plan.model
             e_time = _est.error_norm(_est.estimate(
                 raw, raw_t, [s.control for s in plan.program.stages],

@@ -1,6 +1,7 @@
 """tol: the relative accuracy of a run's outputs, met and checked against references
 much tighter than the run."""
 
+import json
 import warnings
 
 import numpy as np
@@ -48,6 +49,35 @@ def test_a_long_creep_regime_is_refined_until_its_estimate_meets_tol():
     assert run.attrs["err_est_total"] <= 1e-3
     assert run.attrs["n_cells"] > 3 * run.attrs["attempt_n_cells"][0]
     assert run.attrs["discarded_kernel_time"] > 0
+
+
+def test_a_stage_after_an_event_is_estimated_on_the_program_as_it_ran():
+    """Creep until steady flow, then unloading to zero. The companion runs the steady
+    stage for the main run's duration (runner.pinned_ends): detecting the event
+    itself it stopped ~2 tau apart, and the strain gathered meanwhile made an
+    'error' of 2.1e-2 that tol refined for 100 s toward 200,000 cells (measured)."""
+    from hlcreep.runner import pinned_ends
+
+    prog = [h.Stress(0.42, 1e3, until="steady"), h.Stress(0.0, 100.0)]
+    run = h.run(0.3, h.Gaussian(0.28), prog)
+    assert json.loads(run.attrs["stage_ends"])[0] == "steady"
+    assert run.attrs["tol_met"] == 1 and run.attrs["tol_attempts"] <= 3
+    assert run.attrs["err_est_gamma"] <= 1e-3
+    # the reference runs the same program as it ran: the steady stage for its duration
+    d = float(run.attrs["stage_end_times"][0])
+    ref = h.run(0.3, h.Gaussian(0.28), [h.Stress(0.42, d), h.Stress(0.0, 100.0)], tol=1e-5)
+    assert ref.attrs["tol_met"] == 1
+    r = ref.sel(t=run.t.values, method="nearest", tolerance=1e-9 * float(run.t.max()))
+    assert _rel(run.gamma.values[1:], r.gamma.values[1:]) <= 1e-3
+    on = run.stage.values == 1
+    recovered = run.gamma.values[on][0] - run.gamma.values[on][-1]
+    recovered_ref = r.gamma.values[on][0] - r.gamma.values[on][-1]
+    assert abs(recovered / recovered_ref - 1.0) <= 1e-3
+    # only stages before the last are pinned, and only those an event ended
+    class Raw:
+        stages = [dict(t_start=0.0, t_end=5.0, end="steady"), dict(t_start=5.0, t_end=7.0, end="t_end"),
+                  dict(t_start=7.0, t_end=9.5, end="arrested"), dict(t_start=9.5, t_end=20.0, end="steady")]
+    assert pinned_ends(Raw) == {0: 5.0, 2: 2.5}
 
 
 @pytest.mark.parametrize("kwargs, match", [
