@@ -88,6 +88,7 @@ sigma_c, Gamma in 1/tau, D in sigma_c^2/tau, P in 1/sigma_c).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -175,8 +176,12 @@ def _one_minus_tanhc(x):
     return 1.0 - math.tanh(x) / x
 
 
+@functools.lru_cache(maxsize=256)
 def _yield_x(a):
     """Root x > 0 of tanh(x) = 2 a x (0 < a < 1/2).
+
+    Cached: a run asks for sigma_y(alpha) four times (validation, mesh, steady
+    target, attributes), 0.05 ms each, ~2% of a short creep run.
 
     For a near 1/2 (small x) solve ``1 - tanh(x)/x = 1 - 2a`` (series for
     small x, exact target); otherwise solve the well-conditioned
