@@ -74,6 +74,8 @@ OVER_BUDGET_S = 2.0 * SLOW_S
 ACC_MAX_WALL = 1.0  # the (~100x dearer) true-error reference is run only for runs faster than this
 T_END = 1.0e4
 STRAIN_END = 5.0
+#: strains below this (units sigma_c / G0) are round-off of a zero strain
+STRAIN_FLOOR = 1e-12
 #: the largest drift of an invariant allowed in any output row or final state
 DRIFT_TOL = 1e-9
 
@@ -248,7 +250,12 @@ def check_run(ds, p, rtol):
     for v in ds.data_vars:
         if v.endswith(("_companion", "_err_est")):
             continue  # NaN by design after the error-estimate companion run stopped
-        if np.issubdtype(ds[v].dtype, np.floating) and not np.all(np.isfinite(ds[v].values)):
+        values = ds[v].values
+        if v == "dlngdot_dlnt" and "gdot" in ds:
+            # d ln gdot / d ln t of a rate that is exactly zero is undefined (NaN by
+            # definition): a sample frozen from the start
+            values = np.where(ds["gdot"].values == 0.0, 0.0, values)
+        if np.issubdtype(ds[v].dtype, np.floating) and not np.all(np.isfinite(values)):
             bad.append(("NaN/inf in output", v))
     dm = float(np.max(np.abs(ds.mass.values - 1.0)))
     if not dm <= MASS_TOL:
@@ -488,7 +495,10 @@ def true_error(ds, ref, p):
     key = "tau_f" if p["protocol"] == "creep" else "sigma_o"
     e_feat = abs(fa[key] / fr[key] - 1.0) if np.isfinite(fa[key]) and np.isfinite(fr[key]) else np.nan
     ga, gr = ds.gamma.values[i[-1]], ref.gamma.values[j[-1]]
-    e_strain = abs(ga / gr - 1.0) if gr != 0 else abs(ga)
+    # relative to the strain, floored at STRAIN_FLOOR: a sample frozen at once (alpha
+    # 0.398, s_d 0.036, dsigma 0.134, arrested at t = 3.9) has gamma = +-5.6e-17 in
+    # both runs, round-off of a zero strain, whose ratio made an "error" of 2e72
+    e_strain = abs(ga - gr) / max(abs(gr), STRAIN_FLOOR)
     return e_series, e_feat, float(e_strain)
 
 

@@ -60,7 +60,8 @@ VARIABLES = {
     "Gamma_q": ("1/tau", "plastic activity rate of the never-activated sites"),
     "D": ("sigma_c^2/tau", "stress diffusion coefficient, alpha * Gamma"),
     "D_q": ("sigma_c^2/tau", "stress diffusion coefficient of the first-activation split"),
-    "dlngdot_dlnt": ("1", "logarithmic slope d ln gdot / d ln t, from the right-hand side"),
+    "dlngdot_dlnt": ("1", "logarithmic slope d ln gdot / d ln t, from the right-hand side "
+                     "(NaN where gdot is exactly 0)"),
     "sigma": ("sigma_c", "macroscopic stress <s> = int s P ds"),
     "mass": ("1", "total probability int P ds"),
     "mass_q": ("1", "fraction of sites never activated, int P_q ds"),

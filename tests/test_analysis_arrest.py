@@ -185,3 +185,16 @@ def test_features_do_not_depend_on_the_unit_of_time():
             np.testing.assert_allclose(got[:3], ref[:3], rtol=1e-9)
             # the estimate is a difference of two close tau_f: compare it on tau_f's scale
             assert abs(got[3] - ref[3]) <= 1e-9 * ref[1]
+
+
+def test_a_sample_frozen_from_the_start_is_arrested():
+    """s_d 0.02 puts no site beyond sigma_c in double precision: Gamma is exactly 0,
+    never 'falling'. The run ran to t_end with gdot = 0 and features said no_data."""
+    import hlcreep as h
+    from hlcreep.analysis import decode_flag
+
+    ds = h.creep(0.3457, 0.02036, dsigma=-0.008459, t_end=1e4)
+    assert ds.attrs["stop_reason"] == "arrested" and ds.attrs["t_final"] < 10.0
+    assert np.all(ds.gdot.values == 0.0) and np.all(ds.Gamma.values == 0.0)
+    f = h.features(ds)
+    assert decode_flag(f.outcome).item() == "arrested"

@@ -220,7 +220,8 @@ def arrest_rule_mask(t, gdot, nu, Gamma=None, *, tau=1.0, strain_unit=1.0, gamma
     rising[1:] = ~(G[1:] <= G[:-1])
     floor = np.zeros(n, bool)
     if Gamma is not None:
-        floor[1:] = (G[1:] * tau < gamma_floor) & (G[1:] < G[:-1])
+        # an activity of exactly 0 cannot rise again: P is frozen
+        floor[1:] = (G[1:] * tau < gamma_floor) & ((G[1:] < G[:-1]) | (G[1:] == 0.0))
     bad = ~(nu > 1) | rising
     last_bad = np.maximum.accumulate(np.where(bad, np.arange(n), -1))
     w = np.searchsorted(t, t / span, side="left")  # first sample inside the window
@@ -252,6 +253,11 @@ def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, stra
     if idx.size < MIN_POINTS:
         out.update(mu_reason=MU_REASON.index("no_data"), tau_f_flag=TAU_F_FLAG.index("no_data"),
                    outcome=OUTCOME.index("no_data"))
+        if str(stop_reason).strip().lower() == "arrested":
+            # no positive rate to read (a sample frozen from the start: gdot == 0),
+            # but the solver's verdict stands
+            out.update(outcome=OUTCOME.index("arrested"),
+                       arrest_rule=ARREST_RULE.index("solver_gamma_floor"))
         return tuple(out[k] for k in NAMES)
     tau = float(tau) if np.isfinite(tau) and tau > 0 else 1.0
     strain_unit = float(strain_unit) if np.isfinite(strain_unit) and strain_unit > 0 else 1.0

@@ -460,8 +460,10 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                         break
                 else:
                     t_steady = -1.0
+            # Gamma == 0 exactly (no site beyond sigma_c in double precision: s_d 0.02
+            # at dsigma -0.008) freezes P for good; it ran to t_end, never 'falling'
             if (until & UNTIL_ARREST) and opts.gamma_floor > 0.0 and Gam < opts.gamma_floor \
-                    and dGam < 0.0 and tr > 1.0:
+                    and (dGam < 0.0 or Gam == 0.0) and tr > 1.0:
                 end = END_ARRESTED
                 break
             if (until & UNTIL_ARREST) and stress and opts.strain_tol > 0.0 and g > 0.0:
