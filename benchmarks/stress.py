@@ -74,6 +74,9 @@ OVER_BUDGET_S = 2.0 * SLOW_S
 ACC_MAX_WALL = 1.0  # the (~100x dearer) true-error reference is run only for runs faster than this
 T_END = 1.0e4
 STRAIN_END = 5.0
+#: the same physical run in other units: observables to this relative accuracy,
+#: the time of its stopping event (a step end) to the other
+UNITS_RTOL, UNITS_T_STOP_RTOL = 1e-8, 1e-3
 #: strains below this (units sigma_c / G0) are round-off of a zero strain
 STRAIN_FLOOR = 1e-12
 #: the largest drift of an invariant allowed in any output row or final state
@@ -392,7 +395,11 @@ def run_units(p):
     bad = []
     for k in a_:
         x, y = a_[k], b_[k]
-        if (np.isnan(x) != np.isnan(y)) or (np.isfinite(x) and not abs(y - x) <= 1e-8 * abs(x)):
+        # t_stop is where the steady event fired: a step end, moved by the last bits
+        # of the inputs (sigma_c^2 alpha / sigma_c^2 != alpha) through the step
+        # sequence (258.7949 vs 258.7998, measured; the observables agree to 1e-9)
+        rel = UNITS_T_STOP_RTOL if k == "t_stop" else UNITS_RTOL
+        if (np.isnan(x) != np.isnan(y)) or (np.isfinite(x) and not abs(y - x) <= rel * abs(x)):
             bad.append((f"{k} depends on the units", f"{x:.10g} vs {y:.10g}"))
     rec.update(n_steps=int(one.attrs["n_steps"]), n_cells=int(one.attrs["n_cells"]),
                stop_reason=one.attrs["stop_reason"],
