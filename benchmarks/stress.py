@@ -502,10 +502,14 @@ def true_error(ds, ref, p):
     key = "tau_f" if p["protocol"] == "creep" else "sigma_o"
     e_feat = abs(fa[key] / fr[key] - 1.0) if np.isfinite(fa[key]) and np.isfinite(fr[key]) else np.nan
     ga, gr = ds.gamma.values[i[-1]], ref.gamma.values[j[-1]]
-    # relative to the strain, floored at STRAIN_FLOOR: a sample frozen at once (alpha
-    # 0.398, s_d 0.036, dsigma 0.134, arrested at t = 3.9) has gamma = +-5.6e-17 in
-    # both runs, round-off of a zero strain, whose ratio made an "error" of 2e72
-    e_strain = abs(ga - gr) / max(abs(gr), STRAIN_FLOOR)
+    # relative to the strain, floored at the run's absolute tolerance on P (the solver
+    # does not control what lies below it): a sample frozen at once (alpha 0.398,
+    # s_d 0.036, dsigma 0.134, arrested at t = 3.9) has gamma = +-5.6e-17 in both
+    # runs, round-off of a zero strain, whose ratio made an "error" of 2e72; alpha
+    # 0.21, s_d 0.041, dsigma 0.387 creeps 4.6e-15 from a tail at 7.5 s_d beyond
+    # sigma_c, 1e-6 of atol, 2.4% apart between the meshes of rtol 1e-5 and 1e-7
+    floor = max(STRAIN_FLOOR, float(ds.attrs.get("atol", 0.0)))
+    e_strain = abs(ga - gr) / max(abs(gr), floor)
     return e_series, e_feat, float(e_strain)
 
 
