@@ -307,17 +307,20 @@ def estimate_cost(plan):
     low = _solver.estimate_steps(kstages, plan.rtol, lower=True)
     seconds = _solver.COST_PER_CELL_STEP * cells * steps * 4.0 / 3.0
     low_seconds = _solver.COST_PER_CELL_STEP * cells * low * 4.0 / 3.0
-    what = "; ".join(
-        f"stage {k} ({type(st).__name__}): {_solver.estimate_steps([ks], plan.rtol)}"
-        for k, (st, ks) in enumerate(zip(plan.program.stages, kstages)))
+
+    def per_stage():  # for the error messages only
+        return "; ".join(
+            f"stage {k} ({type(st).__name__}): {_solver.estimate_steps([ks], plan.rtol)}"
+            for k, (st, ks) in enumerate(zip(plan.program.stages, kstages)))
+
     if low > b.max_steps:
         raise _solver.BudgetError(
-            f"the program needs at least ~{low:.3g} steps (estimate ~{steps:.3g}: {what}), more "
+            f"the program needs at least ~{low:.3g} steps (estimate ~{steps:.3g}: {per_stage()}), more "
             f"than max_steps = {b.max_steps}: a shorter program (fewer cycles, a shorter "
             "duration), a looser tol / rtol, or raise max_steps", "max_steps")
     if low_seconds > b.max_wall:
         raise _solver.BudgetError(
-            f"{cells} cells x at least ~{low} steps (estimate ~{steps}: {what}) take at least "
+            f"{cells} cells x at least ~{low} steps (estimate ~{steps}: {per_stage()}) take at least "
             f"~{low_seconds:.3g} s of kernel time, more than max_wall = {b.max_wall:g} s: a "
             "coarser mesh or looser tol / rtol, a shorter program, or raise max_wall",
             "max_wall")

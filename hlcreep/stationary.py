@@ -90,6 +90,7 @@ from __future__ import annotations
 
 import functools
 import math
+from types import MappingProxyType
 
 import numpy as np
 from scipy.optimize import brentq
@@ -271,6 +272,15 @@ def _solve_gamma(a, g, hint=None):
     return float(G)
 
 
+@functools.lru_cache(maxsize=1024)
+def _solve_nd_cached(a, g):
+    """:func:`_solve_nd` without a hint, cached (read-only results): a run asks for the
+    same stationary states several times (steady target, mesh hints, attributes),
+    23 us each."""
+    c, m, sigma = _solve_nd(a, g)
+    return MappingProxyType(c), MappingProxyType(m), sigma
+
+
 def _solve_nd(a, g, hint=None):
     G = _solve_gamma(a, g, hint)
     c = _coeffs(g, a * G, G)
@@ -301,7 +311,7 @@ def stationary_state(alpha, gdot, *, sigma_c=1.0, G0=1.0, tau=1.0):
     _check_units(sigma_c, G0, tau)
     a = _alpha_nd(alpha, sigma_c)
     g = _g_nd(gdot, sigma_c, G0, tau)
-    c, m, sig = _solve_nd(a, g)
+    c, m, sig = _solve_nd_cached(float(a), float(g))
     out = dict(
         sigma=float(sigma_c) * sig,
         Gamma=c["Gamma"] / tau,
@@ -490,8 +500,15 @@ def gdot_of_sigma(alpha, sigma, **units):
     if s_nd <= sy:
         return 0.0
 
+    return _rate_of_stress(float(a), float(s_nd)) * sigma_c / (G0 * tau)
+
+
+@functools.lru_cache(maxsize=1024)
+def _rate_of_stress(a, s_nd):
+    """Dimensionless inverse flow curve, cached: a creep run asks for its steady rate
+    twice (the preset's attributes, the stage's steady target), 51 us each."""
     # compiled root find in log gdot (Illinois), Gamma(gdot) warm-started inside
     g, status = _nb.rate_of_stress(a, s_nd)
     if status == 2:
         raise RuntimeError("could not bracket gdot")
-    return float(g) * sigma_c / (G0 * tau)
+    return float(g)
