@@ -87,7 +87,7 @@ def estimate(raw, raw_c, controls, scale):
     """
     row = _match(raw, raw_c)
     ok = row >= 0
-    stage_control = np.array([controls[int(k)] for k in raw.stage], dtype=object)
+    stage_control = np.asarray(controls, dtype=object)[raw.stage.astype(np.int64)]
     columns, attrs = {}, {}
     series = [(c, v) for c, v in RESPONSE.items() if np.any(stage_control == c)]
     for control, var in series + [(None, "gamma")]:
