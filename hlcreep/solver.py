@@ -466,28 +466,27 @@ def compile_program(stages, outputs):
                       | (kp.UNTIL_ARREST if "arrest" in s.until else 0) for s in stages],
                      dtype=np.int64)
     limiter = np.array([limiter_code(s.limiter) for s in stages], dtype=np.int64)
-    t_all, snap_all, lo, hi = [], [], [], []
-    n_snap = 0
-    snap_stage, snap_trel = [], []
-    for k, o in enumerate(outputs):
-        tk = np.asarray(o.times, dtype=np.float64)
-        sk = np.asarray(o.snapshot, dtype=bool)
+    t_parts, snap_parts, lo, hi = [], [], [], []
+    n_out = n_snap = 0
+    for o in outputs:
+        tk = np.asarray(o.times, dtype=np.float64).ravel()
+        sk = np.asarray(o.snapshot, dtype=bool).ravel()
         order = np.argsort(tk, kind="stable")
         tk, sk = tk[order], sk[order]
         slots = np.full(tk.size, -1, dtype=np.int64)
-        for i in np.flatnonzero(sk):
-            slots[i] = n_snap
-            snap_stage.append(k)
-            snap_trel.append(tk[i])
-            n_snap += 1
-        lo.append(len(t_all))
-        t_all.extend(tk.tolist())
-        snap_all.extend(slots.tolist())
-        hi.append(len(t_all))
+        # snapshot slots numbered in (stage, time) order
+        slots[sk] = n_snap + np.arange(int(sk.sum()))
+        n_snap += int(sk.sum())
+        lo.append(n_out)
+        n_out += tk.size
+        hi.append(n_out)
+        t_parts.append(tk)
+        snap_parts.append(slots)
     prog = KernelProgram(mode, f("offset"), f("amplitude"), f("omega"), f("phase"), f("duration"),
                          until, f("steady_target"), limiter, f("gamma_atol"), f("pos_tol"),
                          f("g_atol"), np.array(lo, dtype=np.int64), np.array(hi, dtype=np.int64))
-    outs = KernelOutputs(np.array(t_all, dtype=np.float64), np.array(snap_all, dtype=np.int64))
+    outs = KernelOutputs(np.concatenate(t_parts) if t_parts else np.zeros(0),
+                         np.concatenate(snap_parts) if snap_parts else np.zeros(0, np.int64))
     return prog, outs, n_snap
 
 
