@@ -30,10 +30,23 @@ def _add_model(p):
     p.add_argument("--tau", type=float, default=1.0, help="plastic relaxation time (default 1)")
 
 
-def _add_run(p, schemes=("fv", "paper")):
-    p.add_argument("--s-d", type=float, required=True, help="width of the initial Gaussian (age proxy)")
+def _add_rtol(p):
     p.add_argument("--rtol", type=float, default=None,
                    help="step tolerance, the expert's setting (default: chosen by tol = 1e-3)")
+
+
+def _add_creep_stress(p):
+    """The imposed stress of a creep run (exactly one of the two) and its duration."""
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--dsigma", type=float, help="sigma_ext - sigma_y(alpha)")
+    g.add_argument("--sigma-ext", type=float, help="applied stress")
+    p.add_argument("--t-end", type=float, default=None,
+                   help="final time, in the unit of --tau (default 1e4 tau)")
+
+
+def _add_run(p, schemes=("fv", "paper")):
+    p.add_argument("--s-d", type=float, required=True, help="width of the initial Gaussian (age proxy)")
+    _add_rtol(p)
     if len(schemes) > 1:
         p.add_argument("--scheme", choices=schemes, default="fv",
                        help="fv: error-controlled default; paper: the paper's explicit Euler "
@@ -116,20 +129,12 @@ def _parser():
     p = sub.add_parser("creep", help="creep run (imposed stress)")
     _add_model(p)
     _add_run(p)
-    g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--dsigma", type=float, help="sigma_ext - sigma_y(alpha)")
-    g.add_argument("--sigma-ext", type=float, help="applied stress")
-    p.add_argument("--t-end", type=float, default=None,
-                   help="final time, in the unit of --tau (default 1e4 tau)")
+    _add_creep_stress(p)
 
     p = sub.add_parser("first-activation", help="creep run with the first-activation split (Eqs. 4-5)")
     _add_model(p)
     _add_run(p, schemes=("fv",))
-    g = p.add_mutually_exclusive_group(required=True)
-    g.add_argument("--dsigma", type=float, help="sigma_ext - sigma_y(alpha)")
-    g.add_argument("--sigma-ext", type=float, help="applied stress")
-    p.add_argument("--t-end", type=float, default=None,
-                   help="final time, in the unit of --tau (default 1e4 tau)")
+    _add_creep_stress(p)
 
     p = sub.add_parser("startup", help="start-up run (imposed strain rate)")
     _add_model(p)
@@ -137,10 +142,10 @@ def _parser():
     p.add_argument("--gdot", type=float, required=True, help="imposed strain rate")
     p.add_argument("--strain-end", type=float, default=5.0, help="final strain (default 5)")
 
-    p = sub.add_parser("run", help="a loading program from a YAML/JSON file (see docs/programs.md)")
+    p = sub.add_parser("run", help="a loading program from a YAML/JSON file (format: the README, Command line)")
     p.add_argument("program", help="file with alpha, initial and stages (YAML or JSON)")
     p.add_argument("--alpha", type=float, default=None, help="override the file's alpha")
-    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_rtol(p)
     _add_out(p)
 
     p = sub.add_parser("relaxation", help="start-up to a strain, then rest (stress relaxation)")
@@ -149,7 +154,7 @@ def _parser():
     p.add_argument("--gdot", type=float, required=True, help="rate of the start-up")
     p.add_argument("--strain", type=float, required=True, help="strain at which the rest starts")
     p.add_argument("--t-relax", type=float, required=True, help="duration of the rest [tau]")
-    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_rtol(p)
     _add_out(p)
 
     p = sub.add_parser("recovery", help="creep for a loading time, then the stress removed")
@@ -158,7 +163,7 @@ def _parser():
     p.add_argument("--sigma", type=float, required=True, help="applied stress")
     p.add_argument("--t-load", type=float, required=True, help="loading time [tau]")
     p.add_argument("--t-recover", type=float, required=True, help="recovery time [tau]")
-    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_rtol(p)
     _add_out(p)
 
     p = sub.add_parser("aged-creep", help="steady pre-shear, rest t_w, then creep")
@@ -171,7 +176,7 @@ def _parser():
     p.add_argument("--s-d", type=float, default=None, help="Gaussian width (with --t-pre)")
     p.add_argument("--t-creep", type=float, default=None,
                    help="longest creep time, in the unit of --tau (default 1e4 tau)")
-    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_rtol(p)
     _add_out(p)
 
     p = sub.add_parser("oscillatory", help="oscillatory shear: G', G'' per cycle")
@@ -185,7 +190,7 @@ def _parser():
                    help="start from a Gaussian of this width (default: the rest state, alpha > 1/2, "
                         "or the steady state at --gdot-pre)")
     p.add_argument("--gdot-pre", type=float, default=None, help="start from the steady state at this rate")
-    p.add_argument("--rtol", type=float, default=None, help="step tolerance (default 1e-5)")
+    _add_rtol(p)
     _add_out(p)
 
     p = sub.add_parser("yield-stress", help="dynamic yield stress sigma_y(alpha) (exact)")
