@@ -445,9 +445,16 @@ STAGE_ATTRS = ("stage_start_times", "stage_end_times", "stage_n_steps", "stage_e
 #: the responses, the companion's for the error estimates
 _HISTORY_CREEP = ("stage", "gdot", "gamma", "Gamma", "sigma", "dlngdot_dlnt", "gdot_companion",
                   "dlngdot_dlnt_companion")
-# history runs keep float64 series (store_float64 below): their observables are
-# differences (the recovered strain gamma_load - gamma, the relaxed stress, the delayed
-# strain), where float32's 6e-8 of the total is up to 1e-4 of the difference (measured)
+
+
+def _history_protocol(name, *, store, **fields):
+    """A protocol of a loading program (hlcreep.analysis.histories reads its runs): the
+    history modules, float64 series (their observables are differences: the recovered
+    strain gamma_load - gamma, the relaxed stress, the delayed strain, where float32's
+    6e-8 of the total is up to 1e-4 of the difference, measured), mass and p_min
+    summaries and the per-stage attributes."""
+    return Protocol(name, modules=_HISTORY, store=store, store_float64=store,
+                    summaries=("mass", "p_min"), array_attrs=STAGE_ATTRS, **fields)
 
 #: the numerics of the history sweeps (hlcreep.analysis.histories.HISTORY_OPTIONS): explicit
 #: rtol and a fixed smallest cell (the activity dies: the layer is resolved from the start)
@@ -565,7 +572,7 @@ PROTOCOLS = {
             description="static yield stress sigma_y^S(alpha, s_d) bracketed by bisection on the "
                         "imposed stress, and tau_f above it (hlcreep.static_yield_point)",
         ),
-        Protocol(
+        _history_protocol(
             "aged_creep",
             axes=(ALPHA_ANY, SIGMA_EXT, T_W),
             options=(Option("gdot_pre", POSITIVE, "equal", "rate of the steady pre-shear"),
@@ -575,16 +582,12 @@ PROTOCOLS = {
             defaults={"gdot_pre": 0.1, "t_creep": 1.0e4, "rtol": HISTORY_RTOL,
                       "h_min": HISTORY_H_MIN},
             solve=_solve_aged_creep,
-            modules=_HISTORY,
             store=_HISTORY_CREEP,
-            store_float64=_HISTORY_CREEP,
             store_required=_HISTORY_CREEP[:6],
-            summaries=("mass", "p_min"),
-            array_attrs=STAGE_ATTRS,
             description="steady pre-shear at gdot_pre, rest t_w at fixed strain, creep at "
                         "sigma_ext (hlcreep.aged_creep)",
         ),
-        Protocol(
+        _history_protocol(
             "recovery",
             axes=(ALPHA_ANY, SIGMA_EXT, T_LOAD),
             options=(Option("s_d", POSITIVE, "equal", "width of the quenched Gaussian"),
@@ -593,16 +596,12 @@ PROTOCOLS = {
             defaults={"s_d": 0.28, "t_recover": 1.0e3, "rtol": HISTORY_RTOL,
                       "h_min": HISTORY_H_MIN},
             solve=_solve_recovery,
-            modules=_HISTORY,
             store=_HISTORY_CREEP,
-            store_float64=_HISTORY_CREEP,
             store_required=_HISTORY_CREEP[:6],
-            summaries=("mass", "p_min"),
-            array_attrs=STAGE_ATTRS,
             description="creep of the quenched Gaussian at sigma_ext for t_load, then the stress "
                         "removed (hlcreep.recovery)",
         ),
-        Protocol(
+        _history_protocol(
             "relaxation",
             axes=(ALPHA_ANY, STRAIN),
             options=(Option("s_d", POSITIVE, "equal", "width of the quenched Gaussian"),
@@ -612,16 +611,12 @@ PROTOCOLS = {
             defaults={"s_d": 0.28, "gdot": 0.1, "t_relax": 1.0e3, "rtol": HISTORY_RTOL,
                       "h_min": HISTORY_H_MIN},
             solve=_solve_relaxation,
-            modules=_HISTORY,
             store=("stage", "sigma", "gamma", "Gamma", "gdot", "sigma_companion"),
-            store_float64=("stage", "sigma", "gamma", "Gamma", "gdot", "sigma_companion"),
             store_required=("stage", "sigma", "gamma", "Gamma", "gdot"),
-            summaries=("mass", "p_min"),
-            array_attrs=STAGE_ATTRS,
             description="start-up at gdot to the strain, then rest at fixed strain "
                         "(hlcreep.relaxation)",
         ),
-        Protocol(
+        _history_protocol(
             "oscillatory",
             axes=(ALPHA_ANY, GAMMA0),
             options=(Option("initial", INITIAL, "equal", "initial state"),
@@ -633,19 +628,14 @@ PROTOCOLS = {
             defaults={"initial": {"type": "Gaussian", "s_d": 0.28}, "omega": 0.1, "cycles": 4,
                       "rtol": HISTORY_RTOL},
             solve=_solve_oscillatory,
-            modules=_HISTORY,
             # K and s2 close the energy balance of a cycle (cycle_moduli, also of the
             # companion's stress for the error estimate of G', G'')
             store=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2", "sigma_companion"),
-            store_float64=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2",
-                           "sigma_companion"),
             store_required=("stage", "sigma", "gamma", "gdot", "Gamma", "K", "s2"),
-            summaries=("mass", "p_min"),
             # per cycle (first harmonics, energy balance) and the final mesh (the linear
             # response about the rest state is taken on it)
             indexed=("G_storage", "G_loss", "G_abs", "I3_I1", "work", "dissipated",
                      "elastic_change", "change", "s_face"),
-            array_attrs=STAGE_ATTRS,
             description="strain-controlled oscillation gamma0 sin(omega t) from an initial state "
                         "(hlcreep.oscillatory)",
         ),
