@@ -311,6 +311,24 @@ def _new_record(p):
     return rec
 
 
+def _verdict(rec, bad, flagged=None, slow_s=None):
+    """The outcome of a finished run from the checks that failed (``bad``: (check, value)
+    pairs; a drift of the invariants in ``rec`` beyond DRIFT_TOL is one more), its wall
+    time, and which checks the solver reported itself (``flagged``: check -> bool)."""
+    if not rec["drift"] <= DRIFT_TOL:
+        bad = bad + [("invariant drift", f"{rec['drift']:.2e}")]
+    flagged = flagged or {}
+    if bad:
+        kind = "flagged" if all(flagged.get(k, False) for k, _ in bad) else "silent"
+        rec["outcome"] = f"{kind}: " + bad[0][0]
+        rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
+    elif rec["wall"] > OVER_BUDGET_S:
+        rec["outcome"] = "over budget"
+    elif slow_s is not None and rec["wall"] > slow_s:
+        rec["outcome"] = "slow"
+    return rec
+
+
 def run_call(p):
     """A budget reproduction or an API edge (``p["call"]`` evaluated over hlcreep)."""
     rec = _new_record(p)
@@ -341,14 +359,7 @@ def run_call(p):
                err_est=float(a.get("err_est", np.nan)))
     bad, info = check_run(ds, {"protocol": a.get("protocol")}, a.get("rtol", np.nan))
     rec.update(info)
-    if not info["drift"] <= DRIFT_TOL:
-        bad.append(("invariant drift", f"{info['drift']:.2e}"))
-    if bad:
-        rec["outcome"] = "silent: " + bad[0][0]
-        rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
-    elif rec["wall"] > OVER_BUDGET_S:
-        rec["outcome"] = "over budget"
-    return rec
+    return _verdict(rec, bad)
 
 
 def _observables(ds, sub, sc, G0, tau):
@@ -431,20 +442,13 @@ def run_long(p):
     rec.update(info, n_steps=int(a["n_steps"]), n_cells=int(a["n_cells"]),
                stop_reason=a["stop_reason"], t_stop=float(a["t_stop"]), err_est=float(a["err_est"]),
                step_drift=max(float(a["mass_drift_step"]), float(a["mean_drift_step"])))
-    if not info["drift"] <= DRIFT_TOL:
-        bad.append(("invariant drift", f"{info['drift']:.2e}"))
     if not a["t_final"] == p["t_end"]:
         bad.append(("stopped early", f"t_final {a['t_final']:.4g}"))
     if p["fate"] == "flowing":
         g, gs = float(ds.gdot[-1]), float(a["gdot_steady"])
         if not abs(g / gs - 1.0) <= 1e-2:
             bad.append(("wrong steady rate", f"{g:.6g} vs exact {gs:.6g}"))
-    if bad:
-        rec["outcome"] = "silent: " + bad[0][0]
-        rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
-    elif rec["wall"] > OVER_BUDGET_S:
-        rec["outcome"] = "over budget"
-    return rec
+    return _verdict(rec, bad)
 
 
 def run_cli(p):
@@ -587,22 +591,10 @@ def run_point(p, rtol, accuracy=True):
                                 f"estimate {rec['err_own_est']:.2e}"))
         except Exception as exc:  # noqa: BLE001
             rec["stop_reason_ref"] = "error: " + classify_error(exc)[0]
-    if not info["drift"] <= DRIFT_TOL:
-        bad.append(("invariant drift", f"{info['drift']:.2e}"))
-    flagged = {"negative P": warned, "inaccurate (estimated)": True}
-    if bad and all(flagged.get(k, False) for k, _ in bad):
-        # the solver said so itself (RuntimeWarning + attrs["negativity"], or an
-        # error estimate that covers the true error): not silent
-        rec["outcome"] = "flagged: " + bad[0][0]
-        rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
-    elif bad:
-        rec["outcome"] = "silent: " + bad[0][0]
-        rec["detail"] = "; ".join(f"{k} ({v})" for k, v in bad)
-    elif rec["wall"] > OVER_BUDGET_S:
-        rec["outcome"] = "over budget"
-    elif rec["wall"] > SLOW_S:
-        rec["outcome"] = "slow"
-    return rec
+    # what the solver said itself (RuntimeWarning + attrs["negativity"], or an error
+    # estimate that covers the true error) is flagged, not silent
+    return _verdict(rec, bad, flagged={"negative P": warned, "inaccurate (estimated)": True},
+                    slow_s=SLOW_S)
 
 
 def _run_point_star(args):
