@@ -97,6 +97,24 @@ def _sigma_c_from_plateaus(a, levels, rates):
     return None if best is None else best[1:]
 
 
+def _score(cands, problem, p, *tol):
+    """Append (sum of squared residuals, p) to ``cands``; a start the model cannot run
+    (ModelError) is dropped."""
+    try:
+        ssr = float(np.sum((problem.Y - problem.predictions(problem.theta(p), *tol)) ** 2))
+    except ModelError:
+        return
+    cands.append((ssr, p))
+
+
+def _best(cands, n_best, x0):
+    """The ``n_best`` candidates of least residual, the user's starting values over them."""
+    out = [c[1] for c in sorted(cands, key=lambda c: c[0])[:n_best]]
+    for p in out:
+        p.update(x0)
+    return out
+
+
 def creep_candidates(problem, fixed, x0, ev, n_best=3):
     """Candidate starts (dicts of all five parameters), best first, for a creep fit."""
     from ..stationary import yield_stress
@@ -140,11 +158,7 @@ def creep_candidates(problem, fixed, x0, ev, n_best=3):
                 c = _shift_fit(problem, ev, a, r, sc, fixed, x0, G0_read)
                 if c is not None:
                     cands.append(c)
-    cands.sort(key=lambda c: c[0])
-    out = [c[1] for c in cands[:n_best]]
-    for p in out:
-        p.update({k: v for k, v in x0.items()})
-    return out
+    return _best(cands, n_best, x0)
 
 
 def _shift_fit(problem, ev, a, r, sc, fixed, x0, G0_read):
@@ -259,17 +273,8 @@ def startup_candidates(problem, fixed, x0, ev, n_best=3):
         for r in rs:
             p = dict(alpha=a, s_d=r * v["sigma_c"], sigma_c=v["sigma_c"], G0=G0, tau=v["tau"])
             p.update(fixed)
-            try:
-                th = problem.theta(p)
-                ssr = float(np.sum((problem.Y - problem.predictions(th, TOL_CANDIDATES)) ** 2))
-            except ModelError:
-                continue
-            cands.append((ssr, p))
-    cands.sort(key=lambda c: c[0])
-    out = [c[1] for c in cands[:n_best]]
-    for p in out:
-        p.update(x0)
-    return out
+            _score(cands, problem, p, TOL_CANDIDATES)
+    return _best(cands, n_best, x0)
 
 
 def flow_curve_candidates(problem, fixed, x0, ev, n_best=3):
@@ -295,14 +300,8 @@ def flow_curve_candidates(problem, fixed, x0, ev, n_best=3):
             gt = max(g, 1e-8) * sc / gd[hi]
         p = dict(alpha=a, sigma_c=sc, G0_tau=gt)
         p.update(fixed)
-        try:
-            ssr = float(np.sum((problem.Y - problem.predictions(problem.theta(p))) ** 2))
-        except ModelError:
-            continue
-        cands.append((ssr, p))
-    cands.sort(key=lambda c: c[0])
-    out = [c[1] for c in cands[:n_best]]
+        _score(cands, problem, p)
+    out = _best(cands, n_best, x0)
     for p in out:
-        p.update(x0)
         p["alpha"] = min(max(p["alpha"], ALPHA_BOUNDS[0]), ALPHA_BOUNDS[1])
     return out
