@@ -447,6 +447,14 @@ def pinned_ends(raw):
             if k < last and st["end"] in ("steady", "arrested")}
 
 
+def _estimate(plan, raw, raw_c):
+    """:func:`hlcreep.error_estimate.estimate` of ``raw`` against the comparison run
+    ``raw_c``, in the plan's units."""
+    m = plan.model
+    return _est.estimate(raw, raw_c, [s.control for s in plan.program.stages],
+                         {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit})
+
+
 def _solve_once(plan, rtol, scale, estimate_error):
     """The main run and, with ``estimate_error``, its companion and estimate."""
     raw = plan.solve(rtol, scale=scale)
@@ -456,9 +464,7 @@ def _solve_once(plan, rtol, scale, estimate_error):
     r_c, coarsen = _est.companion_settings(rtol)
     raw_c = plan.solve(r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale,
                        pinned=pinned_ends(raw))
-    m = plan.model
-    u = {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit}
-    estimate = _est.estimate(raw, raw_c, [s.control for s in plan.program.stages], u)
+    estimate = _estimate(plan, raw, raw_c)
     raw.discarded_time += raw_c.discarded_time
     raw.companion_time = raw_c.kernel_time
     return raw, estimate
@@ -490,10 +496,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 and len(attempts) <= accuracy.MAX_REFINEMENTS:
             raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
                                keep_negative=True, scale=scale, pinned=pinned_ends(raw))
-            m = plan.model
-            e_time = _est.error_norm(_est.estimate(
-                raw, raw_t, [s.control for s in plan.program.stages],
-                {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit})[1])
+            e_time = _est.error_norm(_estimate(plan, raw, raw_t)[1])
             discarded += raw_t.kernel_time + raw_t.discarded_time
             r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time)
             make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
