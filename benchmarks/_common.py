@@ -16,8 +16,11 @@ Feature definitions (docs/model.md, "Observables"; as measured here):
   reference by up to 80% (stress test: creep(0.4363, 0.3464, dsigma=0.4058),
   creep(0.445, 0.484, dsigma=-0.2349)).
   The default solver outputs the exact log-slope (``dlngdot_dlnt``, from the
-  ODE right-hand side); for the paper's scheme, which does not, the slope is a
-  centred difference of ln gdot on the (dense) output grid;
+  ODE right-hand side) and tau_m, tau_f and the slope there located on its own
+  steps (``<name>_steps``), which replace the sampled ones (200 samples per
+  decade place tau_f of case c 2.2e-3 early); for the paper's scheme, which
+  has neither, the slope is a centred difference of ln gdot on the (dense)
+  output grid;
 * start-up: ``sigma_o = max sigma`` and the strain at the maximum, parabola in
   the strain through the three samples around the discrete maximum.
 
@@ -152,6 +155,11 @@ def features(ds):
     g = ds.gdot.values
     slope = ds.dlngdot_dlnt.values if "dlngdot_dlnt" in ds else log_slope_fd(t, g)
     tm, tf, sf = creep_features(t, g, slope)
+    if "tau_f_steps" in ds:
+        # the default solver locates them on its own steps (hlcreep.features does the same):
+        # the output grid does not resolve the slope peak near sigma_y^S
+        tm, tf, sf = (float(ds[k + "_steps"]) if np.isfinite(v) else v
+                      for k, v in (("tau_m", tm), ("tau_f", tf), ("slope_f", sf)))
     return dict(tau_m=tm, tau_f=tf, slope_f=sf, gamma_end=float(ds.gamma.values[-1]))
 
 

@@ -93,7 +93,7 @@ def per_cell_step(fn, repeat):
         t0 = time.thread_time()
         kp.run(*a)
         best = min(best, time.thread_time() - t0)
-        stats = a[14][0]  # run_stats
+        stats = a[15][0]  # run_stats
     n = args[0].size
     steps, rej = int(stats["n_steps"]), int(stats["n_rejected"])
     return best / (n * (steps + rej)) * 1e9, n, steps, rej, best * 1e3

@@ -2,8 +2,10 @@
 
 Each case is run with the default solver on three mesh levels at a tight time
 tolerance (rtol = 1e-9): level k has every mesh width and ``ratio - 1`` halved
-k times from a base mesh (h_min=4e-5, h_in=4e-3, h_out=1e-2, ratio=1.04,
-h_far=0.5), so the number of cells roughly doubles per level.  The scheme is
+k times from a base mesh (h_min=2e-5, h_in=5e-4, h_out=5e-3, ratio=1.01,
+h_far=0.5: the solver's default shape at mesh scale 0.05), so the number of cells
+roughly doubles per level.  (The former base, h_in = 4e-3 with ratio 1.04, left
+the reference of case c, near sigma_y^S, with a bound of 1.2e-2 on gdot(t).)  The scheme is
 second order in h; the observed order ``p = log2(|Q0 - Q1| / |Q1 - Q2|)`` is
 stored for each scalar, and the reference value is the Richardson extrapolation
 ``Q2 + (Q2 - Q1) / (2**2 - 1)`` (order 2 assumed, pointwise for gdot(t) and
@@ -25,7 +27,7 @@ import xarray as xr
 from _common import CASES, OUTDIR, ROOT, features, run_case  # noqa: F401
 
 REF_RTOL = 1.0e-9
-BASE_MESH = dict(h_min=4.0e-5, h_in=4.0e-3, h_out=1.0e-2, ratio=1.04, h_far=0.5)
+BASE_MESH = dict(h_min=2.0e-5, h_in=5.0e-4, h_out=5.0e-3, ratio=1.01, h_far=0.5)
 LEVELS = 3
 PATH = os.path.join(OUTDIR, "reference.nc")
 

@@ -251,8 +251,10 @@ def check_run(ds, p, rtol):
     """List of (check, observed value) that failed for a finished run."""
     bad = []
     for v in ds.data_vars:
-        if v.endswith(("_companion", "_err_est")):
-            continue  # NaN by design after the error-estimate companion run stopped
+        if v.endswith(("_companion", "_err_est", "_steps")):
+            # NaN by design after the error-estimate companion run stopped, and the
+            # observables located on the steps where the run has none (no minimum)
+            continue
         values = ds[v].values
         if v == "dlngdot_dlnt" and "gdot" in ds:
             # d ln gdot / d ln t of a rate that is exactly zero is undefined (NaN by

@@ -84,7 +84,19 @@ def _rel(y, r):
 
 
 def reference_observables(ref, name, case):
-    """Observables of the reference series by the same analysis as the runs."""
+    """Observables of the reference: tau_m and tau_f Richardson-extrapolated from the
+    reference runs (located on their steps, as the runs' are), the others by the same
+    analysis of the reference series as the runs'."""
+    import hlcreep
+
+    obs = _series_observables(ref, name, case)
+    for k in ("tau_m", "tau_f"):
+        if f"{k}_{name}" in ref and np.isfinite(obs.get(k, np.nan)):
+            obs[k] = float(ref[f"{k}_{name}"])
+    return obs
+
+
+def _series_observables(ref, name, case):
     import hlcreep
 
     t = ref[f"t_{name}"].values

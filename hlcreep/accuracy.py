@@ -26,12 +26,26 @@ import math
 #: default requested accuracy
 DEFAULT_TOL = 1.0e-3
 TOL_RANGE = (1.0e-8, 0.1)
-#: step tolerance per unit of tol
-RTOL_PER_TOL = 0.1
-#: error constant of the first guess, error ~ MESH_CONSTANT scale^2: the estimate of
-#: the short creep of benchmark case a is 2.8e-3 at mesh scale 1 (measured), so the
-#: first attempt meets tol there with a margin
-MESH_CONSTANT = 5.0e-3
+#: step tolerance per unit of tol: tau_m of a shallow minimum is set by the time
+#: error (alpha 0.2, s_d 0.22, dsigma 0.4: 1.3e-3 off at rtol 1e-4 on any mesh, 5e-4
+#: at 3e-5; measured), so the first attempt takes 3e-2 tol rather than 1e-1
+RTOL_PER_TOL = 0.03
+#: error constant of the first guess, error ~ MESH_CONSTANT scale^2: with the margins
+#: below, the short creep of benchmark case a meets tol = 1e-3 at mesh scale 0.33 and
+#: rtol 3e-5 (control error 7.2e-4; 1.3e-3 at scale 0.45, measured)
+MESH_CONSTANT = 1.6e-2
+#: the same for programs of imposed rates only (start-up): the stress series is far
+#: inside tol at the looser first guess (benchmark start-ups at tol 1e-3: 6e-5 - 4e-4)
+RATE_RTOL_PER_TOL = 0.1
+RATE_MESH_CONSTANT = 5.0e-3
+#: margins of the control: tol is met when SERIES_MARGIN x the estimated error of the
+#: series and OBSERVABLE_MARGIN x that of tau_m, tau_f, gdot_min (creep) are below it.
+#: The estimate's own accuracy sets them: over the tolerance benchmark's ten points at
+#: tol 1e-2 - 1e-4, true / estimated reached 1.36 on the series (near sigma_y^S, where
+#: the steep rise magnifies a shift in time) and 1.8 on tau_m of a shallow minimum (its
+#: position is set by the slope of the rate's error)
+SERIES_MARGIN = 1.5
+OBSERVABLE_MARGIN = 2.0
 #: refinements after the first attempt
 MAX_REFINEMENTS = 4
 #: a refinement shrinks the mesh scale by at least this factor and at most 10x
@@ -47,9 +61,13 @@ def check_tol(tol):
     return v
 
 
-def first_guess(tol):
-    """(rtol, mesh scale) of the first attempt at ``tol``."""
-    return RTOL_PER_TOL * tol, min(3.0, max(0.005, math.sqrt(tol / MESH_CONSTANT)))
+def first_guess(tol, stress=True):
+    """(rtol, mesh scale) of the first attempt at ``tol``; ``stress``: the program has a
+    stress-controlled stage (a creep response, its extrema controlled too), else the
+    first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT)."""
+    per_tol, constant = (RTOL_PER_TOL, MESH_CONSTANT) if stress else \
+        (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT)
+    return per_tol * tol, min(3.0, max(0.005, math.sqrt(tol / constant)))
 
 
 def refine(rtol, scale, tol, estimate, time_estimate):

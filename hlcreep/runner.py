@@ -222,7 +222,8 @@ class _Solve:
                 return stored.n_cells if count_only else stored
             return _solver.default_grid(m.alpha_reduced, rtol, scale=scale, coarsen=coarsen,
                                         max_cells=self.budget.max_cells, fixed=fixed,
-                                        count_only=count_only, **self.hints, **mesh)
+                                        count_only=count_only, rate_shape=self.rate_stages,
+                                        **self.hints, **mesh)
 
         return make_grid, base_mesh
 
@@ -271,10 +272,11 @@ class Plan:
     estimate: dict = None
 
 
-def numerics(tol, rtol, mesh_scale, mesh_opts):
+def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True):
     """(tol, rtol, mesh scale): ``tol`` (default 1e-3 when nothing is given) sets both
-    the step tolerance and the mesh; an explicit ``rtol``, ``mesh_scale`` or mesh key
-    is the expert's mode (no global control), and contradicts ``tol``."""
+    the step tolerance and the mesh (:func:`hlcreep.accuracy.first_guess`; ``stress``:
+    the program has a stress-controlled stage); an explicit ``rtol``, ``mesh_scale`` or
+    mesh key is the expert's mode (no global control), and contradicts ``tol``."""
     from . import accuracy
 
     expert = [k for k, v in (("rtol", rtol), ("mesh_scale", mesh_scale)) if v is not None]
@@ -286,7 +288,7 @@ def numerics(tol, rtol, mesh_scale, mesh_opts):
         r = _solver.check_rtol(rtol)
         return None, r, check_mesh_scale(mesh_scale, r)
     tol = accuracy.check_tol(accuracy.DEFAULT_TOL if tol is None else tol)
-    r, scale = accuracy.first_guess(tol)
+    r, scale = accuracy.first_guess(tol, stress)
     return tol, r, scale
 
 
@@ -335,7 +337,9 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     model = HLModel(alpha, sigma_c=sigma_c, G0=G0, tau=tau)
     mesh_opts, kernel_opts, rate_opts, budget_opts = split_options(options)
     budget = _solver.Budget.from_options(**budget_opts)
-    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts)
+    program = Program(stages)
+    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts,
+                                stress=any(st.control == "stress" for st in program.stages))
     per_decade = check_count("per_decade", per_decade)
     n_out = check_count("n_out", n_out)
     from .program import POINTS_PER_CYCLE
@@ -344,7 +348,6 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
         else check_count("points_per_cycle", points_per_cycle)
     reinject = check_flag("reinject", reinject)
     init = as_initial_state(initial, model)
-    program = Program(stages)
     base = program.kernel_stages(model, rtol, {})
 
     def kstages_at(r):
@@ -467,7 +470,103 @@ def _solve_once(plan, rtol, scale, estimate_error):
     estimate = _estimate(plan, raw, raw_c)
     raw.discarded_time += raw_c.discarded_time
     raw.companion_time = raw_c.kernel_time
+    raw.companion = raw_c
     return raw, estimate
+
+
+def _creep_program(plan):
+    """Whether the program is one constant-stress stage (a creep run)."""
+    from .program import Stress
+
+    return len(plan.program.stages) == 1 and isinstance(plan.program.stages[0], Stress)
+
+
+def _extrema_of(raw):
+    """:func:`hlcreep.analysis.creep_features.step_extrema` of a run's step trace (kernel
+    units), None when the trace filled up; computed once per run."""
+    cached = getattr(raw, "_step_extrema", False)
+    if cached is not False:
+        return cached
+    from .analysis.creep_features import step_extrema
+    from .kernels import program as kp
+
+    tr = raw.trace
+    raw._step_extrema = None if raw.trace_full else step_extrema(
+        tr[:, kp.TRACE_T], tr[:, kp.TRACE_GDOT], tr[:, kp.TRACE_DLNG], tr[:, kp.TRACE_GAMMA],
+        t_min=1.0)
+    return raw._step_extrema
+
+
+#: the creep observables whose estimated error joins the series' in tol's control
+CONTROLLED = ("tau_m", "tau_f", "gdot_min")
+
+
+def observable_error(plan, raw, other=None):
+    """The largest estimated relative error of tau_m, tau_f and gdot_min of a creep run,
+    located on the step traces: |X - X_other| / COMPANION_DIVISOR / |X| against the
+    comparison run ``other`` (default: the run's companion); 0 for other programs or
+    where neither run has the observable, inf where one has it and the other not."""
+    other = getattr(raw, "companion", None) if other is None else other
+    if not _creep_program(plan) or other is None:
+        return 0.0
+    main, comp = _extrema_of(raw), _extrema_of(other)
+    if main is None or comp is None:
+        return 0.0
+    worst = 0.0
+    for k in CONTROLLED:
+        a, b = main[k], comp[k]
+        if math.isfinite(a) and math.isfinite(b) and a != 0.0:
+            worst = max(worst, abs(a - b) / _est.COMPANION_DIVISOR / abs(a))
+        elif math.isfinite(a) != math.isfinite(b):
+            worst = math.inf
+    return worst
+
+
+def step_observables(plan, raw):
+    """The creep observables located on the step traces of the run and of its companion,
+    as 0-d variables ``<name>_steps`` and ``<name>_steps_companion`` in user units, for a
+    program of one constant-stress stage (a creep run); {} otherwise or when the run's
+    trace filled up."""
+    from .analysis.creep_features import STEP_ESTIMATED, STEP_LOCATED
+    from .results import describe
+
+    if not _creep_program(plan):
+        return {}
+    main = _extrema_of(raw)
+    if main is None:
+        return {}
+    comp = getattr(raw, "companion", None)
+    comp = _extrema_of(comp) if comp is not None else None
+    m = plan.model
+    unit = {"tau_m": m.tau, "tau_f": m.tau, "gdot_min": m.rate_unit, "gdot_f": m.rate_unit,
+            "gamma_f": m.strain_unit, "slope_f": 1.0}
+    of = {"tau_m": "t", "tau_f": "t", "gdot_min": "gdot", "gdot_f": "gdot", "gamma_f": "gamma",
+          "slope_f": "dlngdot_dlnt"}
+    out = {}
+    for suffix, vals, names in (("_steps", main, STEP_LOCATED),
+                                ("_steps_companion", comp, STEP_ESTIMATED)):
+        if vals is None:
+            continue
+        which = "the run" if suffix == "_steps" else "its error-estimate companion"
+        for name in names:
+            out[name + suffix] = (vals[name] * unit[name], {
+                "units": describe(of[name])[0] or "1",
+                "long_name": f"{name} located on the steps of {which}",
+                "description": "hlcreep.features' rules applied to the solver's step trace"})
+    return out
+
+
+def _errors(plan, raw, estimate):
+    """(estimated error, control error) of an attempt: the estimate is the largest of the
+    series' (err_est_gdot / err_est_sigma / err_est_gamma) and, for a creep run, of
+    tau_m, tau_f and gdot_min (:func:`observable_error`); the control error weighs each by
+    its margin (:data:`hlcreep.accuracy.SERIES_MARGIN`, ``OBSERVABLE_MARGIN``), and tol is
+    met when it is below tol."""
+    from . import accuracy
+
+    series, obs = _est.error_norm(estimate[1]), observable_error(plan, raw)
+    return max(series, obs), max(accuracy.SERIES_MARGIN * series,
+                                 accuracy.OBSERVABLE_MARGIN * obs)
 
 
 def _attempt_cost(raw):
@@ -491,12 +590,13 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
         attempts = [(scale, raw.grid.n_cells)]
         discarded = 0.0
         stopped_by = ""
-        err = _est.error_norm(estimate[1]) if estimate else math.nan
+        est_err, err = _errors(plan, raw, estimate) if estimate else (math.nan, math.nan)
         while estimate is not None and not err <= plan.tol \
                 and len(attempts) <= accuracy.MAX_REFINEMENTS:
             raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
                                keep_negative=True, scale=scale, pinned=pinned_ends(raw))
-            e_time = _est.error_norm(_estimate(plan, raw, raw_t)[1])
+            e_time = max(accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
+                         accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
             discarded += raw_t.kernel_time + raw_t.discarded_time
             r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time)
             make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
@@ -515,15 +615,20 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
             discarded += _attempt_cost(raw)
             rtol, scale = r_next, s_next
             raw, estimate = _solve_once(plan, rtol, scale, estimate_error)
-            err = _est.error_norm(estimate[1])
+            est_err, err = _errors(plan, raw, estimate)
             attempts.append((scale, raw.grid.n_cells))
         raw.discarded_time += discarded
         met = bool(err <= plan.tol) if estimate is not None else None
         extra = dict(tol=plan.tol, tol_met=-1 if met is None else int(met),
-                     tol_met_description=("1: the estimated error (err_est_total) is below tol; "
-                                          "0: not met within the refinements; -1: not checked "
-                                          "(estimate_error=False)"),
-                     tol_attempts=len(attempts), err_est_total=err,
+                     tol_met_description=(
+                         f"1: the estimated errors are below tol with their margins "
+                         f"({accuracy.SERIES_MARGIN:g} x the series', "
+                         f"{accuracy.OBSERVABLE_MARGIN:g} x the creep observables'); 0: not "
+                         "met within the refinements; -1: not checked (estimate_error=False)"),
+                     tol_attempts=len(attempts), err_est_total=est_err,
+                     err_est_total_description=(
+                         "the run's estimated relative error: the largest of err_est_gdot, "
+                         "err_est_sigma, err_est_gamma and (creep) err_est_observables"),
                      tol_stopped_by=stopped_by,
                      tol_stopped_by_description=(
                          "the budget that ended the refinements before tol was met (max_cells: "
@@ -536,11 +641,18 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                      "max_wall": f"the next attempt would exceed max_wall = {budget.max_wall:g} s",
                      "": f"{accuracy.MAX_REFINEMENTS} refinements"}[stopped_by]
             warnings.warn(f"{protocol} run: tol = {plan.tol:g} not met after {len(attempts)} "
-                          f"attempts (estimated error {err:.2e} at mesh scale {scale:.3g}, "
+                          f"attempts (estimated error {est_err:.2e} at mesh scale {scale:.3g}, "
                           f"{raw.grid.n_cells} cells; stopped: {limit}); the result is flagged "
                           "tol_met = 0", RuntimeWarning, stacklevel=3)
     elif estimate is not None:
-        extra = dict(err_est_total=_est.error_norm(estimate[1]))
+        extra = dict(err_est_total=_errors(plan, raw, estimate)[0])
+    if estimate is not None and _creep_program(plan):
+        extra.update(err_est_observables=observable_error(plan, raw),
+                     err_est_observables_description=(
+                         "largest estimated relative error of tau_m, tau_f and gdot_min "
+                         "located on the step traces (|X - X_companion| / "
+                         f"{_est.COMPANION_DIVISOR:g} / |X|; 0 where neither run has one, inf "
+                         "where one has it and the other not)"))
     est = plan.estimate or {}
     _project_outputs(raw, plan.solve.kstages_at(raw.rtol), plan.solve.reinject)
     extra |= _outputs_and_invariants(plan, raw)
@@ -552,7 +664,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 estimated_kernel_time=est.get("seconds", math.nan),
                 companion_kernel_time=raw.companion_time, total_kernel_time=budget.spent)
     ds = run_dataset(raw, plan.model, attrs=base | extra | (attrs or {}), estimate=estimate,
-                     protocol=protocol, drop=drop)
+                     protocol=protocol, drop=drop, scalars=step_observables(plan, raw))
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return ds
 

@@ -25,15 +25,26 @@ DEFAULT_RTOL = 1.0e-5
 ATOL_FACTOR = 1.0e-4
 # The mesh is tied to the time tolerance: the scheme is second order in h on a
 # *smoothly* graded mesh (ratio - 1 ~ h), so all widths and ratio - 1 scale with
-# sqrt(rtol).  Values at the default tolerance (measured: tau_f within ~5e-4 of
-# the Richardson-extrapolated value for alpha=0.3, s_d=0.28, dsigma=0.2).
-_H_MIN_AT_DEFAULT = 2.0e-4
-_H_IN_AT_DEFAULT = 0.02
-_H_OUT_AT_DEFAULT = 0.05
+# sqrt(rtol).  The shape (the widths relative to each other) was chosen by the error
+# per cell over the benchmark's creep points at rtol 1e-8 against converged
+# references (error x cells^2, the constant of second order): the interior, where
+# the density lives, sets the rate's error in long creep regimes and near sigma_y^S
+# (cells of 0.02 in |s| < 0.5 alone made it 250x larger), the outer near field does
+# not (h_out 0.05 or 0.1: the same).  Against the former (2e-4, 0.02, 0.05, 0.2) at
+# equal cells: 80x smaller in the long creep regime (alpha 0.3, s_d 0.22, dsigma
+# 0.23), 100x near sigma_y^S, 1.4-2.2x larger in short creeps (measured).
+_H_MIN_AT_DEFAULT = 4.0e-4
+_H_IN_AT_DEFAULT = 0.01
+_H_OUT_AT_DEFAULT = 0.1
 _RATIO_M1_AT_DEFAULT = 0.2
+# Programs with an imposed-rate stage keep their own (runner.RATE_H_IN, RATE_RATIO_M1
+# and these): P is advected beyond sigma_c there, and the outer near field counts
+_RATE_H_MIN_AT_DEFAULT = 2.0e-4
+_RATE_H_OUT_AT_DEFAULT = 0.05
 _H_FAR = 0.5
 # Solver version: bump when the numerics change so the pipeline reruns the runs.
-SOLVER_VERSION = "fv-ros23-4"  # 4: mesh from the predicted layer, Péclet limit, reach
+SOLVER_VERSION = "fv-ros23-5"  # 5: the mesh's shape (finer interior), the step trace
+#                                   4: mesh from the predicted layer, Péclet limit, reach
 #                                   3: loading programs (stages, elastic steps, sigma'(t))
 
 #: relative negativity min(P)/min(1, max P) beyond which a run is refined or warns
@@ -43,6 +54,8 @@ CELLS_PER_LAYER = 4.0
 #: layers thinner than this (Gamma has collapsed: arrest) are not chased by refinement
 _ELL_FLOOR = 1.0e-6
 _MAX_LAYER_REFINEMENTS = 3
+#: rows of the step trace kept per kernel call (a creep run to t = 1e8 takes ~3e3 steps)
+TRACE_CAP = 20000
 #: runs that went negative are repeated on meshes halved this many times at most
 _MAX_NEGATIVE_REFINEMENTS = 2
 
@@ -202,6 +215,10 @@ class RawSolution:
     mass_drift: float = 0.0  # largest change of the mass in one step (projected back)
     mean_drift: float = 0.0  # same for the imposed mean stress (relative)
     mesh: dict = field(default_factory=dict)  # the mesh options the accepted attempt used
+    #: the step trace (kernels.program.TRACE_FIELDS): the solution at every step end of
+    #: the stress-controlled stages; ``trace_full``: it reached TRACE_CAP rows and stops there
+    trace: np.ndarray = field(default_factory=lambda: np.empty((0, kp.N_TRACE)), repr=False)
+    trace_full: bool = False
 
     def column(self, name):
         return self.diag[:, kp.DIAG_FIELDS.index(name)]
@@ -282,7 +299,7 @@ PECLET_TAIL_LENGTHS = 27.6
 def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=None,
                  h_min=None, ratio=None, h_in=None, h_out=None, h_zero=None, near=None,
                  h_far=None, scale=None, coarsen=1.0, refine=1.0, reach=None, ell_layer=None,
-                 peclet=None, max_cells=None, count_only=False, fixed=None):
+                 peclet=None, max_cells=None, count_only=False, fixed=None, rate_shape=False):
     """Mesh and domain chosen from the tolerance and the parameters (dimensionless).
 
     * widths and ratio - 1 scale like sqrt(rtol / DEFAULT_RTOL) (second order in h);
@@ -307,6 +324,8 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
       program's stresses) and the near field reaches ``extent`` (creep at
       sigma_ext = 30 went negative on every mesh the halving refinement could
       afford, and stays positive with these caps).
+
+    ``rate_shape``: the h_min and h_out of programs with an imposed-rate stage.
 
     ``scale`` overrides the mesh scale; ``coarsen`` then multiplies every width
     (h_in, h_out, and h_min unless given) and ratio - 1, after the caps that
@@ -339,11 +358,12 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
         if peclet is not None else (math.inf, 0.0, math.nan, math.nan)
     h_min_given = h_min is not None  # by the user or by the layer refinement: kept
     if h_min is None:
-        h_min = _H_MIN_AT_DEFAULT * scale
+        h_min = (_RATE_H_MIN_AT_DEFAULT if rate_shape else _H_MIN_AT_DEFAULT) * scale
     if h_in is None:
         h_in = min(_H_IN_AT_DEFAULT * scale, s_d / 6.0)
     if h_out is None:
-        h_out = min(_H_OUT_AT_DEFAULT * scale, max(s_d / 6.0, ell / 4.0))
+        h_out = min((_RATE_H_OUT_AT_DEFAULT if rate_shape else _H_OUT_AT_DEFAULT) * scale,
+                    max(s_d / 6.0, ell / 4.0))
     # the Péclet cap binds where a width it may tighten exceeds it (after coarsening)
     pe_binds = any(k not in user and w * coarsen > pe_width
                    for k, w in (("h_in", h_in), ("h_out", h_out)))
@@ -526,6 +546,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     def call(limit):
         diag = np.full((n_out, kp.N_DIAG), np.nan)
         snaps = np.full((n_snap, n), np.nan)
+        trace = np.empty((TRACE_CAP, kp.N_TRACE))
         run_stats = np.zeros(1, dtype=kp.RUN_STATS)
         run_stats[0]["failed_stage"] = -1
         stage_stats = np.zeros(len(stages), dtype=kp.STAGE_STATS)
@@ -536,10 +557,10 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         t_start = _time.perf_counter()
         status = kp.run(P, float(gamma0), float(t0), grid.x, grid.h, th, grid.faces,
                         int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps,
-                        run_stats, stage_stats)
+                        trace, run_stats, stage_stats)
         elapsed = _time.perf_counter() - t_start
         budget.spent += elapsed
-        return status, P, diag, snaps, run_stats, stage_stats, elapsed
+        return status, P, diag, snaps, trace, run_stats, stage_stats, elapsed
 
     if not budget.remaining > 0:
         raise BudgetError(f"no kernel time left of max_wall = {budget.max_wall:g} s before a run "
@@ -547,7 +568,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     # the probe fits in half of what is left at the a-priori cost per cell-step
     cell_steps = min(PROBE_CELL_STEPS, 0.5 * budget.remaining / COST_PER_CELL_STEP)
     probe = min(max_steps, max(100, int(cell_steps / n)))
-    status, P, diag, snaps, run_stats, stage_stats, kernel_time = call(probe)
+    status, P, diag, snaps, trace, run_stats, stage_stats, kernel_time = call(probe)
     discarded = 0.0
     if status == kp.STATUS_MAX_STEPS and probe < max_steps:
         rs = run_stats[0]
@@ -563,7 +584,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
                 "run cheaper (a looser tol / rtol, a coarser mesh, a shorter program)", "max_wall")
         discarded = kernel_time
         limit = min(max_steps, affordable)
-        status, P, diag, snaps, run_stats, stage_stats, kernel_time = call(limit)
+        status, P, diag, snaps, trace, run_stats, stage_stats, kernel_time = call(limit)
         if status == kp.STATUS_MAX_STEPS and limit < max_steps:
             rs = run_stats[0]
             raise BudgetError(
@@ -603,7 +624,8 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         kernel_time=kernel_time, rtol=float(rtol), atol=float(atol), P_final=P,
         t_final=float(rs["t_reached"]), gamma_final=float(rs["gamma_final"]),
         mass_drift=float(rs["mass_drift"]), mean_drift=float(rs["mean_drift"]),
-        discarded_time=discarded)
+        discarded_time=discarded, trace=trace[:int(rs["n_trace"])].copy(),
+        trace_full=int(rs["n_trace"]) >= TRACE_CAP)
 
 
 def _failure_text(status, rs, grid, max_steps, stage_stats):

@@ -43,12 +43,17 @@ def test_startup_at_the_default_tol():
 
 
 def test_a_long_creep_regime_is_refined_until_its_estimate_meets_tol():
-    """At the former default rtol = 1e-5 its gdot(t) was 14% off at the minimum."""
-    run = h.creep(0.3, 0.22, dsigma=0.23, t_end=80.0, stop_on_steady=False)
+    """At the former default rtol = 1e-5 its gdot(t) was 14% off at the minimum; the
+    first attempt of tol (the mesh that meets it in a short creep) is not enough."""
+    kw = dict(dsigma=0.23, t_end=80.0, stop_on_steady=False)
+    run = h.creep(0.3, 0.22, **kw)
     assert run.attrs["tol_met"] == 1 and run.attrs["tol_attempts"] >= 2
     assert run.attrs["err_est_total"] <= 1e-3
-    assert run.attrs["n_cells"] > 3 * run.attrs["attempt_n_cells"][0]
+    assert run.attrs["n_cells"] > run.attrs["attempt_n_cells"][0]
     assert run.attrs["discarded_kernel_time"] > 0
+    ref = h.creep(0.3, 0.22, tol=1e-4, times=run.t.values, estimate_error=False, **kw)
+    true = _rel(run.gdot.values, ref.gdot.values)
+    assert true <= 1e-3 and 0.1 <= true / run.attrs["err_est_total"] <= 3.0, true
 
 
 def test_a_stage_after_an_event_is_estimated_on_the_program_as_it_ran():
@@ -94,11 +99,12 @@ def test_contradicting_or_bad_tolerances_are_refused(kwargs, match):
 
 
 def test_a_tol_beyond_the_budget_is_flagged_not_silent():
-    with pytest.warns(RuntimeWarning, match="tol = 0.0001 not met.*max_cells = 4000"):
-        ds = h.creep(0.3, 0.22, dsigma=0.23, t_end=80.0, tol=1e-4, max_cells=4000)
+    """Near sigma_y^S the default tol needs ~25,000 cells (measured)."""
+    with pytest.warns(RuntimeWarning, match="tol = 0.001 not met.*max_cells = 5000"):
+        ds = h.creep(0.4, 0.26, dsigma=0.2, t_end=800.0, stop_on_steady=False, max_cells=5000)
     assert ds.attrs["tol_met"] == 0 and ds.attrs["tol_stopped_by"] == "max_cells"
-    assert ds.attrs["err_est_total"] > 1e-4
-    assert ds.attrs["n_cells"] <= 4000
+    assert ds.attrs["err_est_total"] > 1e-3 / 1.5
+    assert ds.attrs["n_cells"] <= 5000
 
 
 def test_tol_is_recorded_when_the_estimate_is_off():
@@ -129,3 +135,56 @@ def test_every_observable_carries_an_estimate_and_the_fits_split_their_error_bar
     assert float(fit.beta_err_num) < 1e-6  # a uniform relative shift leaves the exponent
     fit2 = h.fit_beta(tau, tau_f_err=0.01 * tau * ds_ / ds_.mean())
     assert float(fit2.beta_err_num) > 1e-3  # a shift that varies with dsigma does not
+
+
+def test_tau_f_and_tau_m_do_not_depend_on_the_output_grid():
+    """They are located on the solver's own steps: near sigma_y^S the slope peak is a
+    few output samples wide (tau_f 382.2 at 50 per decade, 390.74 at 1000)."""
+    kw = dict(dsigma=0.2, t_end=25.0, stop_on_steady=False, rtol=1e-5, mesh_scale=0.5)
+    coarse = h.creep(0.3, 0.28, per_decade=8, **kw)
+    dense = h.creep(0.3, 0.28, per_decade=1000, **kw)
+    fc, fd = h.features(coarse), h.features(dense)
+    for name in ("tau_m", "tau_f", "gdot_min", "slope_f"):
+        # the same solution (dense output does not move the steps): the same values
+        assert float(fc[name]) == pytest.approx(float(fd[name]), rel=1e-12), name
+    # ... and right to within their estimate, against a much tighter run
+    ref = h.creep(0.3, 0.28, tol=1e-6, estimate_error=False,
+                  **{k: v for k, v in kw.items() if k not in ("rtol", "mesh_scale")})
+    for name in ("tau_m", "tau_f"):
+        true = abs(float(fc[name]) - float(ref[f"{name}_steps"]))
+        assert true <= 3.0 * float(fc[f"{name}_err_est"]), name
+    # while the coarse samples alone are off by far more (so the test can fail)
+    crude = h.features(coarse.drop_vars([v for v in coarse.data_vars if v.endswith("_steps")]))
+    assert abs(float(crude.tau_f) - float(ref.tau_f_steps)) > 3 * float(fc.tau_f_err_est)
+    assert "step trace" in fc.attrs["extrema_source"]
+
+
+def test_step_located_observables_are_described_and_have_a_companion():
+    run = h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, stop_on_steady=False)
+    from hlcreep.analysis.creep_features import STEP_ESTIMATED, STEP_LOCATED
+    from hlcreep.workflow.protocols import CREEP_STEP_SCALARS
+
+    assert set(CREEP_STEP_SCALARS) == {f"{k}_steps" for k in STEP_LOCATED} \
+        | {f"{k}_steps_companion" for k in STEP_ESTIMATED}
+    for name in CREEP_STEP_SCALARS:
+        assert run[name].dims == () and {"units", "long_name", "description"} <= set(run[name].attrs)
+    assert run["tau_f_steps"].attrs["units"] == run["t"].attrs["units"]
+    f = h.features(run)
+    est = float(f.tau_f_err_est)
+    assert est == pytest.approx(abs(float(run.tau_f_steps) - float(run.tau_f_steps_companion)) / 4)
+    assert 0 < run.attrs["err_est_observables"] <= run.attrs["err_est_total"]
+
+
+def test_a_shallow_minimum_is_refined_for_its_position():
+    """tau_m of a shallow minimum is set by the time error (1.3e-3 off on any mesh at
+    rtol 1e-4, measured): the observables' estimate joins the series' in tol's control."""
+    kw = dict(dsigma=0.4, t_end=20.0, stop_on_steady=False)
+    run = h.creep(0.2, 0.22, **kw)
+    ref = h.creep(0.2, 0.22, tol=1e-5, estimate_error=False, **kw)
+    assert run.attrs["tol_met"] == 1
+    for name in ("tau_m", "tau_f"):
+        true = abs(float(run[f"{name}_steps"]) / float(ref[f"{name}_steps"]) - 1)
+        assert true <= 1e-3, (name, true)
+    # the same run at the former split (rtol = tol / 10, no observable control) misses
+    loose = h.creep(0.2, 0.22, rtol=1e-4, mesh_scale=0.45, **kw)
+    assert abs(float(loose.tau_m_steps) / float(ref.tau_m_steps) - 1) > 1e-3

@@ -154,11 +154,13 @@ def test_subthreshold_run_decided_by_its_tail():
 
 @pytest.mark.slow
 def test_critical_trajectory_is_not_called_arrested():
-    """dsigma 0.196 at the default rtol lies within ~1e-5 above that mesh's threshold: the
-    run decays with nu ~ 1.25 from t = 100 to 1e6 and then fluidises (measured min
-    remaining strain 8.5e-4). Neither the solver nor the rule may call it arrested."""
-    # 5e-5 above sigma_y^S at these numerics (the mesh moves sigma_y^S by ~1e-4)
-    ds = hlcreep.creep(0.4, 0.26, dsigma=0.196, t_end=1e8, estimate_error=False, rtol=1e-5)
+    """dsigma 0.19616 lies 1.6e-5 above sigma_y^S - sigma_y = 0.196144 (the direct search,
+    docs/static_yield.md): the run decays with nu ~ 1.25 from t = 100 to 1.8e6 and then
+    fluidises (tau_f = 1.1e7 at these numerics, measured). Neither the solver nor the
+    rule may call it arrested."""
+    # numerics that move sigma_y^S by less than 1.6e-5
+    ds = hlcreep.creep(0.4, 0.26, dsigma=0.19616, t_end=1e8, estimate_error=False, rtol=1e-6,
+                       mesh_scale=0.3)
     f = features(ds)
     assert decode_flag(f.outcome).item() == "fluidised"
     assert np.isnan(float(f.t_arrest_rule))

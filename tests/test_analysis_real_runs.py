@@ -77,12 +77,13 @@ def test_lambda_mapping_eq_s2(fluid):
     assert s_d0 == pytest.approx(FLUID["s_d"], rel=1e-2)
     lam = lm["lambda"].values
     assert np.all((lam > 0) & (lam <= 1))
-    # the residual is the solver's global time-integration error: ~15 rtol, and it
-    # falls with rtol (measured 1.6e-4, 1.7e-5, 2.0e-6, 4.7e-7 for rtol 1e-5..1e-8)
+    # the residual is the solver's global error, 10-50 rtol, and it falls with rtol
+    # (measured 2.2e-4, 3.6e-5, 4.1e-6, 1.3e-6 for rtol 1e-5..1e-8, the mesh following
+    # rtol; 1.0e-4 for the default tol = 1e-3, whose rtol is 3e-5)
     r5 = float(lm.S2_max_rel_residual)
     r7 = float(lambda_mapping(protocols.creep(**FLUID, rtol=1e-7)).S2_max_rel_residual)
-    assert r5 < 30 * fluid.attrs["rtol"]
-    assert r7 < 30 * 1e-7 and r7 < r5 / 10
+    assert r5 < 50 * fluid.attrs["rtol"]
+    assert r7 < 50 * 1e-7 and r7 < r5 / 10
     # and it stays below the solver's own estimate of its error for the same run
     if "err_est_gdot" in fluid.attrs:
         assert r5 < fluid.attrs["err_est_gdot"]

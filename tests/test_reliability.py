@@ -263,7 +263,7 @@ def test_box_shaped_initial_density_carries_its_mean():
     assert np.abs(ds.mass.values - 1.0).max() < 1e-12 and float(ds.p_min.min()) >= 0.0
     # a density really narrower than its cells is still refused
     with pytest.raises(ValueError, match="narrower than the cells"):
-        h.creep(0.3, 0.001, dsigma=1.0, t_end=1.0)
+        h.creep(0.3, 1e-4, dsigma=1.0, t_end=1.0)
 
 
 def test_default_duration_is_in_units_of_tau():

@@ -323,7 +323,7 @@ def test_creep_that_goes_negative_is_repeated_on_a_finer_mesh():
 
 
 def test_initial_gaussian_narrower_than_its_cells_is_refused():
-    # s_d = 0.001 centred at 1.22, inside a 0.04-wide cell beyond sigma_c: no shift of
+    # s_d = 1e-4 centred at 1.22, inside a 0.03-wide cell beyond sigma_c: no shift of
     # the cell averages reaches the imposed mean (it ran 5e-3 off before)
     with pytest.raises(ValueError, match="cannot carry the mean stress"):
-        hlcreep.creep(0.3, 0.001, dsigma=1.0, t_end=1.0)
+        hlcreep.creep(0.3, 1e-4, dsigma=1.0, t_end=1.0)

@@ -120,6 +120,12 @@ def test_cubes_dims_units_provenance(done):
         assert int(ds.attrs["n_runs"]) == int(ds["was_run"].sum())
     creep = _load(wd / "results" / "cubes" / "creep.nc")
     assert {"gdot", "gamma", "Gamma", "dlngdot_dlnt", "gdot_companion"} <= set(creep.data_vars)
+    # the observables located on the solver's steps reach the cube, per run
+    from hlcreep.workflow.protocols import CREEP_STEP_SCALARS
+
+    assert set(CREEP_STEP_SCALARS) <= set(creep.data_vars)
+    assert creep["tau_f_steps"].dims == ("alpha", "s_d", "dsigma")
+    assert np.isfinite(creep["tau_f_steps"].values).sum() >= 4
     assert creep["gdot"].dtype == np.float32  # the store's precision
     assert creep["gdot"].attrs["units"] == "1" and creep["gdot"].attrs["units_scale"] == "1/tau"
     # the invariants stay checkable: mass and mean stress over each run

@@ -104,9 +104,19 @@ def _window(k, n, half):
 
 
 def _fit(x, f, lo, hi, deg, xc, h):
+    """Least-squares polynomial of degree ``deg`` (interpolating when it has as many
+    coefficients as samples) in u = (x - xc) / h through the samples lo:hi.  Solved
+    directly: Polynomial.fit took ~0.1 ms a call, and the step-located observables of
+    every run make ~25 calls."""
     u = (x[lo:hi] - xc) / h
     deg = min(deg, hi - lo - 1)
-    return np.polynomial.Polynomial.fit(u, f[lo:hi], deg, domain=[-1, 1], window=[-1, 1])
+    V = np.vander(u, deg + 1, increasing=True)
+    if deg + 1 == u.size:
+        try:
+            return np.polynomial.Polynomial(np.linalg.solve(V, f[lo:hi]))
+        except np.linalg.LinAlgError:
+            pass
+    return np.polynomial.Polynomial(np.linalg.lstsq(V, f[lo:hi], rcond=None)[0])
 
 
 def local_extremum(x, f, k, kind="max", half=3, deg=6):

@@ -38,6 +38,15 @@ Let ``x = ln t``, ``y = ln gdot`` and ``m = dy/dx = d ln gdot / d ln t``.
   accelerating at ``t = 1``, large s_d or dsigma), the search is extended back
   to the last minimum of gdot before ``t_min`` (or the first sample), and
   ``tau_f_flag`` says ``inflection_before_t1``.
+* **Located on the solver's steps.**  A run of the default solver carries
+  ``<name>_steps`` for tau_m, gdot_min, tau_f, slope_f, gdot_f and gamma_f: the
+  same rules applied to its step trace (the solution at every step end, with
+  the exact slope; :func:`step_extrema`).  Where that locates the same
+  extremum as the samples (its time within the samples around the sampled
+  one), its values replace the sampled ones: the output grid need not resolve
+  the slope peak.  Near sigma_y^S the peak is a few samples wide (alpha 0.4,
+  s_d 0.26, dsigma 0.2: slope_f = 90, tau_f = 382.2, 390.4 and 390.74 from 50,
+  200 and 1000 samples per decade; 390.74 from the steps at any of them).
 * ``outcome`` (the solver's ``stop_reason`` "steady" or "arrested" first, then):
 
   - ``fluidised`` if ``stop_reason == "steady"``, or the last gdot is within
@@ -242,10 +251,95 @@ def _reached_steady(g, tt, gs, rtol, hold):
     return bool(np.any(tt[stops] >= hold * tt[starts]))
 
 
-def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, strain_unit, *, t,
-                  has_slope, has_gamma, has_Gamma, t_min, mu_min_tau_m, steady_rtol, reach_rtol,
-                  steady_hold, gamma_floor, strain_tol, min_rise):
+#: observables located on the solver's step trace (``<name>_steps`` per run)
+STEP_LOCATED = ("tau_m", "gdot_min", "tau_f", "slope_f", "gdot_f", "gamma_f")
+#: ... of which the companion's are kept too (``<name>_steps_companion``): those with
+#: an error estimate
+STEP_ESTIMATED = ("tau_m", "gdot_min", "tau_f", "gamma_f")
+
+
+def _first_minimum(x, y, mm, xmin, min_rise):
+    """(k, tau_m, gdot_min) of the first minimum of gdot after x = ln t = xmin: the first
+    downward-to-upward zero crossing of m (between samples k and k + 1) followed by a
+    rise of ln gdot of at least ``min_rise``, refined by the local quintic root;
+    (None, NaN, NaN) if there is none."""
+    kstart = max(int(np.searchsorted(x, xmin)) - 1, 0)
+    cross = np.flatnonzero((mm[kstart:-1] < 0) & (mm[kstart + 1:] >= 0)) + kstart
+    for c in cross:
+        if y[c:].max() - min(y[c], y[c + 1]) <= min_rise:
+            continue
+        xr_ = local_root(x, mm, c)
+        if xr_ < xmin:
+            continue
+        return int(c), float(np.exp(xr_)), float(np.exp(local_value(x, y, xr_)))
+    return None, np.nan, np.nan
+
+
+def _inflection(x, y, mm, gam, kmin, k0, min_rise):
+    """(k, flag, (tau_f, slope_f, gdot_f, gamma_f) or None): the maximum of m after the
+    minimum (sample kmin; after sample k0 = t_min without one), refined by the local
+    sextic, if interior, positive and with a genuine rise of gdot through it."""
+    n = x.size
+    start = kmin + 1 if kmin is not None else min(k0, n - 1)
+    kmax = start + int(np.argmax(mm[start:]))
+    flag = TAU_F_FLAG.index("inflection_after_minimum" if kmin is not None
+                            else "inflection_after_t_min")
+    lo = start
+    if kmin is None and kmax == start and start > 0 and mm[start] > 0:
+        # already accelerating at t_min: look back to the last minimum before it
+        prev = np.flatnonzero((mm[: start - 1] < 0) & (mm[1:start] >= 0)) if start > 1 else []
+        back = int(prev[-1]) + 1 if len(prev) else 0
+        kmax = back + int(np.argmax(mm[back:]))
+        lo = back
+        flag = TAU_F_FLAG.index("inflection_before_t_min")
+    # a genuine rise of gdot through the maximum, not round-off wiggles of m on a plateau
+    rise = y[kmax:].max() - y[lo:kmax + 1].min()
+    if not (0 < kmax < n - 1 and mm[kmax] > 0 and rise >= min_rise):
+        return kmax, TAU_F_FLAG.index("no_rising_inflection"), None
+    xf, mf = local_extremum(x, mm, kmax, "max")
+    gf = local_value(x, gam, xf) if gam is not None and np.all(np.isfinite(gam)) else np.nan
+    return kmax, flag, (float(np.exp(xf)), float(mf), float(np.exp(local_value(x, y, xf))),
+                        float(gf))
+
+
+def _on_steps(sampled, on_steps, x, k_lo, k_hi):
+    """The step-trace values of an extremum instead of the sampled ones when they locate
+    the same extremum: its time (the first value) between samples k_lo and k_hi; a value
+    the trace lacks (NaN) stays sampled."""
+    t_steps = on_steps[0]
+    lo, hi = x[max(k_lo, 0)], x[min(k_hi, x.size - 1)]
+    if np.isfinite(t_steps) and t_steps > 0 and lo <= np.log(t_steps) <= hi:
+        return tuple(b if np.isfinite(b) else a for a, b in zip(sampled, on_steps))
+    return tuple(sampled)
+
+
+def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3):
+    """tau_m, gdot_min, tau_f, slope_f, gdot_f and gamma_f of a creep run located on the
+    solver's step trace (its solution at every step end: ``t``, ``gdot``, the exact
+    ``slope`` d ln gdot / d ln t and ``gamma``), by the rules of :func:`features`
+    (first minimum after t_min with a rise of ``min_rise``; the log-slope maximum after
+    it).  A dict over ``STEP_LOCATED``, NaN where there is none."""
+    out = dict.fromkeys(STEP_LOCATED, np.nan)
+    t, g, m, gam = (np.asarray(a, dtype=float) for a in (t, gdot, slope, gamma))
+    ok = (t > 0) & (g > 0) & np.isfinite(m) & np.isfinite(t)
+    t, g, m, gam = t[ok], g[ok], m[ok], gam[ok]
+    if t.size < MIN_POINTS or np.any(np.diff(t) <= 0):
+        return out
+    x, y = np.log(t), np.log(g)
+    xmin = np.log(t_min * tau)
+    kmin, out["tau_m"], out["gdot_min"] = _first_minimum(x, y, m, xmin, min_rise)
+    _, _, found = _inflection(x, y, m, gam, kmin, int(np.searchsorted(x, xmin)), min_rise)
+    if found is not None:
+        out.update(zip(("tau_f", "slope_f", "gdot_f", "gamma_f"), found))
+    return out
+
+
+def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, strain_unit,
+                  *step_values, t, has_slope, has_gamma, has_Gamma, t_min, mu_min_tau_m,
+                  steady_rtol, reach_rtol, steady_hold, gamma_floor, strain_tol, min_rise):
     nan = np.nan
+    steps = dict(zip(STEP_LOCATED, (float(v) for v in step_values))) if step_values \
+        else dict.fromkeys(STEP_LOCATED, nan)
     out = dict.fromkeys(NAMES, nan)
     out["arrest_rule"] = 0
     series = [gdot, slope] if has_slope else [gdot]
@@ -324,19 +418,10 @@ def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, stra
     # ---- tau_m: first minimum after t_min (a multiple of tau)
     xmin = np.log(t_min * tau)
     k0 = int(np.searchsorted(x, xmin))
-    kstart = max(k0 - 1, 0)
-    cross = np.flatnonzero((mm[kstart:-1] < 0) & (mm[kstart + 1:] >= 0)) + kstart
-    kmin = None
-    for c in cross:
-        if y[c:].max() - min(y[c], y[c + 1]) <= min_rise:
-            continue
-        xr_ = local_root(x, mm, c)
-        if xr_ < xmin:
-            continue
-        kmin = c
-        out["tau_m"] = np.exp(xr_)
-        out["gdot_min"] = np.exp(local_value(x, y, xr_))
-        break
+    kmin, tau_m, gdot_min = _first_minimum(x, y, mm, xmin, min_rise)
+    if kmin is not None:
+        out["tau_m"], out["gdot_min"] = _on_steps(
+            (tau_m, gdot_min), (steps["tau_m"], steps["gdot_min"]), x, kmin - 1, kmin + 2)
 
     # ---- mu
     if kmin is None:
@@ -363,29 +448,12 @@ def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, stra
         out["tau_f"] = np.inf
         out["tau_f_flag"] = TAU_F_FLAG.index("arrested_infinite")
     else:
-        start = kmin + 1 if kmin is not None else min(k0, n - 1)
-        kmax = start + int(np.argmax(mm[start:]))
-        flag = TAU_F_FLAG.index("inflection_after_minimum" if kmin is not None
-                                else "inflection_after_t_min")
-        lo = start
-        if kmin is None and kmax == start and start > 0 and mm[start] > 0:
-            # already accelerating at t_min: look back to the last minimum before it
-            prev = np.flatnonzero((mm[: start - 1] < 0) & (mm[1:start] >= 0)) if start > 1 else []
-            back = int(prev[-1]) + 1 if len(prev) else 0
-            kmax = back + int(np.argmax(mm[back:]))
-            lo = back
-            flag = TAU_F_FLAG.index("inflection_before_t_min")
-        # a genuine rise of gdot through the maximum, not round-off wiggles of m on a plateau
-        rise = y[kmax:].max() - y[lo:kmax + 1].min()
-        if 0 < kmax < n - 1 and mm[kmax] > 0 and rise >= min_rise:
-            xf, mf = local_extremum(x, mm, kmax, "max")
-            out["tau_f"] = np.exp(xf)
-            out["slope_f"] = mf
-            out["gdot_f"] = np.exp(local_value(x, y, xf))
-            out["gamma_f"] = local_value(x, gam, xf) if np.all(np.isfinite(gam)) else nan
-            out["tau_f_flag"] = flag
-        else:
-            out["tau_f_flag"] = TAU_F_FLAG.index("no_rising_inflection")
+        kmax, flag, found = _inflection(x, y, mm, gam, kmin, k0, min_rise)
+        out["tau_f_flag"] = flag
+        if found is not None:
+            names = ("tau_f", "slope_f", "gdot_f", "gamma_f")
+            vals = _on_steps(found, tuple(steps[k] for k in names), x, kmax - 1, kmax + 1)
+            out.update(zip(names, vals))
 
     # ---- steady rate
     out["gdot_inf"] = np.exp(y[-1]) if outcome == 0 else (0.0 if outcome == 1 else nan)
@@ -465,12 +533,19 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, reach_rtol=1
                   steady_rtol=float(steady_rtol), reach_rtol=float(reach_rtol),
                   steady_hold=float(steady_hold), gamma_floor=float(gamma_floor),
                   strain_tol=float(strain_tol), min_rise=float(min_rise))
-    res = lift(_creep_kernel, [gdot, slope, gamma, Gamma, sr, gs, tau, strain_unit],
-               [[T_DIM], [T_DIM], [T_DIM], [T_DIM], [], [], [], []], len(NAMES), _DTYPES, kwargs)
+    inputs = [gdot, slope, gamma, Gamma, sr, gs, tau, strain_unit]
+    has_steps = bool(use_exact_slope and all(f"{k}_steps" in ds.variables for k in STEP_LOCATED))
+    if has_steps:
+        inputs += [per_run(ds, f"{k}_steps", np.nan) for k in STEP_LOCATED]
+    res = lift(_creep_kernel, inputs, [[T_DIM]] * 4 + [[]] * (len(inputs) - 4), len(NAMES),
+               _DTYPES, kwargs)
     attrs = {
         "analysis": "hlcreep.analysis.features",
         "slope_source": ("solver dlngdot_dlnt" if has_slope
                          else "7-point local polynomial derivative of ln gdot in ln t"),
+        "extrema_source": ("the solver's step trace (<name>_steps) where it locates the same "
+                           "extremum as the samples, else the samples" if has_steps
+                           else "the samples"),
         "gamma_source": "gamma variable" if has_gamma else "cumulative Simpson integral of gdot (power-law head before t[0])",
         "t_min": float(t_min), "t_min_units": "tau",
         "mu_min_tau_m": float(mu_min_tau_m), "mu_min_tau_m_units": "tau",
@@ -505,8 +580,14 @@ def _companion_errors(out, ds, **kw):
     from ..error_estimate import COMPANION_DIVISOR
 
     comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est", "Gamma", "gamma",
-                         "gamma_err_est"], errors="ignore")
-    comp = comp.rename({"gdot_companion": "gdot"})
+                         "gamma_err_est"] + [f"{k}_steps" for k in STEP_LOCATED],
+                        errors="ignore")
+    comp = comp.rename({"gdot_companion": "gdot"}
+                       | {f"{k}_steps_companion": f"{k}_steps" for k in STEP_ESTIMATED
+                          if f"{k}_steps_companion" in comp.variables})
+    if all(f"{k}_steps" in comp.variables for k in STEP_ESTIMATED):
+        for k in set(STEP_LOCATED) - set(STEP_ESTIMATED):  # the companion's samples for these
+            comp[f"{k}_steps"] = comp["tau_f_steps"] * np.nan
     for name in ("dlngdot_dlnt", "gamma"):
         if f"{name}_companion" in comp.variables:
             comp = comp.rename({f"{name}_companion": name})

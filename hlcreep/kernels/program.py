@@ -100,12 +100,23 @@ DIAG_FIELDS = ("t", "stage", "gdot", "gamma", "Gamma", "mass", "sigma", "s2", "K
 (DIAG_T, DIAG_STAGE, DIAG_GDOT, DIAG_GAMMA_STRAIN, DIAG_GAMMA, DIAG_MASS, DIAG_MEAN, DIAG_S2,
  DIAG_K, DIAG_PMIN, DIAG_DLNG) = range(len(DIAG_FIELDS))
 N_DIAG = len(DIAG_FIELDS)
+#: the step trace: one row at the start of every stress-controlled stage and at the end
+#: of each of its accepted steps, the computed solution itself (the output rows are its
+#: dense-output interpolants).  Extrema of the rate and its log-slope are located on it
+#: (:mod:`hlcreep.analysis.creep_features`): the solver's steps are short where the rate
+#: changes fast, where a fixed output grid is not (the slope peak of a creep run near
+#: sigma_y^S is ~3 samples wide at 200 per decade: tau_f moved by 2e-2 between 50 and
+#: 1000 per decade, measured).
+TRACE_FIELDS = ("t", "stage", "gdot", "dlngdot_dlnt", "gamma")
+(TRACE_T, TRACE_STAGE, TRACE_GDOT, TRACE_DLNG, TRACE_GAMMA) = range(len(TRACE_FIELDS))
+N_TRACE = len(TRACE_FIELDS)
 
 #: statistics of a run (one record)
 RUN_STATS = np.dtype([("n_steps", np.int64), ("n_rejected", np.int64), ("t_reached", np.float64),
                       ("err_max", np.float64), ("dt_last", np.float64), ("n_out", np.int64),
                       ("gamma_final", np.float64), ("failed_stage", np.int64),
-                      ("mass_drift", np.float64), ("mean_drift", np.float64)])
+                      ("mass_drift", np.float64), ("mean_drift", np.float64),
+                      ("n_trace", np.int64)])
 #: statistics of each stage (one record per stage)
 STAGE_STATS = np.dtype([("t_start", np.float64), ("t_end", np.float64), ("n_steps", np.int64),
                         ("n_rejected", np.int64), ("end", np.int64), ("elastic_step", np.float64),
@@ -160,6 +171,20 @@ def write_row(o, gam, pmin, g, dge, stress, alpha, d_extra, t, tr, stage, row):
     row[DIAG_DLNG] = dlng
 
 
+@njit(cache=True, fastmath=FM, inline="always")
+def record_trace(trace, n_tr, t, stage, g, dlng, gam):
+    """Append a row to the step trace (``TRACE_FIELDS``) unless it is full; the new count."""
+    if n_tr >= trace.shape[0]:
+        return n_tr
+    row = trace[n_tr]
+    row[TRACE_T] = t
+    row[TRACE_STAGE] = stage
+    row[TRACE_GDOT] = g
+    row[TRACE_DLNG] = dlng
+    row[TRACE_GAMMA] = gam
+    return n_tr + 1
+
+
 @njit(cache=True, fastmath=FM)
 def apply_weights(W, v, out):
     """out[k] = W[k, :] . v for every observable row k."""
@@ -209,7 +234,7 @@ def min_and_finite(P):
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
+def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps, trace,
                       run_stats, stage_stats):
     """Integrate the HL equation through every stage of ``prog`` from time t.
 
@@ -219,6 +244,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     outs : output requests (stage, stage time, snapshot slot or -1), sorted by
         stage then time, with the index range of each stage in prog.out_lo/out_hi;
         row j of ``diag`` (``DIAG_FIELDS``) belongs to request j.
+    trace : (cap, N_TRACE) rows of the step trace (``TRACE_FIELDS``), filled up to cap;
+        the count is ``run_stats[0].n_trace``.
     opts : :class:`~hlcreep.solver.KernelOptions`.
     run_stats, stage_stats : records of ``RUN_STATS`` / ``STAGE_STATS``.
 
@@ -247,6 +274,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     norm = 1 if mass_invariant else 0
     mass_drift = 0.0  # largest change of an invariant in one step, before its projection
     mean_drift = 0.0
+    n_tr = 0
     for k in range(n_stages):
         stress = prog.mode[k] == MODE_STRESS
         closure = 1 if stress else 0
@@ -291,6 +319,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         g = (ge + dot(c, Ps)) / (dot(h, Ps) if mass_invariant else 1.0) if stress else ge
         rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0, amP)
         F0g = g
+        if stress:
+            n_tr = record_trace(trace, n_tr, t, k, g, 0.0, gam)
         if opts.fixed_dt > 0.0:
             dt = opts.fixed_dt
         elif opts.h0 > 0.0:
@@ -436,6 +466,12 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 rhs(P, g, Gam, alpha, d_extra, geo, lim, F0, amP)
             ge, dge = explicit_rate(prog, k, t - t_start)
             n_steps += 1
+            if stress and g != 0.0 and n_tr < trace.shape[0]:
+                # d ln g / d ln t' at the step's end: g = (sigma' + c.P) / mass, the mass
+                # constant (with re-injection), so dg/dt = (sigma'' + c.F) / mass
+                mass_now = dot(h, P) if mass_invariant else 1.0
+                dlng_end = (t - t_start) * (dge + dot(c, F0)) / (g * mass_now)
+                n_tr = record_trace(trace, n_tr, t, k, g, dlng_end, gam)
             if err > err_max:
                 err_max = err
             # ---- monitors and events
@@ -499,6 +535,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     run_stats[0].gamma_final = gam
     run_stats[0].mass_drift = mass_drift
     run_stats[0].mean_drift = mean_drift
+    run_stats[0].n_trace = n_tr
     written = 0
     for k in range(n_stages):
         for q in range(prog.out_lo[k], prog.out_hi[k]):
@@ -509,13 +546,13 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
 
 
 @njit(cache=True, nogil=True)
-def _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, run_stats,
-         stage_stats, fpmode):
+def _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, trace,
+         run_stats, stage_stats, fpmode):
     geo = make_geometry(x, h, theta, reinject, alpha)
     wk = make_work(P.shape[0])
     set_fpmode(fpmode | FTZ_DAZ)
     status = integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
-                               run_stats, stage_stats)
+                               trace, run_stats, stage_stats)
     set_fpmode(fpmode)
     return status
 
@@ -530,8 +567,8 @@ def _restore_fpmode(mode):
     set_fpmode(mode)
 
 
-def run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, run_stats,
-        stage_stats):
+def run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, trace,
+        run_stats, stage_stats):
     """Entry point from Python: builds the geometry and the work arrays in compiled
     code (boxing their namedtuples into Python objects cost ~0.1 ms a run) and runs
     :func:`integrate_program` with subnormals flushed to zero
@@ -540,6 +577,6 @@ def run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, 
     mode = _fpmode()
     try:
         return _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps,
-                    run_stats, stage_stats, mode)
+                    trace, run_stats, stage_stats, mode)
     finally:
         _restore_fpmode(mode)
