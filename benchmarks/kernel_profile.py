@@ -285,7 +285,7 @@ class KernelCalls:
             status = self.orig(*args)
             self.cpu += time.thread_time() - t0
             self.calls += 1
-            rs = args[14][0]
+            rs = args[15][0]  # run_stats
             self.steps += int(rs["n_steps"]) + int(rs["n_rejected"])
             return status
 

@@ -2,21 +2,24 @@
 
 A run at tolerance ``tol`` chooses its step tolerance and its mesh, solves,
 estimates its own error with the companion run (:mod:`hlcreep.error_estimate`)
-and, while the estimate exceeds ``tol``, refines the mesh and repeats: a global
-error control on the run's responses (the rate under stress control, the stress
-under rate control) and its strain, relative to max(|y(t)|, 1e-6 max |y|).
+and, while the estimate exceeds ``tol``, refines and repeats: a global error
+control on the run's responses (the rate under stress control, the stress under
+rate control) and its strain, relative to max(|y(t)|, 1e-6 max |y|), and for a
+creep run on tau_m, tau_f and gdot_min located on the solver's steps.  Each
+estimate enters with a margin for its own accuracy (``SERIES_MARGIN``,
+``OBSERVABLE_MARGIN``).
 
-Measured (the work-precision benchmark): the error is dominated by the mesh and
-scales like (mesh scale)^2, with a constant that varies by two orders of
-magnitude over the paper's range (gdot(t) at the default mesh: 1.5e-3 in a short
-creep, 0.14 at the minimum of a long creep regime, where the interior cells
-resolve a Gaussian tail entering the sink); the step tolerance contributes
-1-10 rtol.  So the first attempt takes the step tolerance tol / 10 and the mesh
-scale sqrt(tol / 5e-3) (from the short creep's constant); while
-the estimate E exceeds tol, a second companion on the same mesh at 10 x rtol
-separates the time error from the mesh error and each is refined by what it
-needs (:func:`refine`), within the run's budget: a refinement whose mesh would
-exceed ``max_cells``, or whose predicted kernel time would exceed what is left of
+Measured (the tolerance and work-precision benchmarks): the mesh error is second
+order in the mesh scale, with a constant that varies by two orders of magnitude
+over the paper's range; the time error of the series is 1-10 rtol, but the time of
+a shallow minimum is set by the time error (tau_m 1.3e-3 off at rtol 1e-4 on any
+mesh).  So the first attempt of a creep program takes the step tolerance
+``RTOL_PER_TOL`` x tol and the mesh scale sqrt(tol / ``MESH_CONSTANT``) (from the
+short creep of benchmark case a); while the control error exceeds tol, a second
+companion on the same mesh at 10 x rtol separates the time error from the mesh
+error (of the series and of the observables) and each is refined by what it needs
+(:func:`refine`), within the run's budget: a refinement whose mesh would exceed
+``max_cells``, or whose predicted kernel time would exceed what is left of
 ``max_wall`` (:class:`hlcreep.solver.Budget`), is not started, and the result is
 flagged ``tol_met = 0`` with ``tol_stopped_by`` naming the limit.
 """
@@ -76,7 +79,7 @@ def refine(rtol, scale, tol, estimate, time_estimate):
     The companion changes mesh and step tolerance together (both errors scale by
     ~10 between it and the run), so it cannot tell which dominates, and either can:
     the time error of gdot at the minimum of a long creep regime is ~10 rtol, the
-    mesh error there ~0.14 (mesh scale)^2 (measured).  ``time_estimate`` comes from a
+    mesh error there ~7e-3 (mesh scale)^2 (measured).  ``time_estimate`` comes from a
     second companion at 10 x rtol on the same mesh; the mesh's share is the rest.
     Each is brought to tol / 4 (the margin the companion estimate needs when the
     two shares change by different factors: measured true/estimated up to 1.7 at

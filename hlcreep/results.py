@@ -53,6 +53,13 @@ REFERENCES = (
 VARIABLES = {
     # time series of a run
     "t": ("tau", "time since the protocol started"),
+    # creep observables located on the solver's steps (run attributes; hlcreep.runner)
+    "tau_m_steps": ("tau", "time of the first minimum of the strain rate, on the solver's steps"),
+    "gdot_min_steps": ("1/tau", "minimum strain rate, on the solver's steps"),
+    "tau_f_steps": ("tau", "fluidisation time, on the solver's steps"),
+    "slope_f_steps": ("1", "maximum log-slope of the strain rate, on the solver's steps"),
+    "gdot_f_steps": ("1/tau", "strain rate at the fluidisation time, on the solver's steps"),
+    "gamma_f_steps": ("1", "strain at the fluidisation time, on the solver's steps"),
     "gdot": ("1/tau", "strain rate"),
     "gdot_q": ("1/tau", "strain rate of the never-activated sites (first-activation split, paper Eq. 4)"),
     "gamma": ("1", "accumulated strain, int_0^t gdot dt"),

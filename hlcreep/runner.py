@@ -481,9 +481,10 @@ def _creep_program(plan):
     return len(plan.program.stages) == 1 and isinstance(plan.program.stages[0], Stress)
 
 
-def _extrema_of(raw):
+def _extrema_of(raw, g_steady):
     """:func:`hlcreep.analysis.creep_features.step_extrema` of a run's step trace (kernel
-    units), None when the trace filled up; computed once per run."""
+    units; ``g_steady`` the stationary rate of its stress), None when the trace filled
+    up; computed once per run."""
     cached = getattr(raw, "_step_extrema", False)
     if cached is not False:
         return cached
@@ -493,8 +494,14 @@ def _extrema_of(raw):
     tr = raw.trace
     raw._step_extrema = None if raw.trace_full else step_extrema(
         tr[:, kp.TRACE_T], tr[:, kp.TRACE_GDOT], tr[:, kp.TRACE_DLNG], tr[:, kp.TRACE_GAMMA],
-        t_min=1.0)
+        t_min=1.0, gdot_steady=g_steady)
     return raw._step_extrema
+
+
+def _steady_rate(plan):
+    """The stationary rate of a creep program's stress (kernel units; 0 below the yield
+    stress)."""
+    return abs(plan.solve.kstages_at(plan.rtol)[0].steady_target)
 
 
 #: the creep observables whose estimated error joins the series' in tol's control
@@ -506,10 +513,11 @@ def observable_error(plan, raw, other=None):
     located on the step traces: |X - X_other| / COMPANION_DIVISOR / |X| against the
     comparison run ``other`` (default: the run's companion); 0 for other programs or
     where neither run has the observable, inf where one has it and the other not."""
-    other = getattr(raw, "companion", None) if other is None else other
+    other = raw.companion if other is None else other
     if not _creep_program(plan) or other is None:
         return 0.0
-    main, comp = _extrema_of(raw), _extrema_of(other)
+    g_steady = _steady_rate(plan)
+    main, comp = _extrema_of(raw, g_steady), _extrema_of(other, g_steady)
     if main is None or comp is None:
         return 0.0
     worst = 0.0
@@ -524,35 +532,31 @@ def observable_error(plan, raw, other=None):
 
 def step_observables(plan, raw):
     """The creep observables located on the step traces of the run and of its companion,
-    as 0-d variables ``<name>_steps`` and ``<name>_steps_companion`` in user units, for a
+    as attributes ``<name>_steps`` and ``<name>_steps_companion`` in user units (a
+    per-run value each: a cube of runs gets them as variables over its axes), for a
     program of one constant-stress stage (a creep run); {} otherwise or when the run's
     trace filled up."""
     from .analysis.creep_features import STEP_ESTIMATED, STEP_LOCATED
-    from .results import describe
 
     if not _creep_program(plan):
         return {}
-    main = _extrema_of(raw)
+    g_steady = _steady_rate(plan)
+    main = _extrema_of(raw, g_steady)
     if main is None:
         return {}
-    comp = getattr(raw, "companion", None)
-    comp = _extrema_of(comp) if comp is not None else None
+    comp = _extrema_of(raw.companion, g_steady) if raw.companion is not None else None
     m = plan.model
     unit = {"tau_m": m.tau, "tau_f": m.tau, "gdot_min": m.rate_unit, "gdot_f": m.rate_unit,
             "gamma_f": m.strain_unit, "slope_f": 1.0}
-    of = {"tau_m": "t", "tau_f": "t", "gdot_min": "gdot", "gdot_f": "gdot", "gamma_f": "gamma",
-          "slope_f": "dlngdot_dlnt"}
-    out = {}
-    for suffix, vals, names in (("_steps", main, STEP_LOCATED),
-                                ("_steps_companion", comp, STEP_ESTIMATED)):
-        if vals is None:
-            continue
-        which = "the run" if suffix == "_steps" else "its error-estimate companion"
-        for name in names:
-            out[name + suffix] = (vals[name] * unit[name], {
-                "units": describe(of[name])[0] or "1",
-                "long_name": f"{name} located on the steps of {which}",
-                "description": "hlcreep.features' rules applied to the solver's step trace"})
+    out = {f"{k}_steps": float(main[k] * unit[k]) for k in STEP_LOCATED}
+    if comp is not None:
+        out |= {f"{k}_steps_companion": float(comp[k] * unit[k]) for k in STEP_ESTIMATED}
+    out["steps_description"] = (
+        "<name>_steps: tau_m, gdot_min, tau_f, slope_f, gdot_f, gamma_f by hlcreep.features' "
+        "rules applied to the solver's step trace (the solution at every step end, exact "
+        "log-slope; units of t, gdot, gamma); <name>_steps_companion: the same of the "
+        "error-estimate companion; hlcreep.features uses them where they locate the same "
+        "extremum as the samples (NaN: none)")
     return out
 
 
@@ -593,11 +597,16 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
         est_err, err = _errors(plan, raw, estimate) if estimate else (math.nan, math.nan)
         while estimate is not None and not err <= plan.tol \
                 and len(attempts) <= accuracy.MAX_REFINEMENTS:
-            raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
-                               keep_negative=True, scale=scale, pinned=pinned_ends(raw))
-            e_time = max(accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
-                         accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
-            discarded += raw_t.kernel_time + raw_t.discarded_time
+            try:
+                raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
+                                   keep_negative=True, scale=scale, pinned=pinned_ends(raw))
+            except RuntimeError:  # 10 x rtol failed its own checks: no split (refine() puts it on rtol)
+                e_time = math.nan
+            else:
+                e_time = max(
+                    accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
+                    accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
+                discarded += raw_t.kernel_time + raw_t.discarded_time
             r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time)
             make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
             try:
@@ -663,8 +672,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 estimated_steps=est.get("steps", -1),
                 estimated_kernel_time=est.get("seconds", math.nan),
                 companion_kernel_time=raw.companion_time, total_kernel_time=budget.spent)
-    ds = run_dataset(raw, plan.model, attrs=base | extra | (attrs or {}), estimate=estimate,
-                     protocol=protocol, drop=drop, scalars=step_observables(plan, raw))
+    ds = run_dataset(raw, plan.model, attrs=base | extra | step_observables(plan, raw)
+                     | (attrs or {}), estimate=estimate, protocol=protocol, drop=drop)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return ds
 

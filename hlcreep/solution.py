@@ -37,11 +37,8 @@ def unit_factors(model):
 
 
 def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protocol="run",
-                drop=(), warn_negative=True, scalars=None):
+                drop=(), warn_negative=True):
     """Dataset of a run (see the module docstring).
-
-    ``scalars``: name -> (value, attributes) of 0-d variables (the creep observables
-    located on the step traces, :func:`hlcreep.runner.step_observables`).
 
     ``estimate``: ``(columns, attrs)`` from :func:`hlcreep.error_estimate.estimate`;
     ``drop``: variables a preset does not report (e.g. the log-slope of an imposed
@@ -72,9 +69,6 @@ def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protoco
         columns, extra_attrs = estimate
         for name, values in columns.items():
             data[name] = ("t", values[sel])
-    for name, (value, var_attrs) in (scalars or {}).items():
-        # as a numpy scalar: xarray takes 0.3 ms to wrap a Python float (measured)
-        data[name] = ((), np.float64(value), var_attrs)
     for name in drop:
         data.pop(name, None)
     ds = xr.Dataset(data, coords=coords)

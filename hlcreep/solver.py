@@ -219,6 +219,8 @@ class RawSolution:
     #: the stress-controlled stages; ``trace_full``: it reached TRACE_CAP rows and stops there
     trace: np.ndarray = field(default_factory=lambda: np.empty((0, kp.N_TRACE)), repr=False)
     trace_full: bool = False
+    #: the error-estimate companion of this run (hlcreep.runner), None without one
+    companion: object = field(default=None, repr=False)
 
     def column(self, name):
         return self.diag[:, kp.DIAG_FIELDS.index(name)]

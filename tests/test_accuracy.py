@@ -137,6 +137,13 @@ def test_every_observable_carries_an_estimate_and_the_fits_split_their_error_bar
     assert float(fit2.beta_err_num) > 1e-3  # a shift that varies with dsigma does not
 
 
+def _without_steps(ds):
+    """The run as the samples alone show it."""
+    out = ds.copy()
+    out.attrs = {k: v for k, v in ds.attrs.items() if "_steps" not in k}
+    return out
+
+
 def test_tau_f_and_tau_m_do_not_depend_on_the_output_grid():
     """They are located on the solver's own steps: near sigma_y^S the slope peak is a
     few output samples wide (tau_f 382.2 at 50 per decade, 390.74 at 1000)."""
@@ -151,27 +158,27 @@ def test_tau_f_and_tau_m_do_not_depend_on_the_output_grid():
     ref = h.creep(0.3, 0.28, tol=1e-6, estimate_error=False,
                   **{k: v for k, v in kw.items() if k not in ("rtol", "mesh_scale")})
     for name in ("tau_m", "tau_f"):
-        true = abs(float(fc[name]) - float(ref[f"{name}_steps"]))
+        true = abs(float(fc[name]) - ref.attrs[f"{name}_steps"])
         assert true <= 3.0 * float(fc[f"{name}_err_est"]), name
     # while the coarse samples alone are off by far more (so the test can fail)
-    crude = h.features(coarse.drop_vars([v for v in coarse.data_vars if v.endswith("_steps")]))
-    assert abs(float(crude.tau_f) - float(ref.tau_f_steps)) > 3 * float(fc.tau_f_err_est)
+    crude = h.features(_without_steps(coarse))
+    assert abs(float(crude.tau_f) - ref.attrs["tau_f_steps"]) > 3 * float(fc.tau_f_err_est)
     assert "step trace" in fc.attrs["extrema_source"]
 
 
 def test_step_located_observables_are_described_and_have_a_companion():
     run = h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, stop_on_steady=False)
     from hlcreep.analysis.creep_features import STEP_ESTIMATED, STEP_LOCATED
-    from hlcreep.workflow.protocols import CREEP_STEP_SCALARS
+    from hlcreep.results import describe
 
-    assert set(CREEP_STEP_SCALARS) == {f"{k}_steps" for k in STEP_LOCATED} \
-        | {f"{k}_steps_companion" for k in STEP_ESTIMATED}
-    for name in CREEP_STEP_SCALARS:
-        assert run[name].dims == () and {"units", "long_name", "description"} <= set(run[name].attrs)
-    assert run["tau_f_steps"].attrs["units"] == run["t"].attrs["units"]
+    names = [f"{k}_steps" for k in STEP_LOCATED] + [f"{k}_steps_companion" for k in STEP_ESTIMATED]
+    for name in names:
+        assert np.isfinite(run.attrs[name]), name
+        assert all(describe(name)), name  # units and long name for the cubes
+    assert "step trace" in run.attrs["steps_description"]
     f = h.features(run)
     est = float(f.tau_f_err_est)
-    assert est == pytest.approx(abs(float(run.tau_f_steps) - float(run.tau_f_steps_companion)) / 4)
+    assert est == pytest.approx(abs(run.attrs["tau_f_steps"] - run.attrs["tau_f_steps_companion"]) / 4)
     assert 0 < run.attrs["err_est_observables"] <= run.attrs["err_est_total"]
 
 
@@ -183,8 +190,8 @@ def test_a_shallow_minimum_is_refined_for_its_position():
     ref = h.creep(0.2, 0.22, tol=1e-5, estimate_error=False, **kw)
     assert run.attrs["tol_met"] == 1
     for name in ("tau_m", "tau_f"):
-        true = abs(float(run[f"{name}_steps"]) / float(ref[f"{name}_steps"]) - 1)
+        true = abs(run.attrs[f"{name}_steps"] / ref.attrs[f"{name}_steps"] - 1)
         assert true <= 1e-3, (name, true)
     # the same run at the former split (rtol = tol / 10, no observable control) misses
     loose = h.creep(0.2, 0.22, rtol=1e-4, mesh_scale=0.45, **kw)
-    assert abs(float(loose.tau_m_steps) / float(ref.tau_m_steps) - 1) > 1e-3
+    assert abs(loose.attrs["tau_m_steps"] / ref.attrs["tau_m_steps"] - 1) > 1e-3

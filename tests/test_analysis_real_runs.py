@@ -111,8 +111,10 @@ def test_real_cube_with_padding_and_beta():
     runs = []
     for d in (0.16, 0.2, 0.24, 0.28):
         ds = protocols.creep(alpha=0.3, s_d=0.28, dsigma=d, t_end=1e4)
+        # per-run values as variables (a concatenation keeps only the first run's attrs)
+        steps = {k: v for k, v in ds.attrs.items() if k.endswith(("_steps", "_steps_companion"))}
         ds = ds[["gdot", "dlngdot_dlnt", "gamma"]].assign(
-            stop_reason=ds.attrs["stop_reason"], gdot_steady=ds.attrs["gdot_steady"])
+            stop_reason=ds.attrs["stop_reason"], gdot_steady=ds.attrs["gdot_steady"], **steps)
         runs.append(ds.expand_dims(dsigma=[d]))
     cube = xr.concat(runs, dim="dsigma", join="outer")  # pads the early-stopped tails
     assert cube.gdot.isnull().any()

@@ -120,11 +120,13 @@ def test_cubes_dims_units_provenance(done):
         assert int(ds.attrs["n_runs"]) == int(ds["was_run"].sum())
     creep = _load(wd / "results" / "cubes" / "creep.nc")
     assert {"gdot", "gamma", "Gamma", "dlngdot_dlnt", "gdot_companion"} <= set(creep.data_vars)
-    # the observables located on the solver's steps reach the cube, per run
-    from hlcreep.workflow.protocols import CREEP_STEP_SCALARS
+    # the observables located on the solver's steps (run attributes) reach the cube, per run
+    from hlcreep.analysis.creep_features import STEP_ESTIMATED, STEP_LOCATED
 
-    assert set(CREEP_STEP_SCALARS) <= set(creep.data_vars)
+    names = [f"{k}_steps" for k in STEP_LOCATED] + [f"{k}_steps_companion" for k in STEP_ESTIMATED]
+    assert set(names) <= set(creep.data_vars)
     assert creep["tau_f_steps"].dims == ("alpha", "s_d", "dsigma")
+    assert creep["tau_f_steps"].attrs["units"] == "1"  # model units: units_scale "tau"
     assert np.isfinite(creep["tau_f_steps"].values).sum() >= 4
     assert creep["gdot"].dtype == np.float32  # the store's precision
     assert creep["gdot"].attrs["units"] == "1" and creep["gdot"].attrs["units_scale"] == "1/tau"

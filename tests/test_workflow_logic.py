@@ -407,10 +407,7 @@ def test_static_yield_points_are_one_job_each():
     assert plan.points["static_yield"][(0.3, 0.26)]["n_power"] == 0
     spec = plan.store_spec("static_yield")
     assert spec["required"] == [] and "sigma_y_s" in spec["scalars"]
-    from hlcreep.workflow.protocols import CREEP_STEP_SCALARS
-
-    # creep keeps its observables located on the steps, per point
-    assert plan.store_spec("creep")["scalars"] == list(CREEP_STEP_SCALARS)
+    assert "scalars" not in plan.store_spec("creep")  # the creep point keys are unchanged
     assert plan.analysis_inputs("fits").keys() == {"creep_features", "startup_features",
                                                    "static_yield"}
 

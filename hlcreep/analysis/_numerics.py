@@ -104,19 +104,24 @@ def _window(k, n, half):
 
 
 def _fit(x, f, lo, hi, deg, xc, h):
-    """Least-squares polynomial of degree ``deg`` (interpolating when it has as many
-    coefficients as samples) in u = (x - xc) / h through the samples lo:hi.  Solved
-    directly: Polynomial.fit took ~0.1 ms a call, and the step-located observables of
-    every run make ~25 calls."""
-    u = (x[lo:hi] - xc) / h
-    deg = min(deg, hi - lo - 1)
-    V = np.vander(u, deg + 1, increasing=True)
-    if deg + 1 == u.size:
-        try:
-            return np.polynomial.Polynomial(np.linalg.solve(V, f[lo:hi]))
-        except np.linalg.LinAlgError:
-            pass
-    return np.polynomial.Polynomial(np.linalg.lstsq(V, f[lo:hi], rcond=None)[0])
+    """Coefficients (increasing powers) of the least-squares polynomial of degree
+    ``deg`` (interpolating when it has as many coefficients as samples) in
+    u = (x - xc) / h through the samples lo:hi (compiled:
+    :mod:`hlcreep.kernels.localpoly`)."""
+    from ..kernels import localpoly
+
+    try:
+        return localpoly.fit(x, f, lo, hi, deg, float(xc), float(h))
+    except np.linalg.LinAlgError:  # coincident abscissae: least squares instead
+        u = (x[lo:hi] - xc) / h
+        V = np.vander(u, min(deg, hi - lo - 1) + 1, increasing=True)
+        return np.linalg.lstsq(V, f[lo:hi], rcond=None)[0]
+
+
+def _peval(c, u):
+    from ..kernels.localpoly import peval
+
+    return peval(c, float(u))
 
 
 def local_extremum(x, f, k, kind="max", half=3, deg=6):
@@ -138,27 +143,26 @@ def local_extremum(x, f, k, kind="max", half=3, deg=6):
     xc = x[k]
     a = (x[max(k - 1, 0)] - xc) / h
     b = (x[min(k + 1, n - 1)] - xc) / h
+    from ..kernels.localpoly import deriv, sign_change_roots
+
     sign = 1.0 if kind == "max" else -1.0
     p = _fit(x, f, lo, hi, deg, xc, h)
-    dp = p.deriv()
-    d2p = dp.deriv()
+    dp = deriv(p)
+    d2p = deriv(dp)
     best = None
-    for r in dp.roots():
-        if abs(r.imag) > 1e-9 * max(1.0, abs(r.real)):
-            continue
-        r = r.real
-        if a <= r <= b and sign * d2p(r) < 0:
-            val = p(r)
+    for r in sign_change_roots(dp, a, b):
+        if sign * _peval(d2p, r) < 0:
+            val = _peval(p, r)
             if best is None or sign * val > sign * best[1]:
-                best = (r, val)
+                best = (float(r), val)
     if best is None:  # 3-point parabola
         if 0 < k < n - 1:
             q = _fit(x, f, k - 1, k + 2, 2, xc, h)
-            c2 = q.coef[2]
+            c2 = q[2] if q.size > 2 else 0.0
             if sign * c2 < 0:
-                r = -q.coef[1] / (2 * c2)
+                r = -q[1] / (2 * c2)
                 if a <= r <= b:
-                    best = (r, q(r))
+                    best = (r, _peval(q, r))
     if best is None:
         return x[k], f[k]
     return xc + h * best[0], float(best[1])
@@ -168,11 +172,10 @@ def local_root(x, f, k, half=3, deg=5):
     """Root of f between x[k] and x[k+1] (f[k], f[k+1] of opposite sign).
 
     Local polynomial through the 2*half samples around the bracket
-    (interpolating for the default deg = 2*half - 1);
-    bisection-safe fallback to linear interpolation.
+    (interpolating for the default deg = 2*half - 1), its sign change in the
+    bracket (the one nearest the linear interpolation's if several);
+    fallback to linear interpolation of the samples.
     """
-    from scipy.optimize import brentq
-
     x = np.asarray(x, dtype=float)
     f = np.asarray(f, dtype=float)
     n = x.size
@@ -182,15 +185,17 @@ def local_root(x, f, k, half=3, deg=5):
         lo, hi = (0, min(2 * half, n)) if lo == 0 else (max(n - 2 * half, 0), n)
     h = max(x[k + 1] - x[k], np.finfo(float).tiny)
     xc = x[k]
+    lin = f[k] / (f[k] - f[k + 1]) if f[k + 1] != f[k] else 0.0
+    from ..kernels.localpoly import sign_change_roots
+
     p = _fit(x, f, lo, hi, deg, xc, h)
-    fa, fb = p(0.0), p(1.0)
+    fa, fb = _peval(p, 0.0), _peval(p, 1.0)
     if np.sign(fa) != np.sign(fb) and fa != 0 and fb != 0:
-        r = brentq(p, 0.0, 1.0, xtol=1e-14)
-        return xc + h * r
+        roots = sign_change_roots(p, 0.0, 1.0)
+        if roots.size:
+            return xc + h * float(roots[np.argmin(np.abs(roots - lin))])
     # fall back to linear interpolation of the samples
-    if f[k + 1] == f[k]:
-        return x[k]
-    return x[k] + (x[k + 1] - x[k]) * f[k] / (f[k] - f[k + 1])
+    return x[k] + (x[k + 1] - x[k]) * lin
 
 
 def local_value(x, f, x0, half=3, deg=6):
@@ -207,4 +212,4 @@ def local_value(x, f, x0, half=3, deg=6):
     lo, hi = _window(k, n, half)
     h = max(x[k] - x[k - 1], np.finfo(float).tiny)
     p = _fit(x, f, lo, hi, deg, x[k - 1], h)
-    return float(p((x0 - x[k - 1]) / h))
+    return float(_peval(p, (x0 - x[k - 1]) / h))

@@ -313,22 +313,42 @@ def _on_steps(sampled, on_steps, x, k_lo, k_hi):
     return tuple(sampled)
 
 
-def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3):
+#: the step trace is read up to where gdot is this close to its steady value: on the
+#: plateau a deviation of relative size d from the steady state has log-slope ~ t d / tau,
+#: so the solver's jitter of 1e-9 reads as slopes of order one at t = 1e9 (a flowing
+#: creep to t = 1e9 got a "tau_f" of 6.4e8 on its steps, measured).  Not looser: a
+#: shallow minimum lies 1.4e-3 below the plateau (alpha 0.2, s_d 0.22, dsigma 0.4)
+PLATEAU_RTOL = 1e-6
+
+
+def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3, gdot_steady=None):
     """tau_m, gdot_min, tau_f, slope_f, gdot_f and gamma_f of a creep run located on the
     solver's step trace (its solution at every step end: ``t``, ``gdot``, the exact
     ``slope`` d ln gdot / d ln t and ``gamma``), by the rules of :func:`features`
     (first minimum after t_min with a rise of ``min_rise``; the log-slope maximum after
-    it).  A dict over ``STEP_LOCATED``, NaN where there is none."""
+    it), the trace read up to where gdot is within ``PLATEAU_RTOL`` of its last value
+    when that is the steady plateau (within 1e-2 of ``gdot_steady``).
+    A dict over ``STEP_LOCATED``, NaN where there is none."""
     out = dict.fromkeys(STEP_LOCATED, np.nan)
     t, g, m, gam = (np.asarray(a, dtype=float) for a in (t, gdot, slope, gamma))
     ok = (t > 0) & (g > 0) & np.isfinite(m) & np.isfinite(t)
+    if gdot_steady is not None and np.isfinite(gdot_steady) and gdot_steady > 0 and ok.any():
+        # the discrete plateau (the mesh moves it by ~tol from the exact gdot_steady): the
+        # last rate, if the run ended on it
+        g_end = g[np.flatnonzero(ok)[-1]]
+        if abs(g_end / gdot_steady - 1.0) <= 1e-2:
+            on = np.flatnonzero(ok & (np.abs(g / g_end - 1.0) <= PLATEAU_RTOL))
+            ok[on[0] + 1:] = False
     t, g, m, gam = t[ok], g[ok], m[ok], gam[ok]
     if t.size < MIN_POINTS or np.any(np.diff(t) <= 0):
         return out
     x, y = np.log(t), np.log(g)
     xmin = np.log(t_min * tau)
-    kmin, out["tau_m"], out["gdot_min"] = _first_minimum(x, y, m, xmin, min_rise)
-    _, _, found = _inflection(x, y, m, gam, kmin, int(np.searchsorted(x, xmin)), min_rise)
+    # a polynomial through steps of a rate falling by decades may overshoot at a far end
+    # (inf, then not used: features keeps its samples there)
+    with np.errstate(over="ignore"):
+        kmin, out["tau_m"], out["gdot_min"] = _first_minimum(x, y, m, xmin, min_rise)
+        _, _, found = _inflection(x, y, m, gam, kmin, int(np.searchsorted(x, xmin)), min_rise)
     if found is not None:
         out.update(zip(("tau_f", "slope_f", "gdot_f", "gamma_f"), found))
     return out
@@ -534,9 +554,15 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, reach_rtol=1
                   steady_hold=float(steady_hold), gamma_floor=float(gamma_floor),
                   strain_tol=float(strain_tol), min_rise=float(min_rise))
     inputs = [gdot, slope, gamma, Gamma, sr, gs, tau, strain_unit]
-    has_steps = bool(use_exact_slope and all(f"{k}_steps" in ds.variables for k in STEP_LOCATED))
+    # per-run values: attributes of one run, variables of a cube (a cube concatenated from
+    # runs carries the first run's attributes: they would be applied to every run)
+    single = ds["gdot"].dims == (T_DIM,)
+    has_steps = bool(use_exact_slope and all(
+        f"{k}_steps" in ds.variables or (single and f"{k}_steps" in ds.attrs)
+        for k in STEP_LOCATED))
     if has_steps:
-        inputs += [per_run(ds, f"{k}_steps", np.nan) for k in STEP_LOCATED]
+        inputs += [ds[f"{k}_steps"] if f"{k}_steps" in ds.variables
+                   else float(ds.attrs[f"{k}_steps"]) for k in STEP_LOCATED]
     res = lift(_creep_kernel, inputs, [[T_DIM]] * 4 + [[]] * (len(inputs) - 4), len(NAMES),
                _DTYPES, kwargs)
     attrs = {
@@ -572,6 +598,36 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, reach_rtol=1
 ESTIMATED = ("tau_m", "tau_f", "gdot_min", "gdot_inf", "mu", "gamma_f")
 
 
+def _has(ds, name):
+    """A per-run value: a variable (a cube) or an attribute (one run)."""
+    return name in ds.variables or name in ds.attrs
+
+
+def _companion_dataset(ds):
+    """The companion run's series and step-located values under the run's names (the
+    companion keeps only those with an estimate: the others fall back to its samples)."""
+    comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est", "Gamma", "gamma",
+                         "gamma_err_est"] + [f"{k}_steps" for k in STEP_LOCATED],
+                        errors="ignore")
+    comp = comp.rename({"gdot_companion": "gdot"})
+    for name in ("dlngdot_dlnt", "gamma"):
+        if f"{name}_companion" in comp.variables:
+            comp = comp.rename({f"{name}_companion": name})
+    attrs = {k: v for k, v in comp.attrs.items()
+             if k not in {f"{n}_steps" for n in STEP_LOCATED}}
+    if all(_has(comp, f"{k}_steps_companion") for k in STEP_ESTIMATED):
+        for k in STEP_LOCATED:
+            src = f"{k}_steps_companion"
+            if src in comp.variables:
+                comp = comp.rename({src: f"{k}_steps"})
+            elif src in attrs:
+                attrs[f"{k}_steps"] = attrs.pop(src)
+            else:  # no estimate kept: its samples
+                attrs[f"{k}_steps"] = np.nan
+    comp.attrs = attrs
+    return comp
+
+
 def _companion_errors(out, ds, **kw):
     """Error estimates of the observables from the solver's companion run (10 x rtol,
     a coarser mesh): ``<name>_err_est`` = |X - X_companion| / COMPANION_DIVISOR, the
@@ -579,19 +635,7 @@ def _companion_errors(out, ds, **kw):
     The companion's outcome uses its own gdot and strain (it has no Gamma)."""
     from ..error_estimate import COMPANION_DIVISOR
 
-    comp = ds.drop_vars(["gdot", "dlngdot_dlnt", "gdot_err_est", "Gamma", "gamma",
-                         "gamma_err_est"] + [f"{k}_steps" for k in STEP_LOCATED],
-                        errors="ignore")
-    comp = comp.rename({"gdot_companion": "gdot"}
-                       | {f"{k}_steps_companion": f"{k}_steps" for k in STEP_ESTIMATED
-                          if f"{k}_steps_companion" in comp.variables})
-    if all(f"{k}_steps" in comp.variables for k in STEP_ESTIMATED):
-        for k in set(STEP_LOCATED) - set(STEP_ESTIMATED):  # the companion's samples for these
-            comp[f"{k}_steps"] = comp["tau_f_steps"] * np.nan
-    for name in ("dlngdot_dlnt", "gamma"):
-        if f"{name}_companion" in comp.variables:
-            comp = comp.rename({f"{name}_companion": name})
-    fc = features(comp, **kw)
+    fc = features(_companion_dataset(ds), **kw)
     for name in ESTIMATED:
         if name not in out or name not in fc:
             continue

@@ -475,11 +475,6 @@ def _paper_cost_startup(point, opts):
 
 
 _CORE = ("hlcreep.protocols", "hlcreep.stationary")
-#: the creep observables located on the step traces (hlcreep.runner.step_observables;
-#: the names of hlcreep.analysis.creep_features.STEP_LOCATED and STEP_ESTIMATED)
-CREEP_STEP_SCALARS = tuple(f"{k}_steps" for k in ("tau_m", "gdot_min", "tau_f", "slope_f",
-                                                   "gdot_f", "gamma_f")) \
-    + tuple(f"{k}_steps_companion" for k in ("tau_m", "gdot_min", "tau_f", "gamma_f"))
 _HISTORY = ("hlcreep.protocols", "hlcreep.initial")
 
 PROTOCOLS = {
@@ -502,9 +497,6 @@ PROTOCOLS = {
             store_required=("gdot", "gamma", "Gamma"),
             # the invariants (mass, mean stress) and positivity stay checkable
             summaries=("mass", "sigma", "p_min"),
-            # tau_m, tau_f... located on the solver's steps (and its companion's): the
-            # output grid need not resolve the slope peak near sigma_y^S
-            scalars=CREEP_STEP_SCALARS,
             schemes=("fv", "paper"),
             description="step stress sigma_ext = sigma_y(alpha) + dsigma on a Gaussian of width s_d",
             cost=_paper_cost_creep,
