@@ -155,10 +155,10 @@ def features(ds):
     g = ds.gdot.values
     slope = ds.dlngdot_dlnt.values if "dlngdot_dlnt" in ds else log_slope_fd(t, g)
     tm, tf, sf = creep_features(t, g, slope)
-    if "tau_f_steps" in ds:
+    if "tau_f_steps" in ds.attrs:
         # the default solver locates them on its own steps (hlcreep.features does the same):
         # the output grid does not resolve the slope peak near sigma_y^S
-        tm, tf, sf = (float(ds[k + "_steps"]) if np.isfinite(v) else v
+        tm, tf, sf = (float(ds.attrs[k + "_steps"]) if np.isfinite(v) else v
                       for k, v in (("tau_m", tm), ("tau_f", tf), ("slope_f", sf)))
     return dict(tau_m=tm, tau_f=tf, slope_f=sf, gamma_end=float(ds.gamma.values[-1]))
 

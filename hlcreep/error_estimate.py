@@ -8,10 +8,12 @@ ratio - 1 multiplied by sqrt(COMPANION_FACTOR) (:func:`hlcreep.solver.default_gr
 too, else their error would not show).  Both errors scale by 10 between the two
 runs (h^2 by 10, the time error ~ rtol), so |X - X_companion| ~ 9 |error of X|
 where both are in their asymptotic range.  Dividing by ``COMPANION_DIVISOR`` = 4
-keeps a margin for where they are not: on the benchmark cases against converged
-references the estimate is 1.5-3x the true error of gdot(t) and sigma(t) at rtol
-1e-3 to 1e-8 (dividing by 3 it was 2.4-4x, by 6 it was 1.2-2x but understated a
-backward flow near alpha = 1/2 by 3.4x: creep(0.445, 0.484, dsigma=-0.2349)).
+keeps a margin for where they are not: when it was chosen, on the benchmark cases
+against converged references the estimate was 1.5-3x the true error of gdot(t) and
+sigma(t) at rtol 1e-3 to 1e-8 (dividing by 3 it was 2.4-4x, by 6 it was 1.2-2x but
+understated a backward flow near alpha = 1/2 by 3.4x: creep(0.445, 0.484,
+dsigma=-0.2349)); under tol, over the tolerance benchmark's ten points at tol 1e-2
+to 1e-6, true / estimated is 0.19-1.52 on the series (benchmarks/tolerance.py).
 
 The estimated quantity is each stage's response: the rate under stress
 control, the stress under rate control.  Rows of the two runs are matched by
