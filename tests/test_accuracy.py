@@ -139,8 +139,11 @@ def test_every_observable_carries_an_estimate_and_the_fits_split_their_error_bar
 
 def _without_steps(ds):
     """The run as the samples alone show it."""
+    from hlcreep.analysis.creep_features import STEP_LOCATED
+
     out = ds.copy()
-    out.attrs = {k: v for k, v in ds.attrs.items() if "_steps" not in k}
+    drop = {f"{n}_steps{c}" for n in STEP_LOCATED for c in ("", "_companion")}
+    out.attrs = {k: v for k, v in ds.attrs.items() if k not in drop}
     return out
 
 

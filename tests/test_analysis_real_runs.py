@@ -108,11 +108,14 @@ def test_startup_overshoot_real():
 
 
 def test_real_cube_with_padding_and_beta():
+    from hlcreep.analysis.creep_features import STEP_ESTIMATED, STEP_LOCATED
+
     runs = []
     for d in (0.16, 0.2, 0.24, 0.28):
         ds = protocols.creep(alpha=0.3, s_d=0.28, dsigma=d, t_end=1e4)
         # per-run values as variables (a concatenation keeps only the first run's attrs)
-        steps = {k: v for k, v in ds.attrs.items() if k.endswith(("_steps", "_steps_companion"))}
+        steps = {k: ds.attrs[k] for k in [f"{n}_steps" for n in STEP_LOCATED]
+                 + [f"{n}_steps_companion" for n in STEP_ESTIMATED]}
         ds = ds[["gdot", "dlngdot_dlnt", "gamma"]].assign(
             stop_reason=ds.attrs["stop_reason"], gdot_steady=ds.attrs["gdot_steady"], **steps)
         runs.append(ds.expand_dims(dsigma=[d]))
