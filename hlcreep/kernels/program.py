@@ -466,11 +466,16 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 rhs(P, g, Gam, alpha, d_extra, geo, lim, F0, amP)
             ge, dge = explicit_rate(prog, k, t - t_start)
             n_steps += 1
+            tr = t - t_start
+            cF = 0.0
+            hP = 1.0
+            if stress:  # c.F (the rate's time derivative) and h.P, read by every monitor
+                cF = dot(c, F0)
+                hP = dot(h, P)
             if stress and g != 0.0 and n_tr < trace.shape[0]:
                 # d ln g / d ln t' at the step's end: g = (sigma' + c.P) / mass, the mass
                 # constant (with re-injection), so dg/dt = (sigma'' + c.F) / mass
-                mass_now = dot(h, P) if mass_invariant else 1.0
-                dlng_end = (t - t_start) * (dge + dot(c, F0)) / (g * mass_now)
+                dlng_end = tr * (dge + cF) / (g * (hP if mass_invariant else 1.0))
                 n_tr = record_trace(trace, n_tr, t, k, g, dlng_end, gam)
             if err > err_max:
                 err_max = err
@@ -482,10 +487,9 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             if h[0] * abs(P[0]) + h[n - 1] * abs(P[n - 1]) > opts.wall_tol:
                 status = STATUS_WALL
                 break
-            tr = t - t_start
             if (until & UNTIL_STEADY) and tr > 1.0:
                 if stress:
-                    y, dy = g, dot(c, F0)
+                    y, dy = g, cF
                 else:
                     y, dy = dot(W[W_MEAN], P), dot(W[W_MEAN], F0)
                 if steady_now(y, y_steady, dy, tr, opts):
@@ -506,7 +510,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 # the converging tail: nu = -d ln g / d ln t' > 1 (the strain converges)
                 # with Gamma falling, held for a decade, and the remaining strain of the
                 # power law, g t' / (nu - 1), below strain_tol (sigma_c / G0)
-                nu = -tr * dot(c, F0) / (g * dot(h, P))
+                nu = -tr * cF / (g * hP)
                 if nu <= 1.0 or dGam > 0.0:
                     t_tail = tr
                 elif tr >= 10.0 * t_tail and g * tr / (nu - 1.0) < opts.strain_tol:
