@@ -350,17 +350,23 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     init = as_initial_state(initial, model)
     base = program.kernel_stages(model, rtol, {})
 
+    built = {}
+
     def kstages_at(r):
         """The kernel stages at step tolerance r (the companion's differs): the rate
-        stages' absolute tolerances and the oscillating stress's rate floor follow r."""
-        atol = kernel_opts.get("atol") or _solver.ATOL_FACTOR * r
-        rate = {"limiter": RATE_LIMITER, "pos_tol": _solver.NEGATIVITY_TOL,
-                "gamma_atol": atol} | rate_opts
-        floor = FLOOR_PER_RTOL * r
-        return [replace(ks, **rate) if program.imposes_rate(k)
-                else replace(ks, g_atol=max(ks.g_atol * r / rtol, floor),
-                             gamma_atol=max(ks.gamma_atol, floor))
-                for k, ks in enumerate(base)]
+        stages' absolute tolerances and the oscillating stress's rate floor follow r.
+        Built once per r (every solve, the cost estimate and the output projection ask
+        for them); the stages are frozen and the list is not to be changed."""
+        if r not in built:
+            atol = kernel_opts.get("atol") or _solver.ATOL_FACTOR * r
+            rate = {"limiter": RATE_LIMITER, "pos_tol": _solver.NEGATIVITY_TOL,
+                    "gamma_atol": atol} | rate_opts
+            floor = FLOOR_PER_RTOL * r
+            built[r] = [replace(ks, **rate) if program.imposes_rate(k)
+                        else replace(ks, g_atol=max(ks.g_atol * r / rtol, floor),
+                                     gamma_atol=max(ks.gamma_atol, floor))
+                        for k, ks in enumerate(base)]
+        return built[r]
 
     solve = _Solve(model, init, program, kstages_at, None, mesh_opts, kernel_opts, rate_opts,
                    scale, reinject, budget)

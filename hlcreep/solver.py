@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .grid import Grid, MeshTooLarge, graded_cells
+from .grid import Grid, MeshTooLarge
 from .kernels import operators as ops
 from .kernels import program as kp
 from .model import check_finite

@@ -258,12 +258,12 @@ STEP_LOCATED = ("tau_m", "gdot_min", "tau_f", "slope_f", "gdot_f", "gamma_f")
 STEP_ESTIMATED = ("tau_m", "gdot_min", "tau_f", "gamma_f")
 
 
-def _first_minimum(x, y, mm, xmin, min_rise):
-    """(k, tau_m, gdot_min) of the first minimum of gdot after x = ln t = xmin: the first
-    downward-to-upward zero crossing of m (between samples k and k + 1) followed by a
-    rise of ln gdot of at least ``min_rise``, refined by the local quintic root;
-    (None, NaN, NaN) if there is none."""
-    kstart = max(int(np.searchsorted(x, xmin)) - 1, 0)
+def _first_minimum(x, y, mm, xmin, k0, min_rise):
+    """(k, tau_m, gdot_min) of the first minimum of gdot after x = ln t = xmin (sample
+    k0 the first at or after it): the first downward-to-upward zero crossing of m
+    (between samples k and k + 1) followed by a rise of ln gdot of at least
+    ``min_rise``, refined by the local quintic root; (None, NaN, NaN) if there is none."""
+    kstart = max(k0 - 1, 0)
     cross = np.flatnonzero((mm[kstart:-1] < 0) & (mm[kstart + 1:] >= 0)) + kstart
     for c in cross:
         if y[c:].max() - min(y[c], y[c + 1]) <= min_rise:
@@ -347,8 +347,9 @@ def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3, gd
     # a polynomial through steps of a rate falling by decades may overshoot at a far end
     # (inf, then not used: features keeps its samples there)
     with np.errstate(over="ignore"):
-        kmin, out["tau_m"], out["gdot_min"] = _first_minimum(x, y, m, xmin, min_rise)
-        _, _, found = _inflection(x, y, m, gam, kmin, int(np.searchsorted(x, xmin)), min_rise)
+        k0 = int(np.searchsorted(x, xmin))
+        kmin, out["tau_m"], out["gdot_min"] = _first_minimum(x, y, m, xmin, k0, min_rise)
+        _, _, found = _inflection(x, y, m, gam, kmin, k0, min_rise)
     if found is not None:
         out.update(zip(("tau_f", "slope_f", "gdot_f", "gamma_f"), found))
     return out
@@ -438,7 +439,7 @@ def _creep_kernel(gdot, slope, gamma, Gamma, stop_reason, gdot_steady, tau, stra
     # ---- tau_m: first minimum after t_min (a multiple of tau)
     xmin = np.log(t_min * tau)
     k0 = int(np.searchsorted(x, xmin))
-    kmin, tau_m, gdot_min = _first_minimum(x, y, mm, xmin, min_rise)
+    kmin, tau_m, gdot_min = _first_minimum(x, y, mm, xmin, k0, min_rise)
     if kmin is not None:
         out["tau_m"], out["gdot_min"] = _on_steps(
             (tau_m, gdot_min), (steps["tau_m"], steps["gdot_min"]), x, kmin - 1, kmin + 2)
