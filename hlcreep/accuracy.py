@@ -64,16 +64,36 @@ def check_tol(tol):
     return v
 
 
-def first_guess(tol, stress=True):
+def extrapolated(tol):
+    """Whether a run at ``tol`` is Richardson-extrapolated (:mod:`hlcreep.extrapolation`)."""
+    from .extrapolation import EXTRAPOLATE_BELOW
+
+    return tol < EXTRAPOLATE_BELOW
+
+
+def first_guess(tol, stress=True, extrapolate=True):
     """(rtol, mesh scale) of the first attempt at ``tol``; ``stress``: the program has a
     stress-controlled stage (a creep response, its extrema controlled too), else the
-    first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT)."""
+    first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT).  A run that is
+    extrapolated (``extrapolate`` and :func:`extrapolated`) takes the mesh scale of its
+    third-order error instead, (tol / extrapolation.MESH_CONSTANT)^(1/3), and the step
+    tolerance of a time error ~ rtol^(2/3)."""
+    from . import extrapolation
+
     per_tol, constant = (RTOL_PER_TOL, MESH_CONSTANT) if stress else \
         (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT)
-    return per_tol * tol, min(3.0, max(0.005, math.sqrt(tol / constant)))
+    rtol = per_tol * tol
+    if extrapolate and extrapolated(tol):
+        scale = (tol / extrapolation.MESH_CONSTANT) ** (1.0 / 3.0)
+        tc = extrapolation.TIME_CONSTANT if stress else extrapolation.RATE_TIME_CONSTANT
+        rtol = min(rtol, (tol / tc) ** (1.0 / extrapolation.TIME_ORDER))
+    else:
+        scale = math.sqrt(tol / constant)
+    return rtol, min(3.0, max(0.005, scale))
 
 
-def refine(rtol, scale, tol, estimate, time_estimate):
+def refine(rtol, scale, tol, estimate, time_estimate, mesh_order=2, time_order=1.0,
+           shares=(0.25, 0.25)):
     """(rtol, mesh scale) of the next attempt after an estimate above tol.
 
     The companion changes mesh and step tolerance together (both errors scale by
@@ -85,12 +105,16 @@ def refine(rtol, scale, tol, estimate, time_estimate):
     two shares change by different factors: measured true/estimated up to 1.7 at
     tol / 2.5): rtol scales with its error, the mesh
     scale with the square root of its error (second order in h); at least one of
-    them shrinks by 0.7 or more."""
-    target = 0.25 * tol
+    them shrinks by 0.7 or more.  ``mesh_order``: the order of the mesh error in the mesh
+    scale (3 for an extrapolated run, whose time share is known exactly: its time
+    comparison), ``time_order`` that of the time error in rtol (2/3 there), ``shares``
+    the fractions of tol the time and the mesh error are brought to (there the two
+    estimates add up by construction and need no further margin: 0.4 and 0.5)."""
     e_time = min(time_estimate, estimate) if math.isfinite(time_estimate) else estimate
     e_mesh = max(estimate - e_time, 0.0)
-    f_time = max(1.0, e_time / target)
-    f_mesh = max(1.0, e_mesh / target)
-    if f_time < 1.0 / _MIN_SHRINK and f_mesh < 1.0 / _MIN_SHRINK ** 2:
-        f_mesh = 1.0 / _MIN_SHRINK ** 2  # both small: make progress on the mesh
-    return max(1e-12, rtol / min(f_time, 100.0)), scale / math.sqrt(min(f_mesh, 100.0))
+    f_time = max(1.0, e_time / (shares[0] * tol))
+    f_mesh = max(1.0, e_mesh / (shares[1] * tol))
+    if f_time < 1.0 / _MIN_SHRINK and f_mesh < 1.0 / _MIN_SHRINK ** mesh_order:
+        f_mesh = 1.0 / _MIN_SHRINK ** mesh_order  # both small: make progress on the mesh
+    return (max(1e-12, rtol / min(f_time ** (1.0 / time_order), 100.0)),
+            scale / min(f_mesh, 100.0) ** (1.0 / mesh_order))

@@ -480,6 +480,67 @@ def _solve_once(plan, rtol, scale, estimate_error):
     return raw, estimate
 
 
+def event_ends(raw):
+    """{stage index: duration} of every stage of ``raw`` that an event ended, the last
+    included: the meshes of an extrapolated run (:mod:`hlcreep.extrapolation`) run the
+    program for exactly the finest mesh's durations, so that every output row has its
+    three values."""
+    return {k: st["t_end"] - st["t_start"] for k, st in enumerate(raw.stages)
+            if st["end"] in ("steady", "arrested")}
+
+
+def _extrapolated_once(plan, rtol, scale, estimate_error):
+    """The Richardson-extrapolated result of three meshes (mesh scale ``scale`` and
+    LEVEL_RATIO and LEVEL_RATIO^2 x coarser, all at ``rtol``) and a time comparison on the
+    coarsest at TIME_FACTOR x rtol (:mod:`hlcreep.extrapolation`), with its estimate; the
+    comparison takes the companion's place (``raw.companion``) and the time comparison is
+    kept as ``raw.time_comparison`` for tol's split of the error."""
+    from . import extrapolation as ex
+
+    if not estimate_error:
+        return _solve_once(plan, rtol, scale, False)
+    fine = plan.solve(rtol, scale=scale)
+    pins = event_ends(fine)
+    q = ex.LEVEL_RATIO
+    opts = dict(snapshots=False, keep_negative=True, scale=scale, pinned=pins)
+    levels = [fine, plan.solve(rtol, coarsen=q, **opts), plan.solve(rtol, coarsen=q * q, **opts),
+              plan.solve(min(0.1, ex.TIME_FACTOR * rtol), coarsen=q * q, **opts)]
+    for r in levels:
+        _project_outputs(r, plan.solve.kstages_at(r.rtol), plan.solve.reinject)
+    extrema = None
+    if _creep_program(plan):
+        g_steady = _steady_rate(plan)
+        extrema = [_extrema_of(r, g_steady) for r in levels]
+    raw, comparison, timed = ex.extrapolate(levels, _est.COMPANION_DIVISOR, extrema)
+    raw.companion = comparison
+    raw.time_comparison = timed
+    raw.levels = levels
+    raw.companion_time = sum(r.kernel_time for r in levels[1:])
+    raw.discarded_time = sum(r.discarded_time for r in levels)
+    estimate = _estimate(plan, raw, comparison)
+    attrs = estimate[1]
+    for key in [k for k in attrs if k.startswith("err_est_") and k.endswith("_description")]:
+        var = key[len("err_est_"):-len("_description")]
+        attrs[key] = (
+            f"max over t of the estimated relative error of {var}, Richardson-extrapolated from "
+            f"three meshes (|X - X_2| / {ex.MESH_DIVISOR:g}: mesh; |y_4' - y_4| / "
+            f"{ex.TIME_DIVISOR:g}: time; hlcreep.extrapolation), relative to max(|{var}|, "
+            f"{_est.FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign")
+    attrs.update(companion_rtol=levels[3].rtol, companion_n_cells=levels[1].grid.n_cells,
+                 companion_stop_reason=levels[1].stop_reason,
+                 extrapolation_n_cells=np.array([r.grid.n_cells for r in levels], dtype=np.int64),
+                 extrapolation_rtol=np.array([r.rtol for r in levels]),
+                 extrapolation_n_steps=np.array([r.n_steps for r in levels], dtype=np.int64),
+                 extrapolation_description=(
+                     "the result is Richardson-extrapolated (hlcreep.extrapolation): "
+                     "extrapolation_n_cells, _rtol, _n_steps of its runs on the meshes of scale "
+                     f"s, {q:g} s, {q * q:g} s and, for the time estimate, on the coarsest at "
+                     f"{ex.TIME_FACTOR:g} x rtol; <v>_companion and <name>_steps_companion are "
+                     f"the comparison values X - {_est.COMPANION_DIVISOR:g} x (estimated error), "
+                     "not a run; the snapshots P(s) are the finest mesh's"))
+    return raw, estimate
+
+
 def _creep_program(plan):
     """Whether the program is one constant-stress stage (a creep run)."""
     from .program import Stress
@@ -591,10 +652,19 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     import warnings
 
     from . import accuracy
+    from . import extrapolation as ex
 
     budget = plan.budget
     rtol, scale = plan.rtol, plan.scale
-    raw, estimate = _solve_once(plan, rtol, scale, estimate_error)
+    extrapolated = plan.tol is not None and accuracy.extrapolated(plan.tol)
+    if extrapolated and not estimate_error:
+        # no estimate, no extrapolation: one run at the first guess of a single run
+        extrapolated = False
+        rtol, scale = accuracy.first_guess(
+            plan.tol, any(st.control == "stress" for st in plan.program.stages),
+            extrapolate=False)
+    solve_once = _extrapolated_once if extrapolated else _solve_once
+    raw, estimate = solve_once(plan, rtol, scale, estimate_error)
     extra = {}
     if plan.tol is not None:
         attempts = [(scale, raw.grid.n_cells)]
@@ -603,17 +673,24 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
         est_err, err = _errors(plan, raw, estimate) if estimate else (math.nan, math.nan)
         while estimate is not None and not err <= plan.tol \
                 and len(attempts) <= accuracy.MAX_REFINEMENTS:
-            try:
-                raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
-                                   keep_negative=True, scale=scale, pinned=pinned_ends(raw))
-            except RuntimeError:  # 10 x rtol failed its own checks: no split (refine() puts it on rtol)
-                e_time = math.nan
+            if extrapolated:  # the time share is known: the time comparison
+                raw_t, e_time = raw.time_comparison, math.nan
             else:
+                try:
+                    raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
+                                       keep_negative=True, scale=scale, pinned=pinned_ends(raw))
+                except RuntimeError:  # 10 x rtol failed its own checks: no split (refine() puts it on rtol)
+                    raw_t = None
+                else:
+                    discarded += raw_t.kernel_time + raw_t.discarded_time
+            if raw_t is not None:
                 e_time = max(
                     accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
                     accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
-                discarded += raw_t.kernel_time + raw_t.discarded_time
-            r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time)
+            r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time,
+                                             **(dict(mesh_order=3, time_order=ex.TIME_ORDER,
+                                                     shares=ex.SHARES)
+                                                if extrapolated else {}))
             make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
             try:
                 n_next = int(make_grid(base_mesh, count_only=True))
@@ -629,9 +706,15 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 break
             discarded += _attempt_cost(raw)
             rtol, scale = r_next, s_next
-            raw, estimate = _solve_once(plan, rtol, scale, estimate_error)
+            raw, estimate = solve_once(plan, rtol, scale, estimate_error)
             est_err, err = _errors(plan, raw, estimate)
             attempts.append((scale, raw.grid.n_cells))
+            if math.isinf(err):
+                # an observable found by some of the runs and not by others twice over
+                # (a shallow minimum whose rise is at the detection threshold): refining
+                # does not settle it
+                stopped_by = "undecided_observable"
+                break
         raw.discarded_time += discarded
         met = bool(err <= plan.tol) if estimate is not None else None
         extra = dict(tol=plan.tol, tol_met=-1 if met is None else int(met),
@@ -647,13 +730,17 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                      tol_stopped_by=stopped_by,
                      tol_stopped_by_description=(
                          "the budget that ended the refinements before tol was met (max_cells: "
-                         "the next mesh would exceed it; max_wall: its predicted time would); "
+                         "the next mesh would exceed it; max_wall: its predicted time would; "
+                         "undecided_observable: tau_m, tau_f or gdot_min was found by some runs "
+                         "and not by others, refined once already); "
                          "empty otherwise"),
                      attempt_mesh_scales=np.array([a[0] for a in attempts]),
                      attempt_n_cells=np.array([a[1] for a in attempts], dtype=np.int64))
         if met is False:
             limit = {"max_cells": f"the next mesh would exceed max_cells = {budget.max_cells}",
                      "max_wall": f"the next attempt would exceed max_wall = {budget.max_wall:g} s",
+                     "undecided_observable": "an observable (tau_m, tau_f or gdot_min) is "
+                     "found by some of the runs and not by others after a refinement",
                      "": f"{accuracy.MAX_REFINEMENTS} refinements"}[stopped_by]
             warnings.warn(f"{protocol} run: tol = {plan.tol:g} not met after {len(attempts)} "
                           f"attempts (estimated error {est_err:.2e} at mesh scale {scale:.3g}, "

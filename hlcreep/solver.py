@@ -54,8 +54,9 @@ CELLS_PER_LAYER = 4.0
 #: layers thinner than this (Gamma has collapsed: arrest) are not chased by refinement
 _ELL_FLOOR = 1.0e-6
 _MAX_LAYER_REFINEMENTS = 3
-#: rows of the step trace kept per kernel call (a creep run to t = 1e8 takes ~3e3 steps)
-TRACE_CAP = 20000
+#: rows of the step trace kept per kernel call (a creep run to t = 1e8 takes ~3e3 steps;
+#: near sigma_y^S at tol 1e-5 a run takes 1-3e4; 4 MB, allocated lazily)
+TRACE_CAP = 100000
 #: runs that went negative are repeated on meshes halved this many times at most
 _MAX_NEGATIVE_REFINEMENTS = 2
 

@@ -1,0 +1,154 @@
+"""Richardson-extrapolated runs: the scheme of tight tolerances.
+
+The mesh error of the finite-volume scheme is second order in the mesh scale and
+its next term is smooth: over the tolerance benchmark's creep points at rtol 1e-8,
+halving every width and ``ratio - 1`` divides the error of gdot(t) by 3.8-4.1, and
+the extrapolation of two such meshes is 5-40x closer to a converged reference than
+the finer of them (case a at mesh scale 0.1: 4.7e-5 raw, 1.2e-6 extrapolated).  At
+tol <= ``EXTRAPOLATE_BELOW`` a run therefore solves its program on three meshes of
+the same family (mesh scale s, 2s and 4s: ``LEVEL_RATIO``) at one step tolerance, and
+a fourth time on the coarsest at ``TIME_FACTOR`` x rtol (measured: the extrapolated
+result reaches tol 1e-5 on 4x fewer cells than a single run needs).  Per output, with
+y_1, y_2, y_4 the three meshes and y_4' the loose step tolerance:
+
+    X   = y_1 + (y_1 - y_2) / 3                 the result (order-2 extrapolation)
+    X_2 = y_2 + (y_2 - y_4) / 3
+    e_mesh = (X_2 - X) / 7                      its mesh error, if third order
+    e_time = (y_4' - y_4) / 3.64                its time error, if ~ rtol^(2/3)
+    |e_mesh| + |e_time|                         its estimated error
+
+(measured over those points, |X - X_2| / 7 was 0.6-1.3x the true error of X at mesh
+scale 0.2 and rtol 3e-7, and 0.3-1.0x at 0.1 and 1e-8).  The result carries a
+comparison series ``X - COMPANION_DIVISOR e`` (e the estimated error, with the
+sign of e_mesh) in the place of the
+companion run (``<v>_companion``, ``<name>_steps_companion``), so every estimate
+downstream, |X - X_companion| / COMPANION_DIVISOR, is |e_mesh| + |e_time|
+(:mod:`hlcreep.error_estimate`); tol's control splits the two shares
+(:func:`hlcreep.accuracy.refine` with ``mesh_order`` 3).  The creep observables
+located on the steps (tau_m, tau_f, ...) are extrapolated the same way from the
+three meshes' step traces.  Where a coarser mesh has no value (a row it did not
+reach, an extremum it does not have), the finest mesh's value is kept with its
+second-order estimate (y_2 - y_1) / 3.  The snapshots P(s) are the finest mesh's.
+"""
+
+from dataclasses import replace
+
+import numpy as np
+
+#: tol below which a run is extrapolated (above it, one run and its companion: the
+#: coarsest of three meshes would be outside the asymptotic range)
+EXTRAPOLATE_BELOW = 3.0e-4
+#: widths and ratio - 1 grow by this factor from one mesh to the next
+LEVEL_RATIO = 2.0
+#: the time estimate's step tolerance, per rtol
+TIME_FACTOR = 10.0
+#: the global time error ~ rtol^TIME_ORDER: the step controller holds the local error
+#: of the second-order step (~ dt^3) at rtol, so dt ~ rtol^(1/3) and the error ~ dt^2.
+#: Measured on one mesh against rtol 1e-10, rtol 3e-6 to 3e-9: the error of gdot(t),
+#: gamma(t), tau_m, tau_f and sigma_o falls by 4.4-4.9 per decade (10^(2/3) = 4.6), the
+#: steps grow by 2.1-2.2 (benchmark cases a, b, d and point h)
+TIME_ORDER = 2.0 / 3.0
+#: first guess of the mesh scale: the extrapolated error ~ MESH_CONSTANT scale^3 (with
+#: the control's margin, benchmark case a meets tol 1e-5 at scale 0.15)
+MESH_CONSTANT = 8.6e-3
+#: first guess of the step tolerance: the time error ~ TIME_CONSTANT rtol^(2/3) with the
+#: control's margin, brought to SHARES[0] tol.  Measured at rtol 3e-7: 0.35 (case a) to 1.6
+#: (case b's long creep regime) for creep programs; start-ups 0.04 (case d)
+TIME_CONSTANT = 0.35 / 0.4
+RATE_TIME_CONSTANT = 0.044 / 0.4
+#: fractions of tol a refinement brings the time and the mesh error to
+SHARES = (0.4, 0.5)
+#: divisors of the two estimates: 2^3 - 1 (third-order extrapolated error over a mesh
+#: ratio of 2) and TIME_FACTOR^TIME_ORDER - 1
+MESH_DIVISOR = LEVEL_RATIO ** 3 - 1.0
+TIME_DIVISOR = TIME_FACTOR ** TIME_ORDER - 1.0
+_P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
+
+#: output columns that are extrapolated (the rest are the finest mesh's: the time and
+#: stage of a row, its mass (1 after the projection) and the smallest density)
+COLUMNS = ("gdot", "gamma", "Gamma", "sigma", "s2", "K", "dlngdot_dlnt")
+
+
+def combine(y1, y2, y4, y4t, divisor):
+    """(X, X - divisor e, X - divisor e_time) from the values of the three meshes and of
+    the loose step tolerance (arrays or floats, NaN where a run has no value): the
+    result, the comparison value whose difference from it is ``divisor`` x its estimated
+    error (|e_mesh| + |e_time|, module docstring), and the same for the time error alone.
+    Where the coarser values are missing, X = y1 with the estimate (y2 - y1) / 3, or
+    none (NaN) without y2."""
+    y1, y2, y4, y4t = (np.asarray(v, dtype=float) for v in (y1, y2, y4, y4t))
+    with np.errstate(invalid="ignore"):
+        x = y1 + (y1 - y2) / _P
+        x2 = y2 + (y2 - y4) / _P
+        e_time = (y4t - y4) / TIME_DIVISOR
+        e_mesh = (x2 - x) / MESH_DIVISOR
+        # the two shares add up in size: a sum with signs could cancel by chance
+        e = np.where(e_mesh < 0.0, -1.0, 1.0) * (np.abs(e_mesh) + np.abs(e_time))
+        full = np.isfinite(e)
+        x = np.where(full, x, y1)
+        e = np.where(full, e, (y2 - y1) / _P)
+        e_time = np.where(full, e_time, 0.0)
+    return x, x - divisor * e, x - divisor * e_time
+
+
+#: step-located values of two meshes further apart than this (relative) are taken to
+#: locate different extrema (a shallow minimum whose rise is near the detection
+#: threshold is found on some meshes only, and the maximum of the log-slope after it
+#: moves to another feature): they are not combined
+SAME_EXTREMUM_RTOL = 0.1
+
+
+def _same_extremum(fine, other):
+    """``other`` if it is within SAME_EXTREMUM_RTOL of the finest mesh's value, else NaN
+    (without a value on the finest mesh, its own)."""
+    if np.isfinite(fine) and np.isfinite(other) and \
+            abs(other - fine) > SAME_EXTREMUM_RTOL * abs(fine):
+        return np.nan
+    return other
+
+
+def _rows(raw, other):
+    """The columns of ``other`` on the rows of ``raw`` (NaN where it has no such row):
+    rows match by output request, as the companion's do."""
+    row_of_request = np.full(other.n_requests, -1, dtype=np.int64)
+    row_of_request[other.request] = np.arange(other.request.size)
+    row = row_of_request[raw.request]
+    out = np.full(raw.diag.shape, np.nan)
+    out[row >= 0] = other.diag[row[row >= 0]]
+    return out
+
+
+def extrapolate(levels, divisor, extrema=None):
+    """(result, comparison, time comparison) RawSolutions from the runs ``levels`` = (mesh
+    scale s, 2s, 4s, 4s at TIME_FACTOR x rtol), their outputs projected: the result has the
+    finest run's rows with the :data:`COLUMNS` extrapolated, the comparisons those of
+    :func:`combine` (no snapshots).  ``extrema``: the step-located observables of each run
+    (dicts, or None), combined the same way and cached on the three results as
+    :func:`hlcreep.runner._extrema_of` keeps them."""
+    from .kernels import program as kp
+
+    fine = levels[0]
+    cols = [kp.DIAG_FIELDS.index(c) for c in COLUMNS]
+    d = [fine.diag] + [_rows(fine, r) for r in levels[1:]]
+    out = [fine.diag.copy() for _ in range(3)]
+    for c in cols:
+        for o, v in zip(out, combine(*(di[:, c] for di in d), divisor)):
+            o[:, c] = v
+    no_snaps = np.empty((0, fine.snaps.shape[1] if fine.snaps.ndim == 2 else 0))
+    result = replace(fine, diag=out[0])
+    comparison = replace(fine, diag=out[1], snaps=no_snaps, snap_t=np.empty(0))
+    timed = replace(fine, diag=out[2], snaps=no_snaps, snap_t=np.empty(0))
+    if extrema is not None:
+        if any(e is None for e in extrema[:2]):
+            ex = (extrema[0], None, None)
+        else:
+            nan = {k: np.nan for k in extrema[0]}
+            ex4 = [e if e is not None else nan for e in extrema[2:]]
+            ex = tuple({} for _ in range(3))
+            for k in extrema[0]:
+                vals = [_same_extremum(extrema[0][k], e[k]) for e in (extrema[1], *ex4)]
+                for dct, v in zip(ex, combine(extrema[0][k], *vals, divisor)):
+                    dct[k] = float(v)
+        for r, e in zip((result, comparison, timed), ex):
+            r._step_extrema = e
+    return result, comparison, timed

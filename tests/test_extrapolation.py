@@ -1,0 +1,110 @@
+"""Richardson-extrapolated runs (tight tol): the combination of the meshes, its estimate,
+and a run against a reference far tighter than it."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import hlcreep as h
+from hlcreep import accuracy
+from hlcreep import extrapolation as ex
+
+
+def _rel(y, ref):
+    return float(np.nanmax(np.abs(y - ref) / np.maximum(np.abs(ref), 1e-6 * np.nanmax(np.abs(ref)))))
+
+
+def _model(scale, rtol):
+    """A value with a second- and third-order mesh error and a time error ~ rtol^(2/3)."""
+    return 1.0 + 0.3 * scale ** 2 - 0.2 * scale ** 3 + 0.5 * rtol ** ex.TIME_ORDER
+
+
+@pytest.mark.parametrize("s", [0.05, 0.1, 0.2])
+def test_the_combination_removes_the_second_order_error_and_estimates_the_rest(s):
+    """On the model the extrapolated error is -4/3 x the third-order term plus the time
+    error, and the estimate (third-order mesh share, rtol^(2/3) time share) is exact."""
+    r = 1e-8
+    y = [_model(s, r), _model(2 * s, r), _model(4 * s, r), _model(4 * s, ex.TIME_FACTOR * r)]
+    x, comp, timed = ex.combine(*y, divisor=4.0)
+    err = float(x) - 1.0
+    assert err == pytest.approx(-4 / 3 * -0.2 * s ** 3 + 0.5 * r ** ex.TIME_ORDER, rel=1e-6)
+    assert abs(float(x) - float(comp)) / 4.0 == pytest.approx(abs(err), rel=1e-6)
+    assert abs(float(x) - float(timed)) / 4.0 == pytest.approx(0.5 * r ** ex.TIME_ORDER, rel=1e-6)
+
+
+def test_the_two_shares_add_up_in_size():
+    """A mesh and a time error of opposite signs do not cancel in the estimate."""
+    s, r = 0.1, 1e-8
+    y = [1.0 + 0.3 * (k * s) ** 2 + 0.2 * (k * s) ** 3 + 0.5 * rr ** ex.TIME_ORDER
+         for k, rr in ((1, r), (2, r), (4, r), (4, ex.TIME_FACTOR * r))]
+    x, comp, _ = ex.combine(*y, divisor=4.0)
+    mesh, time = 4 / 3 * 0.2 * s ** 3, 0.5 * r ** ex.TIME_ORDER
+    assert abs(float(x) - float(comp)) / 4.0 == pytest.approx(mesh + time, rel=1e-6)
+
+
+def test_a_value_missing_on_a_coarser_mesh_keeps_the_finest_with_its_own_estimate():
+    x, comp, timed = ex.combine(1.01, 1.04, np.nan, np.nan, divisor=4.0)
+    assert float(x) == 1.01
+    assert abs(float(x) - float(comp)) / 4.0 == pytest.approx(0.01)  # (y2 - y1) / 3
+    assert float(timed) == float(x)
+    x, comp, _ = ex.combine(1.01, np.nan, 1.1, 1.1, divisor=4.0)
+    assert float(x) == 1.01 and np.isnan(comp)  # no estimate: tol's control sees inf
+
+
+def test_extrema_of_different_features_are_not_combined():
+    """A shallow minimum found on some meshes only moves tau_f to another feature there
+    (1.04 against 6.12, measured): such values are not extrapolated together."""
+    assert np.isnan(ex._same_extremum(6.1187, 1.0439))
+    assert ex._same_extremum(6.1187, 6.1190) == 6.1190
+    assert np.isnan(ex._same_extremum(np.nan, np.nan))
+
+
+def test_an_extrapolated_creep_run_meets_tight_tol_with_an_honest_estimate():
+    """Benchmark case a at tol 1e-5 against the same run extrapolated at tol 1e-7."""
+    kw = dict(dsigma=0.2, t_end=25.0, stop_on_steady=False)
+    run = h.creep(0.3, 0.28, tol=1e-5, **kw)
+    ref = h.creep(0.3, 0.28, tol=1e-7, times=run.t.values, **kw)
+    assert accuracy.extrapolated(1e-5)
+    assert run.attrs["tol_met"] == 1 and ref.attrs["tol_met"] == 1
+    cells = run.attrs["extrapolation_n_cells"]
+    assert cells.size == 4 and cells[0] > cells[1] > cells[2] == cells[3]
+    assert run.attrs["extrapolation_rtol"][3] == pytest.approx(ex.TIME_FACTOR * run.attrs["rtol"])
+    assert "Richardson" in run.attrs["extrapolation_description"]
+    true = max(_rel(run.gdot.values, ref.gdot.values), _rel(run.gamma.values[1:], ref.gamma.values[1:]))
+    est = run.attrs["err_est_total"]
+    assert true <= 1e-5 and 0.1 <= true / est <= 3.0, (true, est)
+    f, fr = h.features(run), h.features(ref)
+    for name in ("tau_m", "tau_f", "gdot_min", "gdot_inf"):
+        err = abs(float(f[name]) / float(fr[name]) - 1)
+        assert err <= 1e-5, name
+        est = float(f[f"{name}_err_est"]) / abs(float(f[name]))
+        assert err / est <= 3.0, (name, err, est)
+    # the result is far closer than its finest mesh alone: a single run on that mesh
+    single = h.creep(0.3, 0.28, rtol=run.attrs["rtol"], mesh_scale=run.attrs["mesh_scale"],
+                     times=run.t.values, estimate_error=False, **kw)
+    assert _rel(single.gdot.values, ref.gdot.values) > 5 * true
+
+
+def test_a_startup_is_extrapolated_too():
+    run = h.startup(0.2, 0.26, 1e-2, strain_end=1.5, tol=1e-4)
+    ref = h.startup(0.2, 0.26, 1e-2, strain_end=1.5, tol=1e-6, times=run.t.values)
+    assert "extrapolation_n_cells" in run.attrs and run.attrs["tol_met"] == 1
+    true = _rel(run.sigma.values, ref.sigma.values)
+    assert true <= 1e-4 and 0.1 <= true / run.attrs["err_est_total"] <= 3.0
+    o, orf = h.overshoot(run), h.overshoot(ref)
+    assert abs(float(o.sigma_o) / float(orf.sigma_o) - 1) <= 1e-4
+
+
+def test_without_an_estimate_a_tight_tol_is_one_run():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        run = h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, tol=1e-4, estimate_error=False)
+    assert "extrapolation_n_cells" not in run.attrs and run.attrs["tol_met"] == -1
+    assert run.attrs["mesh_scale"] == pytest.approx(accuracy.first_guess(1e-4, extrapolate=False)[1])
+
+
+def test_the_default_tol_is_not_extrapolated():
+    assert not accuracy.extrapolated(accuracy.DEFAULT_TOL)
+    run = h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0)
+    assert "extrapolation_n_cells" not in run.attrs
