@@ -306,7 +306,8 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
     """Mesh and domain chosen from the tolerance and the parameters (dimensionless).
 
     * widths and ratio - 1 scale like sqrt(rtol / DEFAULT_RTOL) (second order in h);
-    * h_in and h_out resolve the initial Gaussian (<= s_d / 6);
+    * h_in and h_out resolve the initial Gaussian (<= s_d / 6; h_out even where the
+      steady layer is wider when the Gaussian lies within s_d of |s| = 1 or beyond);
     * the near field outside |s| = 1 spans 12 decay lengths of the steady tail
       (P ~ exp(mu (s - 1))) for the fastest rate ``g_max`` and largest
       diffusion ``D_max`` expected, and the initial distribution; beyond it the
@@ -365,8 +366,11 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
     if h_in is None:
         h_in = min(_H_IN_AT_DEFAULT * scale, s_d / 6.0)
     if h_out is None:
+        # the near field resolves the initial Gaussian where its bulk lies beyond sigma_c
+        # (s_d 0.024 centred at 1.6 in cells of 0.1 reached the domain wall by t = 2.4)
+        gauss_out = abs(center) + s_d > 1.0
         h_out = min((_RATE_H_OUT_AT_DEFAULT if rate_shape else _H_OUT_AT_DEFAULT) * scale,
-                    max(s_d / 6.0, ell / 4.0))
+                    s_d / 6.0 if gauss_out else max(s_d / 6.0, ell / 4.0))
     # the Péclet cap binds where a width it may tighten exceeds it (after coarsening)
     pe_binds = any(k not in user and w * coarsen > pe_width
                    for k, w in (("h_in", h_in), ("h_out", h_out)))

@@ -231,6 +231,15 @@ def test_bad_counts_elsewhere_are_refused():
         h.run(0.3, h.Gaussian(0.28, 0.42), [h.Stress(0.42, 1.0)], reinject="yes")
 
 
+def test_a_narrow_gaussian_beyond_sigma_c_is_resolved_by_the_near_field():
+    """s_d 0.024 centred at sigma 1.6: in near-field cells of 0.1 its mass reached the
+    domain wall by t = 2.4 (found by the stress test); cells of s_d / 6 hold it."""
+    ds = h.creep(0.30888551639981765, 0.02430441715471324, dsigma=1.4034618622718056,
+                 rtol=1e-5)
+    assert ds.attrs["stop_reason"] == "steady"
+    assert abs(ds.attrs["mass_error_final"]) < 1e-12
+
+
 def test_outputs_after_a_steady_stop_are_counted():
     ds = h.creep(0.3, 0.28, dsigma=0.2, times=[1, 50, 500, 5000])
     assert ds.attrs["stop_reason"] == "steady" and list(ds.t.values) == [1.0, 50.0]
