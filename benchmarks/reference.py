@@ -9,8 +9,9 @@ the reference of case c, near sigma_y^S, with a bound of 1.2e-2 on gdot(t).)  Th
 second order in h; the observed order ``p = log2(|Q0 - Q1| / |Q1 - Q2|)`` is
 stored for each scalar, and the reference value is the Richardson extrapolation
 ``Q2 + (Q2 - Q1) / (2**2 - 1)`` (order 2 assumed, pointwise for gdot(t) and
-sigma(t)).  ``|Q_ref - Q2|`` is stored as the reference's own error bound; the
-benchmark's errors are meaningful only above it.
+sigma(t)) less the levels' common time error (from level 0 rerun at 10 x rtol:
+``time_error``).  ``|Q_ext - Q2|`` plus a fifth of the time error is stored as the
+reference's own error bound; the benchmark's errors are meaningful only above it.
 
 Usage: python benchmarks/reference.py [--force] [--cases a,b,c,d]
 The file is reused when present (delete it or pass --force to recompute).
@@ -27,6 +28,11 @@ import xarray as xr
 from _common import CASES, OUTDIR, ROOT, features, run_case  # noqa: F401
 
 REF_RTOL = 1.0e-9
+#: the levels share their time error (near sigma_y^S, case c: 2.0e-5 on gdot(t) at rtol
+#: 1e-9, measured); it is read off level 0 at TIME_FACTOR x REF_RTOL and removed; what is
+#: left of it was 1/5-1/80 of it (hlcreep.extrapolation), taken as 1/5 in the bound
+TIME_FACTOR = 10.0
+TIME_REMAINDER = 0.2
 BASE_MESH = dict(h_min=2.0e-5, h_in=5.0e-4, h_out=5.0e-3, ratio=1.01, h_far=0.5)
 LEVELS = 3
 PATH = os.path.join(OUTDIR, "reference.nc")
@@ -47,6 +53,13 @@ def richardson(q0, q1, q2, p=2.0):
     return ext, p_obs, np.abs(ext - q2)
 
 
+def time_error(q, q_loose):
+    """The time error of a value at REF_RTOL from the same mesh at TIME_FACTOR x REF_RTOL:
+    the global time error goes as rtol^(2/3), and it does not depend on the mesh
+    (hlcreep.extrapolation)."""
+    return (q_loose - q) / (TIME_FACTOR ** (2.0 / 3.0) - 1.0)
+
+
 def compute_case(name, case, log=print):
     runs = []
     for k in range(LEVELS):
@@ -56,6 +69,8 @@ def compute_case(name, case, log=print):
         runs.append((ds, f))
         log(f"  ref {name} level {k}: {ds.attrs['n_cells']} cells, {ds.attrs['n_steps']} steps, "
             f"{time.perf_counter() - t0:.2f} s, " + ", ".join(f"{k_}={v:.8g}" for k_, v in f.items()))
+    loose = run_case(case, rtol=TIME_FACTOR * REF_RTOL, estimate_error=False, **mesh_level(0))
+    f_loose = features(loose)
     out = xr.Dataset()
     sfx = "_" + name
     series = "gdot" if case["protocol"] == "creep" else "sigma"
@@ -64,18 +79,29 @@ def compute_case(name, case, log=print):
     for ds, _ in runs:
         if ds.sizes["t"] != t.size:
             raise RuntimeError(f"reference {name}: a level stopped early")
+    if loose.sizes["t"] != t.size:
+        raise RuntimeError(f"reference {name}: the time-error run stopped early")
     y = [ds[series].values for ds, _ in runs]
     ext, _, err = richardson(*y)
-    out[series + sfx] = (tname, ext, {"long_name": f"reference {series}, Richardson-extrapolated"})
+    e_t = time_error(y[0], loose[series].values)
+    out[series + sfx] = (tname, ext - e_t, {"long_name": f"reference {series}, Richardson-"
+                                                         "extrapolated, time error removed"})
     out[series + "_fine" + sfx] = (tname, y[2], {"long_name": f"{series} on the finest level"})
-    out[series + "_err" + sfx] = (tname, err, {"long_name": "|extrapolated - finest|"})
-    out["gamma" + sfx] = (tname, richardson(*[ds.gamma.values for ds, _ in runs])[0])
+    out[series + "_time_err" + sfx] = (tname, e_t, {"long_name": f"time error of {series} at "
+                                                                   "the reference rtol"})
+    out[series + "_err" + sfx] = (tname, err + TIME_REMAINDER * np.abs(e_t), {
+        "long_name": "|extrapolated - finest| + TIME_REMAINDER |time error|"})
+    gam = [ds.gamma.values for ds, _ in runs]
+    out["gamma" + sfx] = (tname, richardson(*gam)[0] - time_error(gam[0], loose.gamma.values))
     out["Gamma" + sfx] = (tname, runs[-1][0].Gamma.values)
     out = out.assign_coords({tname: t})
     scal = {}
     for key in runs[0][1]:
         q = [f[key] for _, f in runs]
         ext, p_obs, err = richardson(*q)
+        e_t = time_error(q[0], f_loose[key])
+        if np.isfinite(e_t):  # (a feature the looser run lacks keeps its time error)
+            ext, err = ext - e_t, err + TIME_REMAINDER * abs(e_t)
         scal[key] = dict(value=float(ext), levels=[float(v) for v in q], order=float(p_obs),
                          err=float(err))
         out[key + sfx] = ((), float(ext), {"levels": json.dumps(q), "observed_order": float(p_obs),

@@ -77,16 +77,18 @@ def first_guess(tol, stress=True, extrapolate=True):
     first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT).  A run that is
     extrapolated (``extrapolate`` and :func:`extrapolated`) takes the mesh scale of its
     third-order error instead, (tol / extrapolation.MESH_CONSTANT)^(1/3), and the step
-    tolerance of a time error ~ rtol^(2/3)."""
+    tolerance of its residual time error (~ TIME_CONSTANT rtol)."""
     from . import extrapolation
 
     per_tol, constant = (RTOL_PER_TOL, MESH_CONSTANT) if stress else \
         (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT)
     rtol = per_tol * tol
     if extrapolate and extrapolated(tol):
-        scale = (tol / extrapolation.MESH_CONSTANT) ** (1.0 / 3.0)
-        tc = extrapolation.TIME_CONSTANT if stress else extrapolation.RATE_TIME_CONSTANT
-        rtol = min(rtol, (tol / tc) ** (1.0 / extrapolation.TIME_ORDER))
+        scale = (tol / (extrapolation.MESH_CONSTANT if stress
+                        else extrapolation.RATE_MESH_CONSTANT)) ** (1.0 / 3.0)
+        tc, margin = (extrapolation.TIME_CONSTANT, OBSERVABLE_MARGIN) if stress else \
+            (extrapolation.RATE_TIME_CONSTANT, SERIES_MARGIN)
+        rtol = extrapolation.SHARES[0] * tol / (margin * tc)
     else:
         scale = math.sqrt(tol / constant)
     return rtol, min(3.0, max(0.005, scale))

@@ -1,33 +1,43 @@
 """Richardson-extrapolated runs: the scheme of tight tolerances.
 
-The mesh error of the finite-volume scheme is second order in the mesh scale and
-its next term is smooth: over the tolerance benchmark's creep points at rtol 1e-8,
-halving every width and ``ratio - 1`` divides the error of gdot(t) by 3.8-4.1, and
-the extrapolation of two such meshes is 5-40x closer to a converged reference than
-the finer of them (case a at mesh scale 0.1: 4.7e-5 raw, 1.2e-6 extrapolated).  At
-tol <= ``EXTRAPOLATE_BELOW`` a run therefore solves its program on three meshes of
-the same family (mesh scale s, 2s and 4s: ``LEVEL_RATIO``) at one step tolerance, and
-a fourth time on the coarsest at ``TIME_FACTOR`` x rtol (measured: the extrapolated
-result reaches tol 1e-5 on 4x fewer cells than a single run needs).  Per output, with
-y_1, y_2, y_4 the three meshes and y_4' the loose step tolerance:
+Both errors of a run are smooth in their parameters.  The mesh error is second
+order in the mesh scale with a smooth next term: over the tolerance benchmark's
+creep points at rtol 1e-8, halving every width and ``ratio - 1`` divides the error
+of gdot(t) by 3.8-4.1, and the extrapolation of two such meshes is 5-40x closer to
+a converged reference than the finer of them (case a at mesh scale 0.1: 4.7e-5
+raw, 1.2e-6 extrapolated).  The time error follows the step tolerance as
+rtol^(2/3) (:data:`TIME_ORDER`), and it does not depend on the mesh: its estimate
+from two step tolerances agreed to 3 digits between mesh scales 0.1 and 0.4
+(cases a, b, e, d, point h), and removing it left 1/5-1/80 of it (measured on one
+mesh against rtol 1e-10).  So at tol < ``EXTRAPOLATE_BELOW`` a run solves its
+program on three meshes of one family (scale s, 2s, 4s: ``LEVEL_RATIO``) at one
+step tolerance r, and twice more on the coarsest at ``TIME_FACTOR`` r and
+``TIME_FACTOR``^2 r.  Per output, with y_1, y_2, y_4 the three meshes and y_4',
+y_4'' the looser step tolerances (D = 10^(2/3) - 1 = 3.64):
 
-    X   = y_1 + (y_1 - y_2) / 3                 the result (order-2 extrapolation)
-    X_2 = y_2 + (y_2 - y_4) / 3
-    e_mesh = (X_2 - X) / 7                      its mesh error, if third order
-    e_time = (y_4' - y_4) / 3.64                its time error, if ~ rtol^(2/3)
-    |e_mesh| + |e_time|                         its estimated error
+    e_t  = (y_4' - y_4) / D,   e_t' = (y_4'' - y_4') / D    time errors at r, 10 r
+    X_1  = y_1 + (y_1 - y_2) / 3,  X_2 = y_2 + (y_2 - y_4) / 3   mesh-extrapolated
+    X    = X_1 - e_t                                         the result
+    e_mesh = (X_2 - X_1) / 7                                 mesh error, if third order
+    e_time = ((y_4' - e_t') - (y_4 - e_t)) / 9               what is left of the time
+                                                             error, if ~ rtol
+    e_mesh + e_time                                          the estimated error
 
-(measured over those points, |X - X_2| / 7 was 0.6-1.3x the true error of X at mesh
-scale 0.2 and rtol 3e-7, and 0.3-1.0x at 0.1 and 1e-8).  The result carries a
-comparison series ``X - COMPANION_DIVISOR e`` (e the estimated error, with the
-sign of e_mesh) in the place of the
-companion run (``<v>_companion``, ``<name>_steps_companion``), so every estimate
-downstream, |X - X_companion| / COMPANION_DIVISOR, is |e_mesh| + |e_time|
+(measured: |X_2 - X_1| / 7 was 0.6-1.3x the true mesh error at mesh scale 0.2,
+and the residual estimate 0.5-1.6x the residual time error).  Without y_4'' (a run
+at 100 r that failed its own checks) the time error is not removed and e_t is its
+estimate.  Both shares are estimates of the error with its sign, so their sum is
+the estimate.  The result carries a comparison series ``X - COMPANION_DIVISOR e``
+in the place of the companion run (``<v>_companion``, ``<name>_steps_companion``),
+so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
+|e_mesh + e_time|, and the comparison has the shape of the error, which the
+position of an extremum needs.  The step-located observables, single values whose
+shares could cancel by chance, take |e_mesh| + |e_time|
 (:mod:`hlcreep.error_estimate`); tol's control splits the two shares
 (:func:`hlcreep.accuracy.refine` with ``mesh_order`` 3).  The creep observables
-located on the steps (tau_m, tau_f, ...) are extrapolated the same way from the
-three meshes' step traces.  Where a coarser mesh has no value (a row it did not
-reach, an extremum it does not have), the finest mesh's value is kept with its
+located on the steps (tau_m, tau_f, ...) are combined the same way from the five
+runs' step traces.  Where the coarser meshes have no value (a row they did not
+reach, an extremum they do not have), the finest mesh's value is kept with its
 second-order estimate (y_2 - y_1) / 3.  The snapshots P(s) are the finest mesh's.
 """
 
@@ -51,17 +61,27 @@ TIME_ORDER = 2.0 / 3.0
 #: first guess of the mesh scale: the extrapolated error ~ MESH_CONSTANT scale^3 (with
 #: the control's margin, benchmark case a meets tol 1e-5 at scale 0.15)
 MESH_CONSTANT = 8.6e-3
-#: first guess of the step tolerance: the time error ~ TIME_CONSTANT rtol^(2/3) with the
-#: control's margin, brought to SHARES[0] tol.  Measured at rtol 3e-7: 0.35 (case a) to 1.6
-#: (case b's long creep regime) for creep programs; start-ups 0.04 (case d)
-TIME_CONSTANT = 0.35 / 0.4
-RATE_TIME_CONSTANT = 0.044 / 0.4
+RATE_MESH_CONSTANT = 2.1e-3
+#: what is left of the time error once e_t is removed ~ rtol^RESIDUAL_ORDER: measured
+#: (same points) 5-19x per decade of rtol
+RESIDUAL_ORDER = 1.0
+#: first guess of the step tolerance: the residual time error ~ TIME_CONSTANT rtol, with
+#: the control's margin brought to SHARES[0] tol.  Measured at mesh scale 0.1, rtol 1e-6:
+#: 0.13 (point h), 0.9 (case a), 2.7 (point e) and 7.3 (case b's long creep regime) for
+#: creep programs; start-ups 0.4-0.6 (case d, point j)
+TIME_CONSTANT = 1.5
+RATE_TIME_CONSTANT = 0.4
 #: fractions of tol a refinement brings the time and the mesh error to
 SHARES = (0.4, 0.5)
-#: divisors of the two estimates: 2^3 - 1 (third-order extrapolated error over a mesh
-#: ratio of 2) and TIME_FACTOR^TIME_ORDER - 1
+#: divisors of the estimates: 2^3 - 1 (third-order extrapolated error over a mesh ratio
+#: of 2), TIME_FACTOR^TIME_ORDER - 1 (the time error), TIME_FACTOR^RESIDUAL_ORDER - 1
+#: (what is left of it)
 MESH_DIVISOR = LEVEL_RATIO ** 3 - 1.0
 TIME_DIVISOR = TIME_FACTOR ** TIME_ORDER - 1.0
+RESIDUAL_DIVISOR = TIME_FACTOR ** RESIDUAL_ORDER - 1.0
+#: the runs of an extrapolated result: (mesh coarsening, rtol factor)
+RUNS = ((1.0, 1.0), (LEVEL_RATIO, 1.0), (LEVEL_RATIO ** 2, 1.0),
+        (LEVEL_RATIO ** 2, TIME_FACTOR), (LEVEL_RATIO ** 2, TIME_FACTOR ** 2))
 _P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
 
 #: output columns that are extrapolated (the rest are the finest mesh's: the time and
@@ -69,25 +89,35 @@ _P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
 COLUMNS = ("gdot", "gamma", "Gamma", "sigma", "s2", "K", "dlngdot_dlnt")
 
 
-def combine(y1, y2, y4, y4t, divisor):
-    """(X, X - divisor e, X - divisor e_time) from the values of the three meshes and of
-    the loose step tolerance (arrays or floats, NaN where a run has no value): the
-    result, the comparison value whose difference from it is ``divisor`` x its estimated
-    error (|e_mesh| + |e_time|, module docstring), and the same for the time error alone.
-    Where the coarser values are missing, X = y1 with the estimate (y2 - y1) / 3, or
-    none (NaN) without y2."""
-    y1, y2, y4, y4t = (np.asarray(v, dtype=float) for v in (y1, y2, y4, y4t))
+def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True):
+    """(X, X - divisor e, X - divisor e_time) from the values of the five runs (arrays or
+    floats, NaN where a run has no value; module docstring): the result, the comparison
+    value whose difference from it is ``divisor`` x its estimated error e_mesh + e_time,
+    and the same for the time share alone.  ``signed`` False: |e_mesh| + |e_time| with the
+    sign of e_mesh instead (a single value, where the two shares could cancel by chance
+    and no shape is needed: the step-located observables).  Without y4'' the time error is
+    kept and estimated by e_t; without y4 or y4', X = y1 with the estimate
+    (y2 - y1) / 3; without y2 there is no estimate (NaN)."""
+    y1, y2, y4, y4t, y4tt = (np.asarray(v, dtype=float) for v in (y1, y2, y4, y4t, y4tt))
     with np.errstate(invalid="ignore"):
+        e_t = (y4t - y4) / TIME_DIVISOR
+        residual = ((y4t - (y4tt - y4t) / TIME_DIVISOR) - (y4 - e_t)) / RESIDUAL_DIVISOR
+        corrected = np.isfinite(residual)
         x = y1 + (y1 - y2) / _P
-        x2 = y2 + (y2 - y4) / _P
-        e_time = (y4t - y4) / TIME_DIVISOR
-        e_mesh = (x2 - x) / MESH_DIVISOR
-        # the two shares add up in size: a sum with signs could cancel by chance
-        e = np.where(e_mesh < 0.0, -1.0, 1.0) * (np.abs(e_mesh) + np.abs(e_time))
+        e_mesh = (y2 + (y2 - y4) / _P - x) / MESH_DIVISOR
+        x = np.where(corrected, x - e_t, x)
+        e_time = np.where(corrected, residual, e_t)
+        # both shares are estimates of the error with its sign: the comparison then has the
+        # shape of the error, which the position of an extremum needs (gamma_o of a
+        # start-up was estimated 7x low with |e_mesh| + |e_time|)
+        e = e_mesh + e_time if signed else \
+            np.where(e_mesh < 0.0, -1.0, 1.0) * (np.abs(e_mesh) + np.abs(e_time))
         full = np.isfinite(e)
         x = np.where(full, x, y1)
         e = np.where(full, e, (y2 - y1) / _P)
         e_time = np.where(full, e_time, 0.0)
+    if not signed:
+        e_time = np.abs(e_time) * np.where(e < 0.0, -1.0, 1.0)
     return x, x - divisor * e, x - divisor * e_time
 
 
@@ -119,9 +149,9 @@ def _rows(raw, other):
 
 
 def extrapolate(levels, divisor, extrema=None):
-    """(result, comparison, time comparison) RawSolutions from the runs ``levels`` = (mesh
-    scale s, 2s, 4s, 4s at TIME_FACTOR x rtol), their outputs projected: the result has the
-    finest run's rows with the :data:`COLUMNS` extrapolated, the comparisons those of
+    """(result, comparison, time comparison) RawSolutions from the runs ``levels`` (one per
+    :data:`RUNS`, their outputs projected; None for a run that failed): the result has the
+    finest run's rows with the :data:`COLUMNS` combined, the comparisons those of
     :func:`combine` (no snapshots).  ``extrema``: the step-located observables of each run
     (dicts, or None), combined the same way and cached on the three results as
     :func:`hlcreep.runner._extrema_of` keeps them."""
@@ -129,7 +159,8 @@ def extrapolate(levels, divisor, extrema=None):
 
     fine = levels[0]
     cols = [kp.DIAG_FIELDS.index(c) for c in COLUMNS]
-    d = [fine.diag] + [_rows(fine, r) for r in levels[1:]]
+    d = [fine.diag] + [_rows(fine, r) if r is not None else np.full(fine.diag.shape, np.nan)
+                       for r in levels[1:]]
     out = [fine.diag.copy() for _ in range(3)]
     for c in cols:
         for o, v in zip(out, combine(*(di[:, c] for di in d), divisor)):
@@ -143,11 +174,11 @@ def extrapolate(levels, divisor, extrema=None):
             ex = (extrema[0], None, None)
         else:
             nan = {k: np.nan for k in extrema[0]}
-            ex4 = [e if e is not None else nan for e in extrema[2:]]
+            ex4 = [e if e is not None else nan for e in extrema[2:]]  # the coarsest mesh's
             ex = tuple({} for _ in range(3))
             for k in extrema[0]:
                 vals = [_same_extremum(extrema[0][k], e[k]) for e in (extrema[1], *ex4)]
-                for dct, v in zip(ex, combine(extrema[0][k], *vals, divisor)):
+                for dct, v in zip(ex, combine(extrema[0][k], *vals, divisor, signed=False)):
                     dct[k] = float(v)
         for r, e in zip((result, comparison, timed), ex):
             r._step_extrema = e

@@ -490,55 +490,81 @@ def event_ends(raw):
 
 
 def _extrapolated_once(plan, rtol, scale, estimate_error):
-    """The Richardson-extrapolated result of three meshes (mesh scale ``scale`` and
-    LEVEL_RATIO and LEVEL_RATIO^2 x coarser, all at ``rtol``) and a time comparison on the
-    coarsest at TIME_FACTOR x rtol (:mod:`hlcreep.extrapolation`), with its estimate; the
-    comparison takes the companion's place (``raw.companion``) and the time comparison is
-    kept as ``raw.time_comparison`` for tol's split of the error."""
+    """The Richardson-extrapolated result of the runs of ``extrapolation.RUNS`` (three
+    meshes, from mesh scale ``scale``, at ``rtol``, and the coarsest at 10 and 100 x rtol;
+    :mod:`hlcreep.extrapolation`), with its estimate; the comparison takes the companion's
+    place (``raw.companion``) and the time comparison is kept as ``raw.time_comparison``
+    for tol's split of the error."""
     from . import extrapolation as ex
 
     if not estimate_error:
         return _solve_once(plan, rtol, scale, False)
     fine = plan.solve(rtol, scale=scale)
-    pins = event_ends(fine)
-    q = ex.LEVEL_RATIO
-    opts = dict(snapshots=False, keep_negative=True, scale=scale, pinned=pins)
-    levels = [fine, plan.solve(rtol, coarsen=q, **opts), plan.solve(rtol, coarsen=q * q, **opts),
-              plan.solve(min(0.1, ex.TIME_FACTOR * rtol), coarsen=q * q, **opts)]
-    for r in levels:
+    opts = dict(snapshots=False, keep_negative=True, scale=scale, pinned=event_ends(fine))
+    levels = [fine]
+    for coarsen, factor in ex.RUNS[1:]:
+        r = factor * rtol
+        if r > 0.1:
+            levels.append(None)
+            continue
+        try:
+            levels.append(plan.solve(r, coarsen=coarsen, **opts))
+        except RuntimeError:
+            if factor < ex.TIME_FACTOR ** 2:
+                raise
+            levels.append(None)  # 100 x rtol failed its own checks: the time error is kept
+    ran = [r for r in levels if r is not None]
+    for r in ran:
         _project_outputs(r, plan.solve.kstages_at(r.rtol), plan.solve.reinject)
     extrema = None
     if _creep_program(plan):
         g_steady = _steady_rate(plan)
-        extrema = [_extrema_of(r, g_steady) for r in levels]
+        extrema = [_extrema_of(r, g_steady) if r is not None else None for r in levels]
     raw, comparison, timed = ex.extrapolate(levels, _est.COMPANION_DIVISOR, extrema)
     raw.companion = comparison
     raw.time_comparison = timed
-    raw.levels = levels
-    raw.companion_time = sum(r.kernel_time for r in levels[1:])
-    raw.discarded_time = sum(r.discarded_time for r in levels)
+    # the order in rtol of the time share: what is left after removing the time error,
+    # or the time error itself
+    raw.time_order = ex.RESIDUAL_ORDER if levels[4] is not None else ex.TIME_ORDER
+    raw.levels = ran
+    raw.companion_time = sum(r.kernel_time for r in ran[1:])
+    raw.discarded_time = sum(r.discarded_time for r in ran)
     estimate = _estimate(plan, raw, comparison)
     attrs = estimate[1]
     for key in [k for k in attrs if k.startswith("err_est_") and k.endswith("_description")]:
         var = key[len("err_est_"):-len("_description")]
         attrs[key] = (
             f"max over t of the estimated relative error of {var}, Richardson-extrapolated from "
-            f"three meshes (|X - X_2| / {ex.MESH_DIVISOR:g}: mesh; |y_4' - y_4| / "
-            f"{ex.TIME_DIVISOR:g}: time; hlcreep.extrapolation), relative to max(|{var}|, "
+            f"three meshes and three step tolerances (|X_2 - X_1| / {ex.MESH_DIVISOR:g}: mesh; "
+            f"the time error left after its removal: time; hlcreep.extrapolation), relative "
+            f"to max(|{var}|, "
             f"{_est.FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign")
+    q = ex.LEVEL_RATIO
     attrs.update(companion_rtol=levels[3].rtol, companion_n_cells=levels[1].grid.n_cells,
                  companion_stop_reason=levels[1].stop_reason,
-                 extrapolation_n_cells=np.array([r.grid.n_cells for r in levels], dtype=np.int64),
-                 extrapolation_rtol=np.array([r.rtol for r in levels]),
-                 extrapolation_n_steps=np.array([r.n_steps for r in levels], dtype=np.int64),
+                 extrapolation_n_cells=np.array([r.grid.n_cells for r in ran], dtype=np.int64),
+                 extrapolation_rtol=np.array([r.rtol for r in ran]),
+                 extrapolation_n_steps=np.array([r.n_steps for r in ran], dtype=np.int64),
+                 extrapolation_time_corrected=int(levels[4] is not None),
                  extrapolation_description=(
                      "the result is Richardson-extrapolated (hlcreep.extrapolation): "
                      "extrapolation_n_cells, _rtol, _n_steps of its runs on the meshes of scale "
-                     f"s, {q:g} s, {q * q:g} s and, for the time estimate, on the coarsest at "
-                     f"{ex.TIME_FACTOR:g} x rtol; <v>_companion and <name>_steps_companion are "
-                     f"the comparison values X - {_est.COMPANION_DIVISOR:g} x (estimated error), "
-                     "not a run; the snapshots P(s) are the finest mesh's"))
+                     f"s, {q:g} s, {q * q:g} s at rtol and on the coarsest at "
+                     f"{ex.TIME_FACTOR:g} and {ex.TIME_FACTOR ** 2:g} x rtol; "
+                     "extrapolation_time_corrected: 1 if the time error was removed (0: the run "
+                     f"at {ex.TIME_FACTOR ** 2:g} x rtol failed, the time error is kept and "
+                     "estimated); <v>_companion and <name>_steps_companion are the comparison "
+                     f"values X - {_est.COMPANION_DIVISOR:g} x (estimated error), not a run; the "
+                     "snapshots P(s) are the finest mesh's"))
     return raw, estimate
+
+
+def _trace_full(plan, raw):
+    """Whether a step trace of a creep run (its own or a comparison's) filled up."""
+    if not _creep_program(plan):
+        return False
+    runs = [raw] + list(getattr(raw, "levels", ())) + [raw.companion]
+    return any(r is not None and r.trace_full for r in runs)
 
 
 def _creep_program(plan):
@@ -586,7 +612,9 @@ def observable_error(plan, raw, other=None):
     g_steady = _steady_rate(plan)
     main, comp = _extrema_of(raw, g_steady), _extrema_of(other, g_steady)
     if main is None or comp is None:
-        return 0.0
+        # a step trace filled up: the observables are read off the output times and
+        # not checked (near sigma_y^S at tol 1e-6 the sampled tau_f was 8e-4 off)
+        return math.inf
     worst = 0.0
     for k in CONTROLLED:
         a, b = main[k], comp[k]
@@ -673,6 +701,9 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
         est_err, err = _errors(plan, raw, estimate) if estimate else (math.nan, math.nan)
         while estimate is not None and not err <= plan.tol \
                 and len(attempts) <= accuracy.MAX_REFINEMENTS:
+            if _trace_full(plan, raw):
+                stopped_by = "max_trace"  # a refinement takes more steps still
+                break
             if extrapolated:  # the time share is known: the time comparison
                 raw_t, e_time = raw.time_comparison, math.nan
             else:
@@ -688,7 +719,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                     accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
                     accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
             r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time,
-                                             **(dict(mesh_order=3, time_order=ex.TIME_ORDER,
+                                             **(dict(mesh_order=3, time_order=raw.time_order,
                                                      shares=ex.SHARES)
                                                 if extrapolated else {}))
             make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
@@ -732,13 +763,16 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                          "the budget that ended the refinements before tol was met (max_cells: "
                          "the next mesh would exceed it; max_wall: its predicted time would; "
                          "undecided_observable: tau_m, tau_f or gdot_min was found by some runs "
-                         "and not by others, refined once already); "
+                         "and not by others, refined once already; max_trace: a step trace "
+                         "filled up, the observables unchecked); "
                          "empty otherwise"),
                      attempt_mesh_scales=np.array([a[0] for a in attempts]),
                      attempt_n_cells=np.array([a[1] for a in attempts], dtype=np.int64))
         if met is False:
             limit = {"max_cells": f"the next mesh would exceed max_cells = {budget.max_cells}",
                      "max_wall": f"the next attempt would exceed max_wall = {budget.max_wall:g} s",
+                     "max_trace": f"a step trace reached {_solver.TRACE_CAP} steps (the "
+                     "observables could not be located on it)",
                      "undecided_observable": "an observable (tau_m, tau_f or gdot_min) is "
                      "found by some of the runs and not by others after a refinement",
                      "": f"{accuracy.MAX_REFINEMENTS} refinements"}[stopped_by]
@@ -754,7 +788,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                          "largest estimated relative error of tau_m, tau_f and gdot_min "
                          "located on the step traces (|X - X_companion| / "
                          f"{_est.COMPANION_DIVISOR:g} / |X|; 0 where neither run has one, inf "
-                         "where one has it and the other not)"))
+                         "where one has it and the other not, or where a trace filled up)"))
     est = plan.estimate or {}
     _project_outputs(raw, plan.solve.kstages_at(raw.rtol), plan.solve.reinject)
     extra |= _outputs_and_invariants(plan, raw)

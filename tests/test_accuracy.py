@@ -107,6 +107,21 @@ def test_a_tol_beyond_the_budget_is_flagged_not_silent():
     assert ds.attrs["n_cells"] <= 5000
 
 
+@pytest.mark.parametrize("tol", [1e-3, 1e-5])
+def test_a_full_step_trace_leaves_the_observables_unchecked_and_flagged(monkeypatch, tol):
+    """Without the step trace tau_f is read off the output times (8e-4 off near
+    sigma_y^S at tol 1e-6 when the trace filled up, measured): never claimed met."""
+    from hlcreep import solver
+
+    monkeypatch.setattr(solver, "TRACE_CAP", 40)
+    with pytest.warns(RuntimeWarning, match="step trace reached 40 steps"):
+        ds = h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, tol=tol)
+    assert ds.attrs["tol_met"] == 0 and ds.attrs["tol_stopped_by"] == "max_trace"
+    assert ds.attrs["tol_attempts"] == 1
+    assert ds.attrs["err_est_observables"] == np.inf == ds.attrs["err_est_total"]
+    assert "tau_f_steps" not in ds.attrs
+
+
 def test_tol_is_recorded_when_the_estimate_is_off():
     with warnings.catch_warnings():
         warnings.simplefilter("error")

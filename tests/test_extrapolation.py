@@ -15,40 +15,53 @@ def _rel(y, ref):
     return float(np.nanmax(np.abs(y - ref) / np.maximum(np.abs(ref), 1e-6 * np.nanmax(np.abs(ref)))))
 
 
-def _model(scale, rtol):
-    """A value with a second- and third-order mesh error and a time error ~ rtol^(2/3)."""
-    return 1.0 + 0.3 * scale ** 2 - 0.2 * scale ** 3 + 0.5 * rtol ** ex.TIME_ORDER
+def _model(scale, rtol, b=-0.2):
+    """A value with a second- and third-order mesh error, and a time error ~ rtol^(2/3)
+    with a remainder ~ rtol."""
+    return 1.0 + 0.3 * scale ** 2 + b * scale ** 3 + 0.5 * rtol ** ex.TIME_ORDER + 2.0 * rtol
+
+
+def _runs(s, r, **kw):
+    return [_model(k * s, f * r, **kw) for k, f in ex.RUNS]
 
 
 @pytest.mark.parametrize("s", [0.05, 0.1, 0.2])
-def test_the_combination_removes_the_second_order_error_and_estimates_the_rest(s):
-    """On the model the extrapolated error is -4/3 x the third-order term plus the time
-    error, and the estimate (third-order mesh share, rtol^(2/3) time share) is exact."""
-    r = 1e-8
-    y = [_model(s, r), _model(2 * s, r), _model(4 * s, r), _model(4 * s, ex.TIME_FACTOR * r)]
-    x, comp, timed = ex.combine(*y, divisor=4.0)
+@pytest.mark.parametrize("b", [-0.2, 0.2])
+def test_the_combination_removes_the_leading_errors_and_estimates_the_rest(s, b):
+    """On the model the result's error is -4/3 x the third-order term plus the time
+    remainder, and the estimate (third-order mesh share, remainder ~ rtol) is exact,
+    signs included."""
+    r = 1e-6
+    x, comp, timed = ex.combine(*_runs(s, r, b=b), divisor=4.0)
     err = float(x) - 1.0
-    assert err == pytest.approx(-4 / 3 * -0.2 * s ** 3 + 0.5 * r ** ex.TIME_ORDER, rel=1e-6)
-    assert abs(float(x) - float(comp)) / 4.0 == pytest.approx(abs(err), rel=1e-6)
-    assert abs(float(x) - float(timed)) / 4.0 == pytest.approx(0.5 * r ** ex.TIME_ORDER, rel=1e-6)
+    # removing the rtol^(2/3) part from two step tolerances scales the remainder by
+    # 1 - 9 / D, D = 10^(2/3) - 1
+    remainder = 2.0 * r * (1.0 - 9.0 / ex.TIME_DIVISOR)
+    assert err == pytest.approx(-4 / 3 * b * s ** 3 + remainder, rel=1e-6)
+    assert (float(x) - float(comp)) / 4.0 == pytest.approx(err, rel=1e-6)
+    assert (float(x) - float(timed)) / 4.0 == pytest.approx(remainder, rel=1e-6)
 
 
-def test_the_two_shares_add_up_in_size():
-    """A mesh and a time error of opposite signs do not cancel in the estimate."""
-    s, r = 0.1, 1e-8
-    y = [1.0 + 0.3 * (k * s) ** 2 + 0.2 * (k * s) ** 3 + 0.5 * rr ** ex.TIME_ORDER
-         for k, rr in ((1, r), (2, r), (4, r), (4, ex.TIME_FACTOR * r))]
-    x, comp, _ = ex.combine(*y, divisor=4.0)
-    mesh, time = 4 / 3 * 0.2 * s ** 3, 0.5 * r ** ex.TIME_ORDER
-    assert abs(float(x) - float(comp)) / 4.0 == pytest.approx(mesh + time, rel=1e-6)
+def test_without_the_loosest_run_the_time_error_is_kept_and_estimated():
+    s, r = 0.1, 1e-6
+    y = _runs(s, r)
+    y[4] = np.nan
+    x, comp, timed = ex.combine(*y, divisor=4.0)
+    time = 0.5 * r ** ex.TIME_ORDER + 2.0 * r
+    assert float(x) - 1.0 == pytest.approx(4 / 3 * 0.2 * s ** 3 + time, rel=1e-6)
+    # its estimate reads the remainder as rtol^(2/3) too: 6% high here
+    estimate = (float(x) - float(timed)) / 4.0
+    assert estimate == pytest.approx(0.5 * r ** ex.TIME_ORDER + 9.0 * 2.0 * r / ex.TIME_DIVISOR,
+                                     rel=1e-6)
+    assert 1.0 < estimate / time < 1.1
 
 
 def test_a_value_missing_on_a_coarser_mesh_keeps_the_finest_with_its_own_estimate():
-    x, comp, timed = ex.combine(1.01, 1.04, np.nan, np.nan, divisor=4.0)
+    x, comp, timed = ex.combine(1.01, 1.04, np.nan, np.nan, np.nan, divisor=4.0)
     assert float(x) == 1.01
     assert abs(float(x) - float(comp)) / 4.0 == pytest.approx(0.01)  # (y2 - y1) / 3
     assert float(timed) == float(x)
-    x, comp, _ = ex.combine(1.01, np.nan, 1.1, 1.1, divisor=4.0)
+    x, comp, _ = ex.combine(1.01, np.nan, 1.1, 1.1, 1.1, divisor=4.0)
     assert float(x) == 1.01 and np.isnan(comp)  # no estimate: tol's control sees inf
 
 
@@ -68,8 +81,10 @@ def test_an_extrapolated_creep_run_meets_tight_tol_with_an_honest_estimate():
     assert accuracy.extrapolated(1e-5)
     assert run.attrs["tol_met"] == 1 and ref.attrs["tol_met"] == 1
     cells = run.attrs["extrapolation_n_cells"]
-    assert cells.size == 4 and cells[0] > cells[1] > cells[2] == cells[3]
-    assert run.attrs["extrapolation_rtol"][3] == pytest.approx(ex.TIME_FACTOR * run.attrs["rtol"])
+    assert cells.size == 5 and cells[0] > cells[1] > cells[2] == cells[3] == cells[4]
+    assert run.attrs["extrapolation_rtol"][3:] == pytest.approx(
+        [ex.TIME_FACTOR * run.attrs["rtol"], ex.TIME_FACTOR ** 2 * run.attrs["rtol"]])
+    assert run.attrs["extrapolation_time_corrected"] == 1
     assert "Richardson" in run.attrs["extrapolation_description"]
     true = max(_rel(run.gdot.values, ref.gdot.values), _rel(run.gamma.values[1:], ref.gamma.values[1:]))
     est = run.attrs["err_est_total"]
