@@ -76,7 +76,7 @@ def _reference_size(value, stage, on):
     return out
 
 
-def estimate(raw, raw_c, controls, scale):
+def estimate(raw, raw_c, controls, scale, size=None):
     """Companion values and estimated errors of each stage's response.
 
     ``controls``: "stress" or "rate" per stage; ``scale``: name -> factor from kernel
@@ -85,7 +85,10 @@ def estimate(raw, raw_c, controls, scale):
     rows (NaN on stages that do not respond with ``v``), plus
     ``dlngdot_dlnt_companion`` for the rate, and the same for the strain ``gamma``
     over every stage; attrs ``err_est_<v>`` (max over t of the estimated relative
-    error) and the companion's settings.
+    error) and the companion's settings.  ``size``: {variable: the estimated error's size
+    on the rows of ``raw``, kernel units} to take instead of |X - X_companion| /
+    COMPANION_DIVISOR (an extrapolated run, whose comparison carries the error's shape
+    and sign but whose shares can cancel in it: :mod:`hlcreep.extrapolation`).
     """
     row = _match(raw, raw_c)
     ok = row >= 0
@@ -97,7 +100,8 @@ def estimate(raw, raw_c, controls, scale):
         value = raw.column(var) * scale[var]
         comp = np.full(value.size, np.nan)
         comp[on] = raw_c.column(var)[row[on]] * scale[var]
-        err = np.abs(value - comp) / COMPANION_DIVISOR
+        err = np.abs(value - comp) / COMPANION_DIVISOR if size is None or var not in size \
+            else np.where(on, size[var] * scale[var], np.nan)
         columns[f"{var}_companion"] = comp
         columns[f"{var}_err_est"] = err
         if var == "gdot":

@@ -31,7 +31,8 @@ the estimate.  The result carries a comparison series ``X - COMPANION_DIVISOR e`
 in the place of the companion run (``<v>_companion``, ``<name>_steps_companion``),
 so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
 |e_mesh + e_time|, and the comparison has the shape of the error, which the
-position of an extremum needs.  The step-located observables, single values whose
+position of an extremum needs; the series' own estimates (``<v>_err_est``, tol's
+control) take |e_mesh| + |e_time|, which cannot cancel.  The step-located observables, single values whose
 shares could cancel by chance, take |e_mesh| + |e_time|
 (:mod:`hlcreep.error_estimate`); tol's control splits the two shares
 (:func:`hlcreep.accuracy.refine` with ``mesh_order`` 3).  The creep observables
@@ -89,7 +90,7 @@ _P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
 COLUMNS = ("gdot", "gamma", "Gamma", "sigma", "s2", "K", "dlngdot_dlnt")
 
 
-def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True):
+def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False):
     """(X, X - divisor e, X - divisor e_time) from the values of the five runs (arrays or
     floats, NaN where a run has no value; module docstring): the result, the comparison
     value whose difference from it is ``divisor`` x its estimated error e_mesh + e_time,
@@ -97,7 +98,8 @@ def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True):
     sign of e_mesh instead (a single value, where the two shares could cancel by chance
     and no shape is needed: the step-located observables).  Without y4'' the time error is
     kept and estimated by e_t; without y4 or y4', X = y1 with the estimate
-    (y2 - y1) / 3; without y2 there is no estimate (NaN)."""
+    (y2 - y1) / 3; without y2 there is no estimate (NaN).  ``sizes``: also return
+    |e_mesh| + |e_time|, the size of the estimated error."""
     y1, y2, y4, y4t, y4tt = (np.asarray(v, dtype=float) for v in (y1, y2, y4, y4t, y4tt))
     with np.errstate(invalid="ignore"):
         e_t = (y4t - y4) / TIME_DIVISOR
@@ -110,15 +112,17 @@ def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True):
         # both shares are estimates of the error with its sign: the comparison then has the
         # shape of the error, which the position of an extremum needs (gamma_o of a
         # start-up was estimated 7x low with |e_mesh| + |e_time|)
-        e = e_mesh + e_time if signed else \
-            np.where(e_mesh < 0.0, -1.0, 1.0) * (np.abs(e_mesh) + np.abs(e_time))
+        size = np.abs(e_mesh) + np.abs(e_time)
+        e = e_mesh + e_time if signed else np.where(e_mesh < 0.0, -1.0, 1.0) * size
         full = np.isfinite(e)
         x = np.where(full, x, y1)
         e = np.where(full, e, (y2 - y1) / _P)
+        size = np.where(full, size, np.abs(e))
         e_time = np.where(full, e_time, 0.0)
     if not signed:
         e_time = np.abs(e_time) * np.where(e < 0.0, -1.0, 1.0)
-    return x, x - divisor * e, x - divisor * e_time
+    out = (x, x - divisor * e, x - divisor * e_time)
+    return out + (size,) if sizes else out
 
 
 #: step-located values of two meshes further apart than this (relative) are taken to
@@ -162,11 +166,17 @@ def extrapolate(levels, divisor, extrema=None):
     d = [fine.diag] + [_rows(fine, r) if r is not None else np.full(fine.diag.shape, np.nan)
                        for r in levels[1:]]
     out = [fine.diag.copy() for _ in range(3)]
-    for c in cols:
-        for o, v in zip(out, combine(*(di[:, c] for di in d), divisor)):
+    sizes = {}
+    for name, c in zip(COLUMNS, cols):
+        *values, sizes[name] = combine(*(di[:, c] for di in d), divisor, sizes=True)
+        for o, v in zip(out, values):
             o[:, c] = v
     no_snaps = np.empty((0, fine.snaps.shape[1] if fine.snaps.ndim == 2 else 0))
     result = replace(fine, diag=out[0])
+    # |e_mesh| + |e_time| per row and column, the size of the estimate: the comparison's
+    # difference, with signs, can cancel (near sigma_y^S at the steep rise the two shares
+    # did, and the estimate was 6x low)
+    result.error_size = sizes
     comparison = replace(fine, diag=out[1], snaps=no_snaps, snap_t=np.empty(0))
     timed = replace(fine, diag=out[2], snaps=no_snaps, snap_t=np.empty(0))
     if extrema is not None:

@@ -117,7 +117,8 @@ def mesh_hints(model, init, kstages):
     initial state and the program:
 
     * ``center``, ``s_d``: where P sits (the initial state and every imposed stress)
-      and how wide it starts;
+      and how wide it starts; ``initial_out``: the initial state itself reaches beyond
+      sigma_c (within s_d of it);
     * ``g_max``, ``D_max``: the fastest rate and the largest diffusion the program
       can produce (initial state, steady states of its stresses and rates);
     * ``reach``: the farthest |s| the density can get to, for programs without a
@@ -174,7 +175,8 @@ def mesh_hints(model, init, kstages):
         if g > 0.0:
             gam_max = max(gam_max, stationary_state(a, g)["Gamma"])
     layers = [e for e in layers if e > 0.0 and math.isfinite(e)]
-    return dict(center=center, s_d=h.width, g_max=g_max, D_max=a * gam_max, reach=reach,
+    return dict(center=center, s_d=h.width, initial_out=abs(h.center) + h.width > 1.0,
+                g_max=g_max, D_max=a * gam_max, reach=reach,
                 ell_layer=min(layers) if layers else None,
                 peclet=(pe_width, pe_extent) + pe_flow if pe_width < math.inf else None)
 
@@ -456,12 +458,13 @@ def pinned_ends(raw):
             if k < last and st["end"] in ("steady", "arrested")}
 
 
-def _estimate(plan, raw, raw_c):
+def _estimate(plan, raw, raw_c, size=None):
     """:func:`hlcreep.error_estimate.estimate` of ``raw`` against the comparison run
     ``raw_c``, in the plan's units."""
     m = plan.model
     return _est.estimate(raw, raw_c, [s.control for s in plan.program.stages],
-                         {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit})
+                         {"gdot": m.rate_unit, "sigma": m.sigma_c, "gamma": m.strain_unit},
+                         size=size)
 
 
 def _solve_once(plan, rtol, scale, estimate_error):
@@ -529,7 +532,7 @@ def _extrapolated_once(plan, rtol, scale, estimate_error):
     raw.levels = ran
     raw.companion_time = sum(r.kernel_time for r in ran[1:])
     raw.discarded_time = sum(r.discarded_time for r in ran)
-    estimate = _estimate(plan, raw, comparison)
+    estimate = _estimate(plan, raw, comparison, size=raw.error_size)
     attrs = estimate[1]
     for key in [k for k in attrs if k.startswith("err_est_") and k.endswith("_description")]:
         var = key[len("err_est_"):-len("_description")]

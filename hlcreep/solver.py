@@ -54,6 +54,9 @@ CELLS_PER_LAYER = 4.0
 #: layers thinner than this (Gamma has collapsed: arrest) are not chased by refinement
 _ELL_FLOOR = 1.0e-6
 _MAX_LAYER_REFINEMENTS = 3
+#: the near field's cells are refined for an initial Gaussian beyond sigma_c by at most
+#: this factor
+_OUT_GAUSS_REFINE = 30.0
 #: rows of the step trace kept per kernel call (a creep run to t = 1e8 takes ~3e3 steps;
 #: near sigma_y^S at tol 1e-5 a run takes 1-3e4; 4 MB, allocated lazily)
 TRACE_CAP = 100000
@@ -302,12 +305,14 @@ PECLET_TAIL_LENGTHS = 27.6
 def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=None,
                  h_min=None, ratio=None, h_in=None, h_out=None, h_zero=None, near=None,
                  h_far=None, scale=None, coarsen=1.0, refine=1.0, reach=None, ell_layer=None,
-                 peclet=None, max_cells=None, count_only=False, fixed=None, rate_shape=False):
+                 peclet=None, max_cells=None, count_only=False, fixed=None, rate_shape=False,
+                 initial_out=False):
     """Mesh and domain chosen from the tolerance and the parameters (dimensionless).
 
     * widths and ratio - 1 scale like sqrt(rtol / DEFAULT_RTOL) (second order in h);
     * h_in and h_out resolve the initial Gaussian (<= s_d / 6; h_out even where the
-      steady layer is wider when the Gaussian lies within s_d of |s| = 1 or beyond);
+      steady layer is wider when ``initial_out``: the initial state lies within s_d of
+      |s| = 1 or beyond);
     * the near field outside |s| = 1 spans 12 decay lengths of the steady tail
       (P ~ exp(mu (s - 1))) for the fastest rate ``g_max`` and largest
       diffusion ``D_max`` expected, and the initial distribution; beyond it the
@@ -366,11 +371,13 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
     if h_in is None:
         h_in = min(_H_IN_AT_DEFAULT * scale, s_d / 6.0)
     if h_out is None:
-        # the near field resolves the initial Gaussian where its bulk lies beyond sigma_c
-        # (s_d 0.024 centred at 1.6 in cells of 0.1 reached the domain wall by t = 2.4)
-        gauss_out = abs(center) + s_d > 1.0
-        h_out = min((_RATE_H_OUT_AT_DEFAULT if rate_shape else _H_OUT_AT_DEFAULT) * scale,
-                    s_d / 6.0 if gauss_out else max(s_d / 6.0, ell / 4.0))
+        h_out = (_RATE_H_OUT_AT_DEFAULT if rate_shape else _H_OUT_AT_DEFAULT) * scale
+        # the near field resolves an initial Gaussian whose bulk lies beyond sigma_c (s_d
+        # 0.024 centred at 1.6 in cells of 0.1 reached the domain wall by t = 2.4), down
+        # to 1/_OUT_GAUSS_REFINE of its width (the whole near field takes it: a narrower
+        # one is refused as narrower than its cells)
+        h_out = min(h_out, max(s_d / 6.0, h_out / _OUT_GAUSS_REFINE) if initial_out
+                    else max(s_d / 6.0, ell / 4.0))
     # the Péclet cap binds where a width it may tighten exceeds it (after coarsening)
     pe_binds = any(k not in user and w * coarsen > pe_width
                    for k, w in (("h_in", h_in), ("h_out", h_out)))
