@@ -43,7 +43,7 @@ _RATE_H_MIN_AT_DEFAULT = 2.0e-4
 _RATE_H_OUT_AT_DEFAULT = 0.05
 _H_FAR = 0.5
 # Solver version: bump when the numerics change so the pipeline reruns the runs.
-SOLVER_VERSION = "fv-ros23-5"  # 5: the mesh's shape (finer interior), the step trace
+SOLVER_VERSION = "fv-ros23-6"  # 6: near-field cells for an initial Gaussian beyond sigma_c
 #                                   4: mesh from the predicted layer, Péclet limit, reach
 #                                   3: loading programs (stages, elastic steps, sigma'(t))
 
