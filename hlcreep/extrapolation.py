@@ -71,7 +71,7 @@ RESIDUAL_ORDER = 1.0
 #: 0.13 (point h), 0.9 (case a), 2.7 (point e) and 7.3 (case b's long creep regime) for
 #: creep programs; start-ups 0.4-0.6 (case d, point j)
 TIME_CONSTANT = 1.5
-RATE_TIME_CONSTANT = 0.4
+RATE_TIME_CONSTANT = 1.5
 #: fractions of tol a refinement brings the time and the mesh error to
 SHARES = (0.4, 0.5)
 #: divisors of the estimates: 2^3 - 1 (third-order extrapolated error over a mesh ratio
@@ -152,13 +152,14 @@ def _rows(raw, other):
     return out
 
 
-def extrapolate(levels, divisor, extrema=None):
+def extrapolate(levels, divisor, extrema=None, cache="_step_extrema"):
     """(result, comparison, time comparison) RawSolutions from the runs ``levels`` (one per
     :data:`RUNS`, their outputs projected; None for a run that failed): the result has the
     finest run's rows with the :data:`COLUMNS` combined, the comparisons those of
-    :func:`combine` (no snapshots).  ``extrema``: the step-located observables of each run
-    (dicts, or None), combined the same way and cached on the three results as
-    :func:`hlcreep.runner._extrema_of` keeps them."""
+    :func:`combine` (no snapshots).  ``extrema``: the observables of each run (dicts, or
+    None: a creep run's step-located extrema, a start-up's overshoot), combined the same
+    way and cached on the three results under ``cache``, as
+    :func:`hlcreep.runner._extrema_of` and ``_overshoot_of`` keep them."""
     from .kernels import program as kp
 
     fine = levels[0]
@@ -191,5 +192,5 @@ def extrapolate(levels, divisor, extrema=None):
                 for dct, v in zip(ex, combine(extrema[0][k], *vals, divisor, signed=False)):
                     dct[k] = float(v)
         for r, e in zip((result, comparison, timed), ex):
-            r._step_extrema = e
+            setattr(r, cache, e)
     return result, comparison, timed

@@ -519,11 +519,14 @@ def _extrapolated_once(plan, rtol, scale, estimate_error):
     ran = [r for r in levels if r is not None]
     for r in ran:
         _project_outputs(r, plan.solve.kstages_at(r.rtol), plan.solve.reinject)
-    extrema = None
+    extrema, cache = None, "_step_extrema"
     if _creep_program(plan):
         g_steady = _steady_rate(plan)
         extrema = [_extrema_of(r, g_steady) if r is not None else None for r in levels]
-    raw, comparison, timed = ex.extrapolate(levels, _est.COMPANION_DIVISOR, extrema)
+    elif _startup_program(plan):
+        extrema = [_overshoot_of(r) if r is not None else None for r in levels]
+        cache = "_overshoot"
+    raw, comparison, timed = ex.extrapolate(levels, _est.COMPANION_DIVISOR, extrema, cache)
     raw.companion = comparison
     raw.time_comparison = timed
     # the order in rtol of the time share: what is left after removing the time error,
@@ -577,6 +580,27 @@ def _creep_program(plan):
     return len(plan.program.stages) == 1 and isinstance(plan.program.stages[0], Stress)
 
 
+def _startup_program(plan):
+    """Whether the program is one constant-rate stage (a start-up)."""
+    from .program import Rate
+
+    return len(plan.program.stages) == 1 and isinstance(plan.program.stages[0], Rate)
+
+
+def _overshoot_of(raw):
+    """(sigma_o, gamma_o) of a start-up's output rows (kernel units) as a dict, by the
+    rules of :func:`hlcreep.overshoot`; computed once per run."""
+    cached = getattr(raw, "_overshoot", False)
+    if cached is not False:
+        return cached
+    from .analysis.startup_features import overshoot_values
+
+    sel = raw.is_output
+    so, go = overshoot_values(raw.t[sel], raw.column("sigma")[sel], raw.column("gamma")[sel])
+    raw._overshoot = {"sigma_o": so, "gamma_o": go}
+    return raw._overshoot
+
+
 def _extrema_of(raw, g_steady):
     """:func:`hlcreep.analysis.creep_features.step_extrema` of a run's step trace (kernel
     units; ``g_steady`` the stationary rate of its stress), None when the trace filled
@@ -602,30 +626,60 @@ def _steady_rate(plan):
 
 #: the creep observables whose estimated error joins the series' in tol's control
 CONTROLLED = ("tau_m", "tau_f", "gdot_min")
+#: the same for a start-up
+CONTROLLED_STARTUP = ("sigma_o", "gamma_o")
 
 
 def observable_error(plan, raw, other=None):
     """The largest estimated relative error of tau_m, tau_f and gdot_min of a creep run,
-    located on the step traces: |X - X_other| / COMPANION_DIVISOR / |X| against the
-    comparison run ``other`` (default: the run's companion); 0 for other programs or
-    where neither run has the observable, inf where one has it and the other not."""
+    located on the step traces, or of sigma_o and gamma_o of a start-up:
+    |X - X_other| / COMPANION_DIVISOR / |X| against the comparison run ``other``
+    (default: the run's companion); 0 for other programs or where neither run has the
+    observable, inf where one has it and the other not."""
     other = raw.companion if other is None else other
-    if not _creep_program(plan) or other is None:
+    if other is None:
         return 0.0
-    g_steady = _steady_rate(plan)
-    main, comp = _extrema_of(raw, g_steady), _extrema_of(other, g_steady)
+    if _creep_program(plan):
+        g_steady = _steady_rate(plan)
+        main, comp = _extrema_of(raw, g_steady), _extrema_of(other, g_steady)
+        names = CONTROLLED
+    elif _startup_program(plan):
+        main, comp = _overshoot_of(raw), _overshoot_of(other)
+        names = CONTROLLED_STARTUP
+    else:
+        return 0.0
     if main is None or comp is None:
         # a step trace filled up: the observables are read off the output times and
         # not checked (near sigma_y^S at tol 1e-6 the sampled tau_f was 8e-4 off)
         return math.inf
     worst = 0.0
-    for k in CONTROLLED:
+    for k in names:
         a, b = main[k], comp[k]
         if math.isfinite(a) and math.isfinite(b) and a != 0.0:
             worst = max(worst, abs(a - b) / _est.COMPANION_DIVISOR / abs(a))
         elif math.isfinite(a) != math.isfinite(b):
             worst = math.inf
     return worst
+
+
+def combined_overshoot(plan, raw):
+    """sigma_o and gamma_o of an extrapolated start-up combined from its runs, and their
+    comparison values, as attributes ``<name>_extrapolated`` and
+    ``<name>_extrapolated_companion`` (user units; :func:`hlcreep.overshoot` uses them);
+    {} for any other run."""
+    if not (_startup_program(plan) and getattr(raw, "levels", None)):
+        return {}
+    main, comp = raw._overshoot, raw.companion._overshoot
+    if main is None or comp is None:
+        return {}
+    unit = {"sigma_o": plan.model.sigma_c, "gamma_o": plan.model.strain_unit}
+    out = {f"{k}_extrapolated": float(main[k] * unit[k]) for k in CONTROLLED_STARTUP}
+    out |= {f"{k}_extrapolated_companion": float(comp[k] * unit[k]) for k in CONTROLLED_STARTUP}
+    out["overshoot_extrapolated_description"] = (
+        "sigma_o, gamma_o combined from the overshoots of the extrapolation's runs "
+        "(hlcreep.extrapolation), and their comparison values X - 4 x (estimated error); "
+        "hlcreep.overshoot reports them")
+    return out
 
 
 def step_observables(plan, raw):
@@ -660,8 +714,9 @@ def step_observables(plan, raw):
 
 def _errors(plan, raw, estimate):
     """(estimated error, control error) of an attempt: the estimate is the largest of the
-    series' (err_est_gdot / err_est_sigma / err_est_gamma) and, for a creep run, of
-    tau_m, tau_f and gdot_min (:func:`observable_error`); the control error weighs each by
+    series' (err_est_gdot / err_est_sigma / err_est_gamma) and of tau_m, tau_f and
+    gdot_min of a creep run or sigma_o and gamma_o of a start-up
+    (:func:`observable_error`); the control error weighs each by
     its margin (:data:`hlcreep.accuracy.SERIES_MARGIN`, ``OBSERVABLE_MARGIN``), and tol is
     met when it is below tol."""
     from . import accuracy
@@ -785,11 +840,12 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                           "tol_met = 0", RuntimeWarning, stacklevel=3)
     elif estimate is not None:
         extra = dict(err_est_total=_errors(plan, raw, estimate)[0])
-    if estimate is not None and _creep_program(plan):
+    if estimate is not None and (_creep_program(plan) or _startup_program(plan)):
         extra.update(err_est_observables=observable_error(plan, raw),
                      err_est_observables_description=(
                          "largest estimated relative error of tau_m, tau_f and gdot_min "
-                         "located on the step traces (|X - X_companion| / "
+                         "located on the step traces (creep) or of sigma_o and gamma_o "
+                         "(start-up) (|X - X_companion| / "
                          f"{_est.COMPANION_DIVISOR:g} / |X|; 0 where neither run has one, inf "
                          "where one has it and the other not, or where a trace filled up)"))
     est = plan.estimate or {}
@@ -803,7 +859,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 estimated_kernel_time=est.get("seconds", math.nan),
                 companion_kernel_time=raw.companion_time, total_kernel_time=budget.spent)
     ds = run_dataset(raw, plan.model, attrs=base | extra | step_observables(plan, raw)
-                     | (attrs or {}), estimate=estimate, protocol=protocol, drop=drop)
+                     | combined_overshoot(plan, raw) | (attrs or {}), estimate=estimate,
+                     protocol=protocol, drop=drop)
     ds.attrs["wall_time"] = _time.perf_counter() - wall0
     return ds
 

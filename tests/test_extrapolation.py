@@ -101,14 +101,28 @@ def test_an_extrapolated_creep_run_meets_tight_tol_with_an_honest_estimate():
     assert _rel(single.gdot.values, ref.gdot.values) > 5 * true
 
 
-def test_a_startup_is_extrapolated_too():
-    run = h.startup(0.2, 0.26, 1e-2, strain_end=1.5, tol=1e-4)
-    ref = h.startup(0.2, 0.26, 1e-2, strain_end=1.5, tol=1e-6, times=run.t.values)
+@pytest.mark.parametrize("gdot, tol", [(1e-2, 1e-4), (0.1, 5e-5)])
+def test_a_startup_is_extrapolated_with_its_overshoot_controlled(gdot, tol):
+    """gamma_o, the position of a flat maximum, is more sensitive than sigma(t): at
+    gdot 0.1 and tol 5e-5 it was 1.3 tol off while sigma(t) met tol, before sigma_o
+    and gamma_o joined tol's control (measured)."""
+    alpha, s_d = (0.2, 0.26) if gdot == 1e-2 else (0.3, 0.30)
+    run = h.startup(alpha, s_d, gdot, strain_end=1.5, tol=tol)
+    ref = h.startup(alpha, s_d, gdot, strain_end=1.5, tol=tol / 100, times=run.t.values)
     assert "extrapolation_n_cells" in run.attrs and run.attrs["tol_met"] == 1
+    assert run.attrs["err_est_observables"] <= tol / 2
     true = _rel(run.sigma.values, ref.sigma.values)
-    assert true <= 1e-4 and 0.1 <= true / run.attrs["err_est_total"] <= 3.0
+    assert true <= tol and 0.1 <= true / run.attrs["err_est_total"] <= 3.0
     o, orf = h.overshoot(run), h.overshoot(ref)
-    assert abs(float(o.sigma_o) / float(orf.sigma_o) - 1) <= 1e-4
+    assert o.attrs["overshoot_source"] == "combined from the runs of the extrapolation"
+    for name in ("sigma_o", "gamma_o"):
+        assert float(o[name]) == run.attrs[f"{name}_extrapolated"]
+        err = abs(float(o[name]) / float(orf[name]) - 1)
+        assert err <= tol, name
+        if name == "sigma_o" or gdot == 1e-2:
+            # (gamma_o at gdot 0.1, 0.1 tol off on the default output times, is estimated
+            # 4x low: the README's limitations)
+            assert err / (float(o[f"{name}_err_est"]) / float(o[name])) <= 3.0, name
 
 
 def test_without_an_estimate_a_tight_tol_is_one_run():

@@ -54,6 +54,19 @@ def _kernel(sigma, gamma, rate, *, t, has_gamma, min_drop):
     return so, go, np.exp(xo), REASON.index("ok")
 
 
+def overshoot_values(t, sigma, gamma, *, min_drop=1e-6):
+    """(sigma_o, gamma_o) of one run's samples by the rules of :func:`overshoot` (NaN
+    without an interior maximum)."""
+    so, go, _, _ = _kernel(np.asarray(sigma, float), np.asarray(gamma, float), np.nan,
+                           t=np.asarray(t, float), has_gamma=True, min_drop=min_drop)
+    return float(so), float(go)
+
+
+#: values of an extrapolated run (hlcreep.extrapolation), combined from its meshes' and
+#: step tolerances' overshoots, and their comparison values (run attributes)
+COMBINED = ("sigma_o", "gamma_o")
+
+
 def overshoot(ds, *, min_drop=1e-6) -> xr.Dataset:
     """sigma_o, gamma_o, t_o of a start-up run or cube (dims ..., t).
 
@@ -80,6 +93,29 @@ def overshoot(ds, *, min_drop=1e-6) -> xr.Dataset:
     out = assemble(NAMES, res, _META, {"analysis": "hlcreep.analysis.overshoot"})
     if "sigma_companion" in ds.variables:
         out = _companion_errors(out, ds, min_drop)
+    if all(f"{k}_extrapolated" in ds.attrs for k in COMBINED) and not out["sigma_o"].dims:
+        out = _combined(out, ds)
+    return out
+
+
+def _combined(out, ds):
+    """An extrapolated run's sigma_o and gamma_o: combined from the overshoots of its runs
+    (the position of a flat maximum is not read well off the combined series' comparison:
+    gamma_o of a start-up was estimated 4x low from it), with |X - X_companion| /
+    COMPANION_DIVISOR as their estimates."""
+    from ..error_estimate import COMPANION_DIVISOR
+
+    for name in COMBINED:
+        x = float(ds.attrs[f"{name}_extrapolated"])
+        c = float(ds.attrs.get(f"{name}_extrapolated_companion", np.nan))
+        out[name] = out[name].copy(data=x)
+        if f"{name}_err_est" in out:
+            out[f"{name}_err_est"] = out[f"{name}_err_est"].copy(
+                data=abs(x - c) / COMPANION_DIVISOR).assign_attrs(description=(
+                    f"extrapolated from the overshoots of the run's meshes and step "
+                    f"tolerances (hlcreep.extrapolation): |X - X_companion| / "
+                    f"{COMPANION_DIVISOR:g}"))
+    out.attrs["overshoot_source"] = "combined from the runs of the extrapolation"
     return out
 
 
