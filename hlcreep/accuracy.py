@@ -5,9 +5,13 @@ estimates its own error with the companion run (:mod:`hlcreep.error_estimate`)
 and, while the estimate exceeds ``tol``, refines and repeats: a global error
 control on the run's responses (the rate under stress control, the stress under
 rate control) and its strain, relative to max(|y(t)|, 1e-6 max |y|), and for a
-creep run on tau_m, tau_f and gdot_min located on the solver's steps.  Each
-estimate enters with a margin for its own accuracy (``SERIES_MARGIN``,
-``OBSERVABLE_MARGIN``).
+creep run on tau_m, tau_f and gdot_min located on the solver's steps (for a
+start-up on sigma_o and gamma_o).  Each estimate enters with a margin for its own
+accuracy (``SERIES_MARGIN``, ``OBSERVABLE_MARGIN``).  Below
+``extrapolation.EXTRAPOLATE_BELOW`` every attempt is Richardson-extrapolated over
+three meshes and three step tolerances (:mod:`hlcreep.extrapolation`), whose
+estimate splits the mesh and time shares itself; the rest of this docstring is the
+scheme of one run and its companion.
 
 Measured (the tolerance and work-precision benchmarks): the mesh error is second
 order in the mesh scale, with a constant that varies by two orders of magnitude
