@@ -68,9 +68,11 @@ RATE_MESH_CONSTANT = 2.1e-3
 RESIDUAL_ORDER = 1.0
 #: first guess of the step tolerance: the residual time error ~ TIME_CONSTANT rtol, with
 #: the control's margin brought to SHARES[0] tol.  Measured at mesh scale 0.1, rtol 1e-6:
-#: 0.13 (point h), 0.9 (case a), 2.7 (point e) and 7.3 (case b's long creep regime) for
-#: creep programs; start-ups 0.4-0.6 (case d, point j)
-TIME_CONSTANT = 1.5
+#: 0.9 (case a), 2.7 (point e) and 7.3 (case b's long creep regime) on gdot(t); 1.5 left
+#: point h's tau_m (a shallow minimum) just above tol 1e-5 and cost it a refinement.
+#: Start-ups: 0.4-0.6 on sigma(t) (case d, point j), but gamma_o, the position of a
+#: flat maximum, carries the dense output's time error (1.3 tol off at 0.4)
+TIME_CONSTANT = 2.0
 RATE_TIME_CONSTANT = 1.5
 #: fractions of tol a refinement brings the time and the mesh error to
 SHARES = (0.4, 0.5)
