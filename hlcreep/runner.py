@@ -522,7 +522,9 @@ def _extrapolated_once(plan, rtol, scale, estimate_error):
     extrema, cache = None, "_step_extrema"
     if _creep_program(plan):
         g_steady = _steady_rate(plan)
-        extrema = [_extrema_of(r, g_steady) if r is not None else None for r in levels]
+        first = _extrema_of(fine, g_steady)
+        extrema = [first] + [_extrema_of(r, g_steady, near=first) if r is not None else None
+                             for r in levels[1:]]
     elif _startup_program(plan):
         extrema = [_overshoot_of(r) if r is not None else None for r in levels]
         cache = "_overshoot"
@@ -601,10 +603,11 @@ def _overshoot_of(raw):
     return raw._overshoot
 
 
-def _extrema_of(raw, g_steady):
+def _extrema_of(raw, g_steady, near=None):
     """:func:`hlcreep.analysis.creep_features.step_extrema` of a run's step trace (kernel
     units; ``g_steady`` the stationary rate of its stress), None when the trace filled
-    up; computed once per run."""
+    up; computed once per run.  ``near``: the main run's, for a run that compares with
+    it (a companion, a coarser mesh of an extrapolation): the same extrema are located."""
     cached = getattr(raw, "_step_extrema", False)
     if cached is not False:
         return cached
@@ -614,7 +617,7 @@ def _extrema_of(raw, g_steady):
     tr = raw.trace
     raw._step_extrema = None if raw.trace_full else step_extrema(
         tr[:, kp.TRACE_T], tr[:, kp.TRACE_GDOT], tr[:, kp.TRACE_DLNG], tr[:, kp.TRACE_GAMMA],
-        t_min=1.0, gdot_steady=g_steady)
+        t_min=1.0, gdot_steady=g_steady, near=near)
     return raw._step_extrema
 
 
@@ -641,7 +644,8 @@ def observable_error(plan, raw, other=None):
         return 0.0
     if _creep_program(plan):
         g_steady = _steady_rate(plan)
-        main, comp = _extrema_of(raw, g_steady), _extrema_of(other, g_steady)
+        main = _extrema_of(raw, g_steady)
+        comp = _extrema_of(other, g_steady, near=main)
         names = CONTROLLED
     elif _startup_program(plan):
         main, comp = _overshoot_of(raw), _overshoot_of(other)
@@ -696,7 +700,8 @@ def step_observables(plan, raw):
     main = _extrema_of(raw, g_steady)
     if main is None:
         return {}
-    comp = _extrema_of(raw.companion, g_steady) if raw.companion is not None else None
+    comp = _extrema_of(raw.companion, g_steady, near=main) if raw.companion is not None \
+        else None
     m = plan.model
     unit = {"tau_m": m.tau, "tau_f": m.tau, "gdot_min": m.rate_unit, "gdot_f": m.rate_unit,
             "gamma_f": m.strain_unit, "slope_f": 1.0}

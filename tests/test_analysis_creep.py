@@ -269,3 +269,28 @@ def test_no_tau_f_from_slope_wiggles_on_a_plateau():
     assert np.isnan(float(f.tau_m))
     # a genuine re-acceleration (rise >> min_rise) is still found
     assert np.isfinite(float(features(run(stop_reason="steady")).tau_f))
+
+
+def test_step_extrema_keep_a_shallow_minimum_below_the_plateau():
+    """A rate that falls through its plateau value to a shallow minimum below it (alpha
+    0.2, s_d 0.22, dsigma 0.4: 1.4e-3 below) touches the plateau band on its way down;
+    the trace is read up to the final plateau, not to that first touch (on some meshes
+    the minimum was lost there, measured)."""
+    from hlcreep.analysis.creep_features import PLATEAU_RTOL, step_extrema
+
+    t = np.geomspace(1.0, 200.0, 600)
+    x = np.log(t / 5.4)
+    g_end = 0.3994
+    # down through g_end to 1.4e-3 below it at t = 5.4, then up onto g_end for good
+    lg = np.log(g_end) + np.where(x < 0, 0.0266 * x ** 2, 0.0) - 1.4e-3 * np.exp(-x ** 2 / 0.5)
+    lg = np.where(t > 60.0, np.log(g_end), lg)
+    m = np.gradient(lg, np.log(t))
+    # a step that lands in the band on the way down
+    k = int(np.argmin(np.abs(np.exp(lg[t < 5.4]) / g_end - 1.0)))
+    lg[k] = np.log(g_end * (1.0 + 0.5 * PLATEAU_RTOL))
+    out = step_extrema(t, np.exp(lg), m, np.cumsum(np.exp(lg)) * 0.01, gdot_steady=g_end)
+    assert out["tau_m"] == pytest.approx(5.4, rel=1e-2)
+    # a companion told where the main run's minimum is finds the same one
+    near = step_extrema(t, np.exp(lg), m, np.cumsum(np.exp(lg)) * 0.01, gdot_steady=g_end,
+                        near=out)
+    assert near["tau_m"] == out["tau_m"]

@@ -258,13 +258,25 @@ STEP_LOCATED = ("tau_m", "gdot_min", "tau_f", "slope_f", "gdot_f", "gamma_f")
 STEP_ESTIMATED = ("tau_m", "gdot_min", "tau_f", "gamma_f")
 
 
-def _first_minimum(x, y, mm, xmin, k0, min_rise):
+def _first_minimum(x, y, mm, xmin, k0, min_rise, near=None):
     """(k, tau_m, gdot_min) of the first minimum of gdot after x = ln t = xmin (sample
     k0 the first at or after it): the first downward-to-upward zero crossing of m
     (between samples k and k + 1) followed by a rise of ln gdot of at least
-    ``min_rise``, refined by the local quintic root; (None, NaN, NaN) if there is none."""
+    ``min_rise``, refined by the local quintic root; (None, NaN, NaN) if there is none.
+    ``near``: the tau_m another run of the same program found (NaN: none), whose
+    minimum is wanted: the crossing closest to it, whatever its rise (a shallow
+    minimum whose rise is at the threshold is found on some meshes only)."""
     kstart = max(k0 - 1, 0)
     cross = np.flatnonzero((mm[kstart:-1] < 0) & (mm[kstart + 1:] >= 0)) + kstart
+    if near is not None:
+        roots = [(abs(local_root(x, mm, c) - np.log(near)), c) for c in cross] \
+            if np.isfinite(near) and near > 0 else []
+        roots = [(d, c) for d, c in roots if np.isfinite(d)]
+        if not roots:
+            return None, np.nan, np.nan
+        c = min(roots)[1]
+        xr_ = local_root(x, mm, c)
+        return int(c), float(np.exp(xr_)), float(np.exp(local_value(x, y, xr_)))
     for c in cross:
         if y[c:].max() - min(y[c], y[c + 1]) <= min_rise:
             continue
@@ -278,7 +290,8 @@ def _first_minimum(x, y, mm, xmin, k0, min_rise):
 def _inflection(x, y, mm, gam, kmin, k0, min_rise):
     """(k, flag, (tau_f, slope_f, gdot_f, gamma_f) or None): the maximum of m after the
     minimum (sample kmin; after sample k0 = t_min without one), refined by the local
-    sextic, if interior, positive and with a genuine rise of gdot through it."""
+    sextic, if interior, positive and with a genuine rise of gdot through it (of
+    ``min_rise``; 0 accepts any rise)."""
     n = x.size
     start = kmin + 1 if kmin is not None else min(k0, n - 1)
     kmax = start + int(np.argmax(mm[start:]))
@@ -321,14 +334,18 @@ def _on_steps(sampled, on_steps, x, k_lo, k_hi):
 PLATEAU_RTOL = 1e-6
 
 
-def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3, gdot_steady=None):
+def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3, gdot_steady=None,
+                 near=None):
     """tau_m, gdot_min, tau_f, slope_f, gdot_f and gamma_f of a creep run located on the
     solver's step trace (its solution at every step end: ``t``, ``gdot``, the exact
     ``slope`` d ln gdot / d ln t and ``gamma``), by the rules of :func:`features`
     (first minimum after t_min with a rise of ``min_rise``; the log-slope maximum after
     it), the trace read up to where gdot is within ``PLATEAU_RTOL`` of its last value
     when that is the steady plateau (within 1e-2 of ``gdot_steady``).
-    A dict over ``STEP_LOCATED``, NaN where there is none."""
+    A dict over ``STEP_LOCATED``, NaN where there is none.  ``near``: the dict another
+    run of the same program gave (a finer mesh of an extrapolation, the run of a
+    companion): the extrema closest to its own are taken whatever their rise, and
+    none where it has none, so that all runs locate the same ones."""
     out = dict.fromkeys(STEP_LOCATED, np.nan)
     t, g, m, gam = (np.asarray(a, dtype=float) for a in (t, gdot, slope, gamma))
     ok = (t > 0) & (g > 0) & np.isfinite(m) & np.isfinite(t)
@@ -337,8 +354,13 @@ def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3, gd
         # last rate, if the run ended on it
         g_end = g[np.flatnonzero(ok)[-1]]
         if abs(g_end / gdot_steady - 1.0) <= 1e-2:
-            on = np.flatnonzero(ok & (np.abs(g / g_end - 1.0) <= PLATEAU_RTOL))
-            ok[on[0] + 1:] = False
+            # from the start of the final plateau: where the rate enters the band for good
+            # (a rate falling through the plateau value on its way to a shallow minimum
+            # below it can touch the band before the minimum: the trace was cut there on
+            # some meshes, and their minimum lost, measured)
+            off = np.flatnonzero(ok & (np.abs(g / g_end - 1.0) > PLATEAU_RTOL))
+            start = off[-1] + 1 if off.size else np.flatnonzero(ok)[0]
+            ok[start + 1:] = False
     t, g, m, gam = t[ok], g[ok], m[ok], gam[ok]
     if t.size < MIN_POINTS or np.any(np.diff(t) <= 0):
         return out
@@ -348,8 +370,13 @@ def step_extrema(t, gdot, slope, gamma, *, tau=1.0, t_min=1.0, min_rise=1e-3, gd
     # (inf, then not used: features keeps its samples there)
     with np.errstate(over="ignore"):
         k0 = int(np.searchsorted(x, xmin))
-        kmin, out["tau_m"], out["gdot_min"] = _first_minimum(x, y, m, xmin, k0, min_rise)
-        _, _, found = _inflection(x, y, m, gam, kmin, k0, min_rise)
+        kmin, out["tau_m"], out["gdot_min"] = _first_minimum(
+            x, y, m, xmin, k0, min_rise, near=None if near is None else near["tau_m"])
+        if near is not None and not np.isfinite(near["tau_f"]):
+            found = None
+        else:
+            _, _, found = _inflection(x, y, m, gam, kmin, k0,
+                                      min_rise if near is None else 0.0)
     if found is not None:
         out.update(zip(("tau_f", "slope_f", "gdot_f", "gamma_f"), found))
     return out
