@@ -47,7 +47,8 @@ from dataclasses import replace
 import numpy as np
 
 #: tol below which a run is extrapolated (above it, one run and its companion: the
-#: coarsest of three meshes would be outside the asymptotic range)
+#: coarsest runs leave the asymptotic range; near sigma_y^S at tol 1e-2, case c, the
+#: extrapolated gdot(t) was 0.37 off with an estimate of 1.8e-3, measured)
 EXTRAPOLATE_BELOW = 3.0e-4
 #: widths and ratio - 1 grow by this factor from one mesh to the next
 LEVEL_RATIO = 2.0
@@ -60,7 +61,10 @@ TIME_FACTOR = 10.0
 #: steps grow by 2.1-2.2 (benchmark cases a, b, d and point h)
 TIME_ORDER = 2.0 / 3.0
 #: first guess of the mesh scale: the extrapolated error ~ MESH_CONSTANT scale^3 (with
-#: the control's margin, benchmark case a meets tol 1e-5 at scale 0.15)
+#: the control's margin, benchmark case a and points e-h meet tol 1e-5 at the first
+#: mesh, scale 0.105; the long creep regime of case b needs 0.05).  Start-ups: the mesh
+#: share of their estimate is small (case d at tol 1e-5: 1/40 of it), so their meshes
+#: are 1.6x coarser; 2.5x coarser let true / estimated reach 3.7 (point j, tol 1e-4)
 MESH_CONSTANT = 8.6e-3
 RATE_MESH_CONSTANT = 2.1e-3
 #: what is left of the time error once e_t is removed ~ rtol^RESIDUAL_ORDER: measured
