@@ -31,15 +31,15 @@ the estimate.  The result carries a comparison series ``X - COMPANION_DIVISOR e`
 in the place of the companion run (``<v>_companion``, ``<name>_steps_companion``),
 so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
 |e_mesh + e_time|, and the comparison has the shape of the error, which the
-position of an extremum needs; the series' own estimates (``<v>_err_est``, tol's
-control) take |e_mesh| + |e_time|, which cannot cancel.  The step-located observables, single values whose
-shares could cancel by chance, take |e_mesh| + |e_time|
-(:mod:`hlcreep.error_estimate`); tol's control splits the two shares
-(:func:`hlcreep.accuracy.refine` with ``mesh_order`` 3).  The creep observables
-located on the steps (tau_m, tau_f, ...) are combined the same way from the five
-runs' step traces.  Where the coarser meshes have no value (a row they did not
-reach, an extremum they do not have), the finest mesh's value is kept with its
-second-order estimate (y_2 - y_1) / 3.  The snapshots P(s) are the finest mesh's.
+position of an extremum needs (:mod:`hlcreep.error_estimate`).  The series' own
+estimates (``<v>_err_est``, tol's control) take |e_mesh| + |e_time|, which cannot
+cancel.  A creep run's step-located observables (tau_m, tau_f, ...) and a start-up's
+sigma_o and gamma_o are combined the same way from the five runs' values, with
+|e_mesh| + |e_time| too; the coarser runs look for the finest run's extrema.  tol's
+control splits the two shares (:func:`hlcreep.accuracy.refine` with ``mesh_order``
+3).  Where the coarser meshes have no value (a row they did not reach, an extremum
+they do not have), the finest mesh's value is kept with its second-order estimate
+(y_2 - y_1) / 3.  The snapshots P(s) are the finest mesh's.
 """
 
 from dataclasses import replace

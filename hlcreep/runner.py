@@ -538,7 +538,16 @@ def _extrapolated_once(plan, rtol, scale, estimate_error):
     raw.companion_time = sum(r.kernel_time for r in ran[1:])
     raw.discarded_time = sum(r.discarded_time for r in ran)
     estimate = _estimate(plan, raw, comparison, size=raw.error_size)
-    attrs = estimate[1]
+    _describe_extrapolation(estimate[1], levels)
+    return raw, estimate
+
+
+def _describe_extrapolation(attrs, levels):
+    """The estimate's attributes of an extrapolated run (``levels``: its runs, None for one
+    that did not run): what the estimates are, and the runs' meshes, tolerances and steps."""
+    from . import extrapolation as ex
+
+    ran = [r for r in levels if r is not None]
     for key in [k for k in attrs if k.startswith("err_est_") and k.endswith("_description")]:
         var = key[len("err_est_"):-len("_description")]
         attrs[key] = (
@@ -548,7 +557,8 @@ def _extrapolated_once(plan, rtol, scale, estimate_error):
             f"to max(|{var}|, "
             f"{_est.FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign")
     q = ex.LEVEL_RATIO
-    attrs.update(companion_rtol=levels[3].rtol, companion_n_cells=levels[1].grid.n_cells,
+    attrs.update(companion_rtol=max(r.rtol for r in ran),
+                 companion_n_cells=levels[1].grid.n_cells,
                  companion_stop_reason=levels[1].stop_reason,
                  extrapolation_n_cells=np.array([r.grid.n_cells for r in ran], dtype=np.int64),
                  extrapolation_rtol=np.array([r.rtol for r in ran]),
@@ -564,7 +574,6 @@ def _extrapolated_once(plan, rtol, scale, estimate_error):
                      "estimated); <v>_companion and <name>_steps_companion are the comparison "
                      f"values X - {_est.COMPANION_DIVISOR:g} x (estimated error), not a run; the "
                      "snapshots P(s) are the finest mesh's"))
-    return raw, estimate
 
 
 def _trace_full(plan, raw):
@@ -773,7 +782,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 try:
                     raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
                                        keep_negative=True, scale=scale, pinned=pinned_ends(raw))
-                except RuntimeError:  # 10 x rtol failed its own checks: no split (refine() puts it on rtol)
+                except RuntimeError:
+                    # 10 x rtol failed its own checks: no split (refine() puts it on rtol)
                     raw_t = None
                 else:
                     discarded += raw_t.kernel_time + raw_t.discarded_time
