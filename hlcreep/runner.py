@@ -776,14 +776,14 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
             if _trace_full(plan, raw):
                 stopped_by = "max_trace"  # a refinement takes more steps still
                 break
+            e_time = math.nan  # no split when the time-only check fails: refine() puts it on rtol
             if extrapolated:  # the time share is known: the time comparison
-                raw_t, e_time = raw.time_comparison, math.nan
+                raw_t = raw.time_comparison
             else:
                 try:
                     raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
                                        keep_negative=True, scale=scale, pinned=pinned_ends(raw))
-                except RuntimeError:
-                    # 10 x rtol failed its own checks: no split (refine() puts it on rtol)
+                except RuntimeError:  # 10 x rtol failed its own checks
                     raw_t = None
                 else:
                     discarded += raw_t.kernel_time + raw_t.discarded_time

@@ -56,6 +56,29 @@ def test_a_long_creep_regime_is_refined_until_its_estimate_meets_tol():
     assert true <= 1e-3 and 0.1 <= true / run.attrs["err_est_total"] <= 3.0, true
 
 
+def test_a_failed_time_only_check_leaves_the_refinement_to_the_step_tolerance(monkeypatch):
+    """The refinement's check at 10 x rtol on the same mesh may fail its own checks; the
+    refinement then goes on without the split of the error, putting all of it on rtol
+    (it was an unbound name).  Here the mesh error dominates, so that does not meet tol:
+    flagged, with a warning, never a crash or a silent miss."""
+    from hlcreep import accuracy, runner
+
+    call = runner._Solve.__call__
+
+    def failing(self, rtol, coarsen=1.0, snapshots=True, **kw):
+        if coarsen == 1.0 and not snapshots:  # the time-only check, not the companion
+            raise RuntimeError("the time-only check failed its own checks")
+        return call(self, rtol, coarsen=coarsen, snapshots=snapshots, **kw)
+
+    monkeypatch.setattr(runner._Solve, "__call__", failing)
+    first_rtol = accuracy.first_guess(1e-3)[0]
+    with pytest.warns(RuntimeWarning, match="tol = 0.001 not met"):
+        run = h.creep(0.3, 0.22, dsigma=0.23, t_end=80.0, stop_on_steady=False)
+    assert run.attrs["tol_attempts"] >= 2 and run.attrs["tol_met"] == 0
+    assert run.attrs["err_est_total"] > 1e-3 / 1.5
+    assert run.attrs["rtol"] < first_rtol
+
+
 def test_a_stage_after_an_event_is_estimated_on_the_program_as_it_ran():
     """Creep until steady flow, then unloading to zero. The companion runs the steady
     stage for the main run's duration (runner.pinned_ends): detecting the event
