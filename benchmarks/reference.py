@@ -26,12 +26,12 @@ import numpy as np
 import xarray as xr
 
 from _common import CASES, OUTDIR, ROOT, features, run_case  # noqa: F401
+from hlcreep.extrapolation import TIME_DIVISOR, TIME_FACTOR
 
 REF_RTOL = 1.0e-9
 #: the levels share their time error (near sigma_y^S, case c: 2.0e-5 on gdot(t) at rtol
 #: 1e-9, measured); it is read off level 0 at TIME_FACTOR x REF_RTOL and removed; what is
 #: left of it was 1/5-1/80 of it (hlcreep.extrapolation), taken as 1/5 in the bound
-TIME_FACTOR = 10.0
 TIME_REMAINDER = 0.2
 BASE_MESH = dict(h_min=2.0e-5, h_in=5.0e-4, h_out=5.0e-3, ratio=1.01, h_far=0.5)
 LEVELS = 3
@@ -56,8 +56,8 @@ def richardson(q0, q1, q2, p=2.0):
 def time_error(q, q_loose):
     """The time error of a value at REF_RTOL from the same mesh at TIME_FACTOR x REF_RTOL:
     the global time error goes as rtol^(2/3), and it does not depend on the mesh
-    (hlcreep.extrapolation)."""
-    return (q_loose - q) / (TIME_FACTOR ** (2.0 / 3.0) - 1.0)
+    (hlcreep.extrapolation, whose divisor this is)."""
+    return (q_loose - q) / TIME_DIVISOR
 
 
 def compute_case(name, case, log=print):

@@ -340,8 +340,7 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     mesh_opts, kernel_opts, rate_opts, budget_opts = split_options(options)
     budget = _solver.Budget.from_options(**budget_opts)
     program = Program(stages)
-    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts,
-                                stress=any(st.control == "stress" for st in program.stages))
+    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts, stress=_has_stress(program))
     per_decade = check_count("per_decade", per_decade)
     n_out = check_count("n_out", n_out)
     from .program import POINTS_PER_CYCLE
@@ -440,9 +439,9 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
     return finish(plan, estimate_error=estimate_error, wall0=wall0)
 
 
-def pinned_ends(raw):
+def pinned_ends(raw, last=False):
     """{stage index: duration} of the stages of ``raw`` that an event (steady flow,
-    arrest) ended, except the program's last stage.
+    arrest) ended, except the program's last stage unless ``last``.
 
     A comparison run (the companion, the time-only check of tol) runs these stages
     for the same durations instead of detecting the events itself: an event fires
@@ -452,10 +451,13 @@ def pinned_ends(raw):
     unloading to zero (alpha 0.3, s_d 0.28, sigma 0.42, rtol 1e-5): the estimate
     of the recovery was 2.1e-2 from the strain gathered in the ~2 tau between the
     two runs' steady stops and 1.3e-2 from the rate's tail (measured), neither of
-    them an error of the solution of the program as it ran."""
-    last = len(raw.stages) - 1
+    them an error of the solution of the program as it ran.  The meshes of an
+    extrapolated run (:mod:`hlcreep.extrapolation`) pin the last stage too (``last``):
+    they run the program for exactly the finest mesh's durations, so that every output
+    row has all its values."""
+    n = len(raw.stages) if last else len(raw.stages) - 1
     return {k: st["t_end"] - st["t_start"] for k, st in enumerate(raw.stages)
-            if k < last and st["end"] in ("steady", "arrested")}
+            if k < n and st["end"] in ("steady", "arrested")}
 
 
 def _estimate(plan, raw, raw_c, size=None):
@@ -483,27 +485,19 @@ def _solve_once(plan, rtol, scale, estimate_error):
     return raw, estimate
 
 
-def event_ends(raw):
-    """{stage index: duration} of every stage of ``raw`` that an event ended, the last
-    included: the meshes of an extrapolated run (:mod:`hlcreep.extrapolation`) run the
-    program for exactly the finest mesh's durations, so that every output row has its
-    three values."""
-    return {k: st["t_end"] - st["t_start"] for k, st in enumerate(raw.stages)
-            if st["end"] in ("steady", "arrested")}
-
-
-def _extrapolated_once(plan, rtol, scale, estimate_error):
+def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     """The Richardson-extrapolated result of the runs of ``extrapolation.RUNS`` (three
     meshes, from mesh scale ``scale``, at ``rtol``, and the coarsest at 10 and 100 x rtol;
     :mod:`hlcreep.extrapolation`), with its estimate; the comparison takes the companion's
     place (``raw.companion``) and the time comparison is kept as ``raw.time_comparison``
-    for tol's split of the error."""
+    for tol's split of the error.  (``estimate_error``: :func:`_solve_once`'s signature;
+    the estimate is part of an extrapolated result, and :func:`finish` does not
+    extrapolate without it.)"""
     from . import extrapolation as ex
 
-    if not estimate_error:
-        return _solve_once(plan, rtol, scale, False)
     fine = plan.solve(rtol, scale=scale)
-    opts = dict(snapshots=False, keep_negative=True, scale=scale, pinned=event_ends(fine))
+    opts = dict(snapshots=False, keep_negative=True, scale=scale,
+                pinned=pinned_ends(fine, last=True))
     levels = [fine]
     for coarsen, factor in ex.RUNS[1:]:
         r = factor * rtol
@@ -582,6 +576,11 @@ def _trace_full(plan, raw):
         return False
     runs = [raw] + list(getattr(raw, "levels", ())) + [raw.companion]
     return any(r is not None and r.trace_full for r in runs)
+
+
+def _has_stress(program):
+    """Whether the program has a stress-controlled stage (tol's first guess for it)."""
+    return any(st.control == "stress" for st in program.stages)
 
 
 def _creep_program(plan):
@@ -690,8 +689,8 @@ def combined_overshoot(plan, raw):
     out |= {f"{k}_extrapolated_companion": float(comp[k] * unit[k]) for k in CONTROLLED_STARTUP}
     out["overshoot_extrapolated_description"] = (
         "sigma_o, gamma_o combined from the overshoots of the extrapolation's runs "
-        "(hlcreep.extrapolation), and their comparison values X - 4 x (estimated error); "
-        "hlcreep.overshoot reports them")
+        f"(hlcreep.extrapolation), and their comparison values X - {_est.COMPANION_DIVISOR:g} "
+        "x (estimated error); hlcreep.overshoot reports them")
     return out
 
 
@@ -760,9 +759,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     if extrapolated and not estimate_error:
         # no estimate, no extrapolation: one run at the first guess of a single run
         extrapolated = False
-        rtol, scale = accuracy.first_guess(
-            plan.tol, any(st.control == "stress" for st in plan.program.stages),
-            extrapolate=False)
+        rtol, scale = accuracy.first_guess(plan.tol, _has_stress(plan.program),
+                                           extrapolate=False)
     solve_once = _extrapolated_once if extrapolated else _solve_once
     raw, estimate = solve_once(plan, rtol, scale, estimate_error)
     extra = {}

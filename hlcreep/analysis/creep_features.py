@@ -269,13 +269,12 @@ def _first_minimum(x, y, mm, xmin, k0, min_rise, near=None):
     kstart = max(k0 - 1, 0)
     cross = np.flatnonzero((mm[kstart:-1] < 0) & (mm[kstart + 1:] >= 0)) + kstart
     if near is not None:
-        roots = [(abs(local_root(x, mm, c) - np.log(near)), c) for c in cross] \
+        roots = [(local_root(x, mm, c), c) for c in cross] \
             if np.isfinite(near) and near > 0 else []
-        roots = [(d, c) for d, c in roots if np.isfinite(d)]
+        roots = [(xr_, c) for xr_, c in roots if np.isfinite(xr_)]
         if not roots:
             return None, np.nan, np.nan
-        c = min(roots)[1]
-        xr_ = local_root(x, mm, c)
+        xr_, c = min(roots, key=lambda rc: abs(rc[0] - np.log(near)))
         return int(c), float(np.exp(xr_)), float(np.exp(local_value(x, y, xr_)))
     for c in cross:
         if y[c:].max() - min(y[c], y[c + 1]) <= min_rise:
