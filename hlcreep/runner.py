@@ -574,7 +574,7 @@ def _trace_full(plan, raw):
     """Whether a step trace of a creep run (its own or a comparison's) filled up."""
     if not _creep_program(plan):
         return False
-    runs = [raw] + list(getattr(raw, "levels", ())) + [raw.companion]
+    runs = [raw, *raw.levels, raw.companion]
     return any(r is not None and r.trace_full for r in runs)
 
 
@@ -679,7 +679,7 @@ def combined_overshoot(plan, raw):
     comparison values, as attributes ``<name>_extrapolated`` and
     ``<name>_extrapolated_companion`` (user units; :func:`hlcreep.overshoot` uses them);
     {} for any other run."""
-    if not (_startup_program(plan) and getattr(raw, "levels", None)):
+    if not (_startup_program(plan) and raw.levels):
         return {}
     main, comp = raw._overshoot, raw.companion._overshoot
     if main is None or comp is None:

@@ -225,6 +225,13 @@ class RawSolution:
     trace_full: bool = False
     #: the error-estimate companion of this run (hlcreep.runner), None without one
     companion: object = field(default=None, repr=False)
+    #: an extrapolated result (hlcreep.extrapolation): the runs it combines, its time
+    #: comparison, the order in rtol of its time share, and the size of its estimated
+    #: error per output column; empty / None otherwise
+    levels: list = field(default_factory=list, repr=False)
+    time_comparison: object = field(default=None, repr=False)
+    time_order: float = math.nan
+    error_size: dict = field(default=None, repr=False)
 
     def column(self, name):
         return self.diag[:, kp.DIAG_FIELDS.index(name)]
