@@ -12,6 +12,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .kernels.mesh import geometric_widths
+
 _GAUSS4 = np.polynomial.legendre.leggauss(4)
 
 #: a mesh is never built beyond this many cells, whatever the caller's budget: the
@@ -85,14 +87,8 @@ def _graded_segment(length, h_end, ratio, h_cap, h_start=None, near=None, h_far=
     """
     if near is None or h_far is None or h_far <= h_cap:
         near, h_far = length, h_cap
-    widths = []
-    total = 0.0
-    w = h_end
-    while total < length:
-        widths.append(w)
-        total += w
-        w = min(w * ratio, h_cap if total < near else h_far)
-    widths = np.array(widths[::-1])  # start -> end
+    widths = geometric_widths(float(length), float(h_end), float(ratio), float(h_cap),
+                              float(near), float(h_far))  # start -> end
     if h_start is not None and h_start < widths[0]:
         # refine toward the start too: replace the leading cells by a geometric ramp
         ramp = []

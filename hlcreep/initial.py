@@ -46,17 +46,18 @@ def gaussian_tails(mu, sd, cut=1.0):
 
 
 def gaussian_cell_averages(faces, mu, sd):
-    """Exact cell averages (Phi(z_r) - Phi(z_l)) / h of N(mu, sd^2) on cells with ``faces``.
+    """Exact cell averages (Phi(z_r) - Phi(z_l)) / h of N(mu, sd^2) on cells with
+    ``faces``, scaled to unit mass (:func:`hlcreep.kernels.mesh.gaussian_cell_averages`:
+    each tail is differenced where it is small, so neither loses digits)."""
+    from .kernels.mesh import gaussian_cell_averages as averages
 
-    Right of mu the difference is taken of upper tails, Q(z_l) - Q(z_r), left of
-    it of lower tails, so that neither tail loses digits to cancellation."""
-    from scipy.special import ndtr
-
-    z = (np.asarray(faces, dtype=np.float64) - mu) / sd
-    zl, zr = z[:-1], z[1:]
-    right = zl + zr > 0.0
-    mass = np.where(right, ndtr(-zl) - ndtr(-zr), ndtr(zr) - ndtr(zl))
-    return mass / np.diff(faces)
+    faces = np.ascontiguousarray(faces, dtype=np.float64)
+    P = np.empty(faces.size - 1)
+    mass = averages(faces, float(mu), float(sd), P)
+    if not (math.isfinite(mass) and mass > 0.0):
+        raise ValueError(f"the Gaussian N({mu:g}, {sd:g}^2) has no mass on the domain "
+                         f"[{faces[0]:g}, {faces[-1]:g}] sigma_c")
+    return P / mass
 
 
 def _normalised(P, grid):
@@ -104,10 +105,13 @@ def _with_mean(grid, averages_at, target, shift0, what):
         s0, s1, m0, P0 = s1, s1 + (target - m1) * (s1 - s0) / (m1 - m0), m1, P
         P, m1 = mean_for(s1)
     mean = float(np.sum(h * x * P))
-    w = h * P / np.sum(h * P)
-    spread = math.sqrt(max(float(np.sum(w * (x - mean) ** 2)), 0.0))
-    resolved = spread >= 2.0 * float(np.sum(w * h))  # wider than two of its own cells
-    if abs(mean - target) > 1e-15 * max(1.0, abs(target)) and resolved:
+
+    def resolved():  # wider than two of its own cells
+        w = h * P / np.sum(h * P)
+        spread = math.sqrt(max(float(np.sum(w * (x - mean) ** 2)), 0.0))
+        return spread >= 2.0 * float(np.sum(w * h))
+
+    if abs(mean - target) > 1e-15 * max(1.0, abs(target)) and resolved():
         # A discontinuous density (a box) has cell averages that do not move with a
         # shift smaller than the quadrature's node spacing (m1 == m0 above), so the
         # secant cannot correct its O(h) mean error: move it instead by a sub-cell
@@ -180,7 +184,7 @@ class Gaussian(InitialState):
     def cell_averages(self, grid, sigma_c=1.0):
         sd = self.s_d / sigma_c
         mu = self.center / sigma_c
-        return _with_mean(grid, lambda m: _normalised(gaussian_cell_averages(grid.faces, m, sd), grid),
+        return _with_mean(grid, lambda m: gaussian_cell_averages(grid.faces, m, sd),
                           mu, mu, f"{self.center:g}")
 
     def density(self, s):

@@ -928,8 +928,8 @@ def _project_outputs(raw, kstages, reinject):
                                                           "gamma")}
     m = d[:, col["mass"]].copy()
     ok = np.isfinite(m) & (m > 0)
-    for name in ("Gamma", "sigma", "s2", "K"):
-        d[ok, col[name]] /= m[ok]
+    linear = [col[name] for name in ("Gamma", "sigma", "s2", "K")]
+    d[np.ix_(ok, linear)] /= m[ok, None]
     d[ok, col["mass"]] = 1.0
     for k, ks in enumerate(kstages):
         if ks.mode != "stress":

@@ -14,10 +14,9 @@ import math
 import warnings
 
 import numpy as np
-import xarray as xr
 
 from . import solver as _solver
-from .results import annotate
+from .results import annotate, build_dataset
 
 #: kernel columns that become data variables, and their unit (see unit_factors)
 _COLUMNS = ("gdot", "gamma", "Gamma", "mass", "sigma", "s2", "K", "p_min", "dlngdot_dlnt")
@@ -71,7 +70,7 @@ def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protoco
             data[name] = ("t", values[sel])
     for name in drop:
         data.pop(name, None)
-    ds = xr.Dataset(data, coords=coords)
+    ds = build_dataset(data, coords)
     g = raw.grid
     st = raw.stages
     ds.attrs.update(model.attrs())

@@ -26,6 +26,23 @@ def _read(path):
     return results.load_results(path)
 
 
+def test_build_dataset_is_the_constructor_result():
+    # the direct construction of a run's Dataset against xarray's own constructor,
+    # on the shapes a run has: time series, snapshots on (t_snap, s), cells and faces
+    rng = np.random.default_rng(1)
+    data = {"gdot": ("t", rng.random(7)), "stage": ("t", np.arange(7, dtype=np.int32)),
+            "P": (("t_snap", "s"), rng.random((2, 5))), "P_final": ("cell", rng.random(5)),
+            "s_face": ("face", np.linspace(-1.0, 1.0, 6))}
+    coords = {"t": np.geomspace(1e-2, 1e2, 7), "t_snap": np.array([1.0, 10.0]),
+              "s": np.linspace(-0.8, 0.8, 5)}
+    fast = results.build_dataset(data, coords)
+    xr.testing.assert_identical(fast, xr.Dataset(data, coords=coords))
+    assert set(fast.xindexes) == {"t", "t_snap", "s"}
+    assert fast.gdot.sel(t=fast.t[3]).item() == data["gdot"][1][3]
+    with pytest.raises(ValueError, match="dimension 't'"):
+        results.build_dataset({"gdot": ("t", np.zeros(6))}, {"t": np.arange(7.0)})
+
+
 # ------------------------------------------------------------------ CF form
 
 def test_cf_units_are_udunits_with_the_scale_beside():

@@ -38,6 +38,47 @@ def test_grid_is_mirror_symmetric_with_required_faces():
     assert r.max() <= g.ratio * (1 + 1e-9) + 1e-12 or np.all(np.maximum(r, 1 / r) <= 1.5)
 
 
+def test_graded_widths_grow_geometrically_to_their_caps_and_fill_the_segment():
+    # the compiled width generator against the rule written out: w0 = h_end, then
+    # min(w ratio, cap), cap = h_cap within `near` of the end and h_far beyond
+    from hlcreep.grid import _graded_segment
+
+    length, h_end, ratio, h_cap, near, h_far = 14.0, 2e-4, 1.15, 0.05, 3.0, 0.5
+    w = _graded_segment(length, h_end, ratio, h_cap, near=near, h_far=h_far)[::-1]  # end -> start
+    assert abs(w.sum() - length) <= 1e-12 * length
+    rescale = w[0] / h_end
+    assert abs(rescale - 1.0) <= h_far / length  # the last cell's overshoot, spread over all
+    expected, total, x = [], 0.0, h_end
+    while total < length:
+        expected.append(x)
+        total += x
+        x = min(x * ratio, h_cap if total < near else h_far)
+    np.testing.assert_allclose(w / rescale, expected, rtol=1e-14)
+    assert np.sum(np.isclose(w / rescale, h_cap)) > 10  # the near field at its cap, then
+    assert np.isclose(w.max() / rescale, h_far)
+
+
+@pytest.mark.parametrize("mu,sd", [(0.3, 0.2), (0.0, 0.05), (-2.0, 0.5), (0.9, 0.01)])
+def test_gaussian_cell_averages_are_the_exact_cdf_differences(mu, sd):
+    from scipy.special import ndtr
+
+    from hlcreep.initial import gaussian_cell_averages
+
+    grid = solver.default_grid(0.3, 1e-4, s_d=0.3)
+    P = gaussian_cell_averages(grid.faces, mu, sd)
+    assert np.all(P >= 0.0) and abs(np.sum(grid.h * P) - 1.0) < 1e-14
+    # reference: scipy's normal CDF, each tail differenced where it is small
+    z = (grid.faces - mu) / sd
+    zl, zr = z[:-1], z[1:]
+    mass = np.where(zl + zr > 0, ndtr(-zl) - ndtr(-zr), ndtr(zr) - ndtr(zl))
+    pos = mass > 1e-290
+    np.testing.assert_allclose(P[pos] * grid.h[pos], mass[pos] / mass.sum(), rtol=1e-12)
+    # the far tails keep their digits (upper tails differenced, not 1 - Phi)
+    far = np.flatnonzero(grid.x > mu + 20 * sd)
+    if far.size:
+        assert P[far[0]] > 0.0
+
+
 # ----------------------------------------------------------------------------- pure diffusion
 def _diffusion_error(n_scale, fixed_dt=0.0, rtol=1e-9):
     """Pure diffusion dP/dt = D P'' of a Gaussian on a graded mesh, against the exact solution."""

@@ -133,8 +133,16 @@ def local_extremum(x, f, k, kind="max", half=3, deg=6):
     ``(x_ext, f_ext)``.  Falls back to the 3-point parabola, then to the sample
     itself, if the polynomial has no extremum of the right kind there.
     """
-    x = np.asarray(x, dtype=float)
-    f = np.asarray(f, dtype=float)
+    from ..kernels import localpoly
+
+    x = np.ascontiguousarray(x, dtype=float)
+    f = np.ascontiguousarray(f, dtype=float)
+    try:  # compiled (as local_root)
+        xe, fe = localpoly.extremum_near(x, f, int(k), 1.0 if kind == "max" else -1.0,
+                                         int(half), int(deg))
+        return float(xe), float(fe)
+    except np.linalg.LinAlgError:  # coincident abscissae: least squares below
+        pass
     n = x.size
     if n < 3:
         return x[k], f[k]
@@ -176,8 +184,14 @@ def local_root(x, f, k, half=3, deg=5):
     bracket (the one nearest the linear interpolation's if several);
     fallback to linear interpolation of the samples.
     """
-    x = np.asarray(x, dtype=float)
-    f = np.asarray(f, dtype=float)
+    from ..kernels import localpoly
+
+    x = np.ascontiguousarray(x, dtype=float)
+    f = np.ascontiguousarray(f, dtype=float)
+    try:  # compiled: ~10 us a call in numpy, six calls per creep trace (measured)
+        return float(localpoly.root_in(x, f, int(k), int(half), int(deg)))
+    except np.linalg.LinAlgError:  # coincident abscissae: the least-squares path below
+        pass
     n = x.size
     lo = max(k - half + 1, 0)
     hi = min(k + half + 1, n)
@@ -207,6 +221,13 @@ def local_value(x, f, x0, half=3, deg=6):
         return np.nan
     if n == 1:
         return f[0]
+    from ..kernels import localpoly
+
+    try:
+        return float(localpoly.value_at(np.ascontiguousarray(x), np.ascontiguousarray(f),
+                                        float(x0), int(half), int(deg)))
+    except np.linalg.LinAlgError:  # coincident abscissae: least squares below
+        pass
     k = int(np.clip(np.searchsorted(x, x0), 1, n - 1))
     # centre between k-1 and k
     lo, hi = _window(k, n, half)

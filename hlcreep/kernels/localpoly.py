@@ -13,6 +13,7 @@ from numba import njit
 
 #: subintervals scanned for sign changes when rooting in a bracket
 _SCAN = 32
+_TINY = np.finfo(np.float64).tiny
 
 
 @njit(cache=True)
@@ -93,3 +94,89 @@ def sign_change_roots(c, a, b):
             k += 1
         u0, f0 = u1, f1
     return out[:k]
+
+
+@njit(cache=True)
+def window(k, n, half):
+    """Samples lo:hi of the 2 half + 1 around sample k, shifted inward at an end."""
+    lo = max(k - half, 0)
+    hi = min(k + half + 1, n)
+    size = min(2 * half + 1, n)
+    if hi - lo < size:
+        if lo == 0:
+            hi = size
+        else:
+            lo = n - size
+    return lo, hi
+
+
+@njit(cache=True)
+def value_at(x, f, x0, half, deg):
+    """Value at x0 of the polynomial of degree ``deg`` fitted to the 2 half + 1 samples
+    around the first sample k at or after x0 (k >= 1), in u = (x - x[k-1]) / (x[k] - x[k-1])."""
+    n = x.size
+    k = min(max(np.searchsorted(x, x0), 1), n - 1)
+    lo, hi = window(k, n, half)
+    h = max(x[k] - x[k - 1], _TINY)
+    p = fit(x, f, lo, hi, deg, x[k - 1], h)
+    return peval(p, (x0 - x[k - 1]) / h)
+
+
+@njit(cache=True)
+def root_in(x, f, k, half, deg):
+    """Root of f in [x[k], x[k+1]] (opposite signs at the ends): the sign change of the
+    polynomial of degree ``deg`` through the 2 half samples around the bracket nearest
+    the linear interpolation's root, or that root when the polynomial has none there."""
+    n = x.size
+    lo = max(k - half + 1, 0)
+    hi = min(k + half + 1, n)
+    if hi - lo < min(2 * half, n):
+        if lo == 0:
+            hi = min(2 * half, n)
+        else:
+            lo, hi = max(n - 2 * half, 0), n
+    h = max(x[k + 1] - x[k], _TINY)
+    lin = f[k] / (f[k] - f[k + 1]) if f[k + 1] != f[k] else 0.0
+    p = fit(x, f, lo, hi, deg, x[k], h)
+    fa, fb = peval(p, 0.0), peval(p, 1.0)
+    if np.sign(fa) != np.sign(fb) and fa != 0.0 and fb != 0.0:
+        roots = sign_change_roots(p, 0.0, 1.0)
+        if roots.size:
+            return x[k] + h * roots[np.argmin(np.abs(roots - lin))]
+    return x[k] + (x[k + 1] - x[k]) * lin
+
+
+@njit(cache=True)
+def extremum_near(x, f, k, sign, half, deg):
+    """(x, f) of the extremum (a maximum for sign = 1, a minimum for -1) in
+    [x[k-1], x[k+1]] of the polynomial of degree ``deg`` fitted to the 2 half + 1
+    samples around k (the largest, or smallest, of several); else of the 3-point
+    parabola; else the sample k itself."""
+    n = x.size
+    if n < 3:
+        return x[k], f[k]
+    lo, hi = window(k, n, half)
+    h = max(x[min(k + 1, n - 1)] - x[max(k - 1, 0)], _TINY) / 2.0
+    xc = x[k]
+    a = (x[max(k - 1, 0)] - xc) / h
+    b = (x[min(k + 1, n - 1)] - xc) / h
+    p = fit(x, f, lo, hi, deg, xc, h)
+    dp = deriv(p)
+    d2p = deriv(dp)
+    found = False
+    best_u, best_v = 0.0, 0.0
+    for r in sign_change_roots(dp, a, b):
+        if sign * peval(d2p, r) < 0.0:
+            v = peval(p, r)
+            if not found or sign * v > sign * best_v:
+                found, best_u, best_v = True, r, v
+    if not found and 0 < k < n - 1:  # the 3-point parabola
+        q = fit(x, f, k - 1, k + 2, 2, xc, h)
+        c2 = q[2] if q.size > 2 else 0.0
+        if sign * c2 < 0.0:
+            r = -q[1] / (2.0 * c2)
+            if a <= r <= b:
+                found, best_u, best_v = True, r, peval(q, r)
+    if not found:
+        return x[k], f[k]
+    return xc + h * best_u, best_v
