@@ -678,8 +678,11 @@ def _failure_text(status, rs, grid, max_steps, stage_stats):
 #: the invariants at the end of a run must hold to this (relative)
 INVARIANT_TOL = 1.0e-9
 #: a single step may move an invariant by this much before its projection: round-off
-#: times dt reaches ~3e-8 at dt = 1e8 (measured); more means a leak, not round-off
-STEP_DRIFT_TOL = 1.0e-6
+#: times dt reaches ~3e-8 at dt = 1e8 at alpha 0.3, and 1.4e-6 in the fast flow of alpha
+#: 0.05, sigma 1.45 (its initial state perturbed by 1e-15 - 1e-12 relative, 13 runs to
+#: t = 1e9, measured); more means a leak, not round-off (mass at the wall is caught
+#: before, by the kernel)
+STEP_DRIFT_TOL = 1.0e-5
 
 
 def invariant_errors(raw, stages, reinject=True):

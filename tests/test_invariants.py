@@ -57,3 +57,28 @@ def test_stale_kernel_caches_are_dropped_when_any_kernel_source_changes(tmp_path
     _drop_stale_cache(tmp_path)
     assert not probe.exists()
     assert (cache / "kernels.sha256").exists()
+
+
+def test_the_never_activated_population_keeps_its_own_first_moment_law():
+    """P_q of the first-activation split (paper Eq. 4: advected by gdot_q = int_{|s|>1}
+    s P_q, no re-injection) has no conserved mean: d/dt int s P_q = gdot_q (int P_q - 1).
+    The kernel projected it onto the imposed stress whenever no round-off negative
+    value blocked the shift, which broke that law by 88 % and put gdot_q 50 % above
+    gdot at tau_f; the paper has them agree up to mid-fluidisation."""
+    from hlcreep import runner
+    from hlcreep.program import Stress
+
+    a, s_d, dsigma = 0.3, 0.3, 0.2
+    sig = h.yield_stress(a) + dsigma
+    t = np.geomspace(1e-2, 30.0, 400)
+    plan = runner.prepare(a, h.Gaussian(s_d, sig), [Stress(sig, 30.0)], rtol=1e-6, times=t,
+                          reinject=False)
+    q = runner.finish(plan, estimate_error=False, wall0=0.0)
+    m1, g, m0 = q.sigma.values, q.gdot.values, q.mass.values
+    residual = np.gradient(m1, q.t.values) - g * (m0 - 1.0)
+    assert np.max(np.abs(residual[20:-20])) < 2e-3 * np.max(np.abs(g))
+    fa = h.first_activation(a, s_d, dsigma=dsigma, t_end=1000.0)
+    tau_f = float(h.features(h.creep(a, s_d, dsigma=dsigma, t_end=1000.0))["tau_f"])
+    ratio = fa.gdot_q / fa.gdot
+    assert float(np.abs(ratio.sel(t=slice(None, tau_f / 2)) - 1.0).max()) < 1e-3
+    assert float(ratio.interp(t=3 * tau_f)) < 0.1  # then it dies out

@@ -187,6 +187,29 @@ def test_long_flow_rows_keep_the_invariants():
     assert ds.attrs["mean_drift_step"] < solver.STEP_DRIFT_TOL
 
 
+@pytest.mark.parametrize("seed", [0, 1, 3, 5])
+def test_a_fast_long_flow_keeps_its_invariants_under_round_off(seed, monkeypatch):
+    """alpha 0.05, sigma 1.45 to t = 1e9 keeps ~100 cells at -6e-21 of max P: the
+    projection onto the imposed mean refused any new negative value there, left the mean
+    unprojected and failed the run or its companion (mean 3e-7 off at t = 1e9) for 7 of 12
+    initial states perturbed by 1e-15 relative (these four among them), and for the
+    unperturbed one once the cell averages changed in the last bits."""
+    from hlcreep import initial
+
+    exact = initial.gaussian_cell_averages
+    rng = np.random.default_rng(seed)
+
+    def perturbed(faces, mu, sd):
+        P = exact(faces, mu, sd) * (1.0 + 1e-15 * rng.standard_normal(len(faces) - 1))
+        return P / np.sum(P * np.diff(faces))
+
+    monkeypatch.setattr(initial, "gaussian_cell_averages", perturbed)
+    ds = h.creep(0.05, 0.3, dsigma=1.0, t_end=1e9, stop_on_steady=False)
+    assert ds.attrs["t_final"] == 1e9
+    assert ds.attrs["mass_error_final"] < 1e-12 and ds.attrs["mean_error_final"] < 1e-12
+    assert ds.attrs["mean_drift_step"] < solver.STEP_DRIFT_TOL
+
+
 # ----------------------------------------------------------------------------- API edges
 def test_first_activation_refuses_the_paper_scheme_at_once():
     t0 = time.perf_counter()

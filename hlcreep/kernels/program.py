@@ -450,7 +450,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                     P[i] *= scale
                 mean_n *= scale
                 projected = True
-            if stress:
+            if stress and mass_invariant:  # without re-injection the mean is no invariant
                 sig_t, _, _ = forcing(prog, k, t - t_start)
                 resid = sig_t - mean_n
                 if not osc:

@@ -15,6 +15,11 @@ from numba import njit
 from .operators import FM
 
 
+#: negative values down to this fraction of max |P| are round-off: the sub-cell shift
+#: may create or deepen them (far below the solver's negativity tolerance, 1e-12)
+ROUNDOFF_NEGATIVE = 1.0e-15
+
+
 @njit(cache=True, fastmath=FM, inline="always")
 def _minmod(a, b):
     if a * b <= 0.0:
@@ -66,7 +71,8 @@ def remap(src_faces, P, dst_faces, out):
 def subcell_shift(P, x, h, delta, tmp):
     """Shift P by a sub-cell distance so that its discrete mean sum h x P moves by
     exactly ``delta``; returns False (P untouched) if it would make P negative
-    anywhere (or a round-off-level negative value more negative).
+    anywhere beyond round-off (``ROUNDOFF_NEGATIVE`` of max |P|), or a negative value
+    beyond it more negative.
 
     One upwind transport step of a uniform velocity: P_i -= e (F_{i+1/2} - F_{i-1/2})
     / h_i with the upwind face value (F_{j+1/2} = P_j for delta > 0, -P_{j+1} for
@@ -75,11 +81,18 @@ def subcell_shift(P, x, h, delta, tmp):
     """
     n = P.shape[0]
     acc = 0.0
+    top = 0.0
     for j in range(n - 1):
         acc += (P[j] if delta > 0.0 else P[j + 1]) * (x[j + 1] - x[j])
+    for j in range(n):
+        top = max(top, abs(P[j]))
     if not acc > 0.0:
         return delta == 0.0
     e = abs(delta) / acc
+    # round-off-level values (a steady flow at alpha 0.05 keeps ~100 cells at -6e-21 of
+    # max P 0.44) may move by round-off: refusing every new negative value there left the
+    # mean unprojected for whole runs, which drifted by 3e-7 over t = 1e9 (measured)
+    floor = -ROUNDOFF_NEGATIVE * top
     for i in range(n):
         if delta > 0.0:
             inflow = P[i - 1] if i > 0 else 0.0
@@ -88,8 +101,8 @@ def subcell_shift(P, x, h, delta, tmp):
             inflow = P[i + 1] if i < n - 1 else 0.0
             outflow = P[i] if i > 0 else 0.0
         tmp[i] = P[i] + e * (inflow - outflow) / h[i]
-        if tmp[i] < 0.0 and tmp[i] < P[i]:  # a new or deeper negative value (round-off
-            return False                    # level ones, >= -1e-12 max P, may exist)
+        if tmp[i] < floor and tmp[i] < P[i]:  # a new or deeper negative value
+            return False
     for i in range(n):
         P[i] = tmp[i]
     return True
