@@ -10,8 +10,10 @@ start-up on sigma_o and gamma_o).  Each estimate enters with a margin for its ow
 accuracy (``SERIES_MARGIN``, ``OBSERVABLE_MARGIN``).  Below
 ``extrapolation.EXTRAPOLATE_BELOW`` every attempt is Richardson-extrapolated over
 three meshes and three step tolerances (:mod:`hlcreep.extrapolation`), whose
-estimate splits the mesh and time shares itself; the rest of this docstring is the
-scheme of one run and its companion.
+estimate splits the mesh and time shares itself; above it, a point whose first run
+estimates an error so far above tol that it needs the accuracy of an extrapolated run
+(:func:`switch_tol`) is refined by one.  The rest of this docstring is the scheme of
+one run and its companion.
 
 Measured (the tolerance and work-precision benchmarks): the mesh error is second
 order in the mesh scale, with a constant that varies by two orders of magnitude
@@ -73,6 +75,21 @@ def extrapolated(tol):
     from .extrapolation import EXTRAPOLATE_BELOW
 
     return tol < EXTRAPOLATE_BELOW
+
+
+def switch_tol(tol, err):
+    """The tol whose first guess a point needs, after one run at ``tol`` estimated an error
+    ``err`` (the control's): tol^2 / err.  The first guess of a single run meets tol at a
+    typical point (benchmark case a); a point where it estimates err is err / tol times
+    harder, and its extrapolated error is taken to be as many times larger (near
+    sigma_y^S, case c, 142 x at tol 1e-3 for the single run and 110 x at tol 1e-5 for the
+    extrapolated one, against case a, measured).  When that tol is below
+    ``extrapolation.EXTRAPOLATE_BELOW`` the refinement is an extrapolated run at its
+    first guess (:func:`hlcreep.runner.finish`): a single run would need ~(err / tol)^(1/2)
+    times finer meshes, and more attempts."""
+    # an infinite estimate (an observable found by one run and not the other) says
+    # nothing of how much harder the point is
+    return tol * tol / err if 0.0 < err < math.inf else tol
 
 
 def first_guess(tol, stress=True, extrapolate=True):

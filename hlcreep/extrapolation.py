@@ -80,6 +80,10 @@ TIME_CONSTANT = 2.0
 RATE_TIME_CONSTANT = 1.5
 #: fractions of tol a refinement brings the time and the mesh error to
 SHARES = (0.4, 0.5)
+#: kernel time of an extrapolated attempt per cell-step of a run and its companion on
+#: its finest mesh: the five runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/3) + 1/4 100^(-1/3) =
+#: 1.9 runs, the companion (10 x rtol, a mesh coarser by sqrt 10) 0.15
+COST_PER_SINGLE_ATTEMPT = 1.9 / 1.15
 #: divisors of the estimates: 2^3 - 1 (third-order extrapolated error over a mesh ratio
 #: of 2), TIME_FACTOR^TIME_ORDER - 1 (the time error), TIME_FACTOR^RESIDUAL_ORDER - 1
 #: (what is left of it)

@@ -775,7 +775,15 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 stopped_by = "max_trace"  # a refinement takes more steps still
                 break
             e_time = math.nan  # no split when the time-only check fails: refine() puts it on rtol
-            if extrapolated:  # the time share is known: the time comparison
+            cost_factor = None  # of the next attempt, per cell-step of this one
+            harder = accuracy.switch_tol(plan.tol, err)
+            if not extrapolated and accuracy.extrapolated(harder):
+                # the point needs the accuracy of an extrapolated run: refine by one, at the
+                # first guess of a tol as much tighter as this point is harder
+                extrapolated, solve_once = True, _extrapolated_once
+                r_next, s_next = accuracy.first_guess(harder, _has_stress(plan.program))
+                cost_factor = ex.COST_PER_SINGLE_ATTEMPT
+            elif extrapolated:  # the time share is known: the time comparison
                 raw_t = raw.time_comparison
             else:
                 try:
@@ -785,14 +793,16 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                     raw_t = None
                 else:
                     discarded += raw_t.kernel_time + raw_t.discarded_time
-            if raw_t is not None:
-                e_time = max(
-                    accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
-                    accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
-            r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time,
-                                             **(dict(mesh_order=3, time_order=raw.time_order,
-                                                     shares=ex.SHARES)
-                                                if extrapolated else {}))
+            if cost_factor is None:
+                if raw_t is not None:
+                    e_time = max(
+                        accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
+                        accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
+                r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time,
+                                                 **(dict(mesh_order=3, time_order=raw.time_order,
+                                                         shares=ex.SHARES)
+                                                    if extrapolated else {}))
+                cost_factor = 1.0
             make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
             try:
                 n_next = int(make_grid(base_mesh, count_only=True))
@@ -801,7 +811,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 break  # the next mesh would exceed the budget: flagged below
             # the next attempt costs about this one times the cells ratio and the
             # steps ratio (rtol^(-1/3))
-            predicted = _attempt_cost(raw) * n_next / raw.grid.n_cells \
+            predicted = cost_factor * _attempt_cost(raw) * n_next / raw.grid.n_cells \
                 * (r_next / rtol) ** (-1.0 / 3.0)
             if predicted > budget.remaining:
                 stopped_by = "max_wall"

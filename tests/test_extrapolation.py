@@ -137,3 +137,28 @@ def test_the_default_tol_is_not_extrapolated():
     assert not accuracy.extrapolated(accuracy.DEFAULT_TOL)
     run = h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0)
     assert "extrapolation_n_cells" not in run.attrs
+
+
+def test_a_hard_point_at_a_loose_tol_is_refined_by_an_extrapolated_run():
+    """Near sigma_y^S (benchmark case c) the first run at tol 1e-2 estimates an error
+    ~100 tol: the point needs the accuracy of an extrapolated run, and its refinement is
+    one, at the first guess of tol^2 / err (a single run took 3 attempts and 10x longer
+    at tol 1e-3).  Against the same point at tol 1e-4."""
+    kw = dict(dsigma=0.2, t_end=800.0, stop_on_steady=False)
+    run = h.creep(0.4, 0.26, tol=1e-2, **kw)
+    assert run.attrs["tol_met"] == 1 and run.attrs["tol_attempts"] == 2
+    assert "extrapolation_n_cells" in run.attrs
+    scales = run.attrs["attempt_mesh_scales"]
+    assert scales[0] == pytest.approx(accuracy.first_guess(1e-2)[1])
+    ref = h.creep(0.4, 0.26, tol=1e-4, times=run.t.values, **kw)
+    true = _rel(run.gdot.values, ref.gdot.values)
+    assert true <= 1e-2 and 0.1 <= true / run.attrs["err_est_total"] <= 3.0, true
+    f, fr = h.features(run), h.features(ref)
+    assert abs(float(f["tau_f"]) / float(fr["tau_f"]) - 1) <= 1e-2
+
+
+def test_switch_tol_is_the_tol_as_many_times_tighter_as_the_point_is_harder():
+    assert accuracy.switch_tol(1e-3, 0.142) == pytest.approx(1e-3 / 142)
+    assert not accuracy.extrapolated(accuracy.switch_tol(1e-3, 2e-3))  # a near miss
+    assert accuracy.switch_tol(1e-3, 0.0) == 1e-3
+    assert accuracy.switch_tol(1e-3, float("inf")) == 1e-3  # says nothing of the point
