@@ -30,6 +30,12 @@ COMPANION_DIVISOR = 4.0
 #: relative errors are taken against max(|y(t)|, FLOOR max_t |y|): a rate that decays
 #: by ten decades (arrest) has no meaningful relative error at its tail
 FLOOR = 1.0e-6
+#: ... and the strain against at least this (units of sigma_c / G0): a sample that does
+#: not flow has a strain of ~1e-158 carrying round-off of ~1e-17 (the mean's residual
+#: moved into it; ~1e-15 once extrapolated), whose relative size 0.04-0.3 refined such
+#: runs to max_cells (stress-test points at s_d 0.02-0.05, tol 1e-5, measured); 1e-12
+#: still left 1e-4.  Strains below it are accurate to tol x STRAIN_FLOOR absolute
+STRAIN_FLOOR = 1.0e-9
 
 #: response variable of each control mode, and the kernel column it comes from
 RESPONSE = {"stress": "gdot", "rate": "sigma"}
@@ -56,13 +62,14 @@ def _match(raw, raw_c):
     return row_of_request[raw.request]
 
 
-def _reference_size(value, stage, on):
+def _reference_size(value, stage, on, floor=0.0):
     """What an error of ``value`` is relative to, per output: |value|, floored at
     FLOOR x its largest size (a rate decaying by ten decades has no meaningful
     relative error at its tail); on a stage where the value changes sign (an
     oscillation, a backward recoil) its largest size on that stage: relative to
     |value| every zero crossing would demand an absolute accuracy of 1e-6 of the
-    amplitude (a strain oscillation refined without end)."""
+    amplitude (a strain oscillation refined without end); everywhere at least
+    ``floor`` (the strain's ``STRAIN_FLOOR``)."""
     size = np.abs(value)
     out = np.full(value.size, np.nan)
     for k in np.unique(stage[on]):
@@ -73,7 +80,7 @@ def _reference_size(value, stage, on):
             out[sel] = top
         else:
             out[sel] = np.maximum(size[sel], FLOOR * top)
-    return out
+    return np.maximum(out, floor)
 
 
 def estimate(raw, raw_c, controls, scale, size=None):
@@ -110,15 +117,17 @@ def estimate(raw, raw_c, controls, scale, size=None):
             columns["dlngdot_dlnt_companion"] = slope
         with np.errstate(invalid="ignore", divide="ignore"):
             # a response that is exactly zero in both runs (a frozen state) has no error
-            rel = np.where(err == 0.0, 0.0, err / _reference_size(value, raw.stage, on))
+            floor = STRAIN_FLOOR * scale[var] if var == "gamma" else 0.0
+            rel = np.where(err == 0.0, 0.0, err / _reference_size(value, raw.stage, on, floor))
         rel = rel[np.isfinite(rel) & raw.is_output]
         attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
         attrs[f"err_est_{var}_description"] = (
             f"max over t of the estimated relative error of {var} (companion run at "
             f"{COMPANION_FACTOR:g} x rtol on a mesh coarser by sqrt({COMPANION_FACTOR:g}), "
             f"difference / {COMPANION_DIVISOR:g}, relative to max(|{var}|, "
-            f"{FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign): "
-            "mesh and time error")
+            f"{FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign"
+            + (f"; at least {STRAIN_FLOOR:g} sigma_c/G0" if var == "gamma" else "")
+            + "): mesh and time error")
     attrs.update(companion_rtol=raw_c.rtol, companion_n_cells=raw_c.grid.n_cells,
                  companion_stop_reason=raw_c.stop_reason)
     return columns, attrs

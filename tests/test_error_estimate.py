@@ -2,6 +2,8 @@
 the true error by more than 3x, at the expert's rtol = 1e-5 (the references are
 runs at rtol = 1e-7, 3x finer meshes) and under the default tol."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -65,3 +67,17 @@ def test_tau_f_estimate_small_s_d():
     ref = hlcreep.creep(0.3413, 0.1263, rtol=1e-7, estimate_error=False, **kw)
     true = abs(float(hlcreep.features(run).tau_f) - float(hlcreep.features(ref).tau_f))
     assert true <= 3.0 * float(hlcreep.features(run).tau_f_err_est)
+
+
+def test_the_strain_of_a_sample_that_does_not_flow_is_judged_against_its_floor():
+    """A narrow distribution far inside the thresholds hardly flows: its strain is
+    ~1e-16 of round-off, and its relative estimate (0.3) refined the run to max_cells and
+    flagged it at tol 1e-5; against STRAIN_FLOOR it is met at the first attempt."""
+    from hlcreep import error_estimate
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ds = hlcreep.creep(0.3598, 0.0236, dsigma=0.479, t_end=1e4, tol=1e-5)
+    assert float(np.abs(ds.gamma).max()) < error_estimate.STRAIN_FLOOR
+    assert ds.attrs["tol_met"] == 1 and ds.attrs["tol_attempts"] == 1
+    assert ds.attrs["err_est_gamma"] <= 1e-5
