@@ -29,7 +29,7 @@ import numpy as np
 
 from _common import OUTDIR
 import stress
-from hlcreep.error_estimate import STRAIN_FLOOR
+from hlcreep.error_estimate import FLOORS
 
 T_END = stress.T_END
 STRAIN_END = stress.STRAIN_END
@@ -87,10 +87,10 @@ def measure(ds, ref, protocol):
     estimate (``ref_est``) and the run's estimates of the observables."""
     var = "gdot" if protocol == "creep" else "sigma"
     n = min(ds.sizes["t"], ref.sizes["t"])
-    out = dict(series=_rel(ds[var].values[:n], ref[var].values[:n]),
-               # a sample that does not flow has a strain of ~1e-158 and round-off of
-               # ~1e-17: relative to the floor of tol's own definition (model units)
-               strain=_rel(ds.gamma.values[1:n], ref.gamma.values[1:n], STRAIN_FLOOR),
+    # relative errors as tol defines them (model units): a sample that hardly flows has
+    # a rate of ~1e-23 decaying into round-off and a strain of round-off
+    out = dict(series=_rel(ds[var].values[:n], ref[var].values[:n], FLOORS[var]),
+               strain=_rel(ds.gamma.values[1:n], ref.gamma.values[1:n], FLOORS["gamma"]),
                ref_est=float(ref.attrs["err_est_total"]))
     mine, theirs = observables(ds, protocol), observables(ref, protocol)
     for k, (v, e) in mine.items():

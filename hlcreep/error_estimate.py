@@ -36,6 +36,11 @@ FLOOR = 1.0e-6
 #: runs to max_cells (stress-test points at s_d 0.02-0.05, tol 1e-5, measured); 1e-12
 #: still left 1e-4.  Strains below it are accurate to tol x STRAIN_FLOOR absolute
 STRAIN_FLOOR = 1.0e-9
+#: the same for a rate (units of 1 / tau) and a stress (sigma_c): a sample that hardly
+#: flows (a narrow distribution far inside the thresholds) has a rate of ~1e-23 that
+#: decays into round-off of ~1e-30 (stress-test points at s_d 0.04-0.1, measured);
+#: floors per response variable, in model units
+FLOORS = {"gdot": 1.0e-15, "sigma": 1.0e-15, "gamma": STRAIN_FLOOR}
 
 #: response variable of each control mode, and the kernel column it comes from
 RESPONSE = {"stress": "gdot", "rate": "sigma"}
@@ -69,14 +74,18 @@ def _reference_size(value, stage, on, floor=0.0):
     oscillation, a backward recoil) its largest size on that stage: relative to
     |value| every zero crossing would demand an absolute accuracy of 1e-6 of the
     amplitude (a strain oscillation refined without end); everywhere at least
-    ``floor`` (the strain's ``STRAIN_FLOOR``)."""
+    ``floor`` (the variable's ``FLOORS``, in the units of ``value``)."""
     size = np.abs(value)
     out = np.full(value.size, np.nan)
     for k in np.unique(stage[on]):
         sel = on & (stage == k)
         vk = value[sel]
         top = np.nanmax(np.abs(vk))
-        if np.nanmin(vk) < 0.0 < np.nanmax(vk):
+        # a sign change of values above the floors only: a rate decaying into round-off
+        # flips sign at 1e-30 of its start, and was judged against its largest value
+        # (a creep point 1 % off at 1e-6 of its initial rate, estimated 1e-4)
+        small = max(FLOOR * top, floor)
+        if np.nanmin(vk) < -small and np.nanmax(vk) > small:
             out[sel] = top
         else:
             out[sel] = np.maximum(size[sel], FLOOR * top)
@@ -117,8 +126,8 @@ def estimate(raw, raw_c, controls, scale, size=None):
             columns["dlngdot_dlnt_companion"] = slope
         with np.errstate(invalid="ignore", divide="ignore"):
             # a response that is exactly zero in both runs (a frozen state) has no error
-            floor = STRAIN_FLOOR * scale[var] if var == "gamma" else 0.0
-            rel = np.where(err == 0.0, 0.0, err / _reference_size(value, raw.stage, on, floor))
+            rel = np.where(err == 0.0, 0.0, err / _reference_size(value, raw.stage, on,
+                                                                  FLOORS[var] * scale[var]))
         rel = rel[np.isfinite(rel) & raw.is_output]
         attrs[f"err_est_{var}"] = float(rel.max()) if rel.size else math.nan
         attrs[f"err_est_{var}_description"] = (
@@ -126,8 +135,7 @@ def estimate(raw, raw_c, controls, scale, size=None):
             f"{COMPANION_FACTOR:g} x rtol on a mesh coarser by sqrt({COMPANION_FACTOR:g}), "
             f"difference / {COMPANION_DIVISOR:g}, relative to max(|{var}|, "
             f"{FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign"
-            + (f"; at least {STRAIN_FLOOR:g} sigma_c/G0" if var == "gamma" else "")
-            + "): mesh and time error")
+            + f"; at least {FLOORS[var]:g} in model units): mesh and time error")
     attrs.update(companion_rtol=raw_c.rtol, companion_n_cells=raw_c.grid.n_cells,
                  companion_stop_reason=raw_c.stop_reason)
     return columns, attrs

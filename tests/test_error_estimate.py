@@ -81,3 +81,21 @@ def test_the_strain_of_a_sample_that_does_not_flow_is_judged_against_its_floor()
     assert float(np.abs(ds.gamma).max()) < error_estimate.STRAIN_FLOOR
     assert ds.attrs["tol_met"] == 1 and ds.attrs["tol_attempts"] == 1
     assert ds.attrs["err_est_gamma"] <= 1e-5
+
+
+def test_a_rate_decaying_into_round_off_keeps_its_relative_estimate():
+    """A creep rate that decays from 6e-12 into round-off flips sign at ~1e-30: the
+    estimate took that for a sign-changing response and judged every error against
+    the largest rate (1 % off at 1e-6 of it, estimated 1e-4); the sign change of values
+    above the floors only counts."""
+    from hlcreep.solver import output_times
+
+    kw = dict(dsigma=0.03997, t_end=1e4, stop_on_steady=False, stop_on_arrest=False,
+              times=output_times(1e4, 50))
+    run = hlcreep.creep(0.24505, 0.10258, tol=1e-2, **kw)
+    ref = hlcreep.creep(0.24505, 0.10258, tol=1e-4, **kw)
+    g, r = run.gdot.values, ref.gdot.values
+    assert np.nanmin(r) < 0.0 < np.nanmax(r)  # round-off of either sign at the tail
+    true = float(np.nanmax(np.abs(g - r) / np.maximum(np.abs(r), 1e-6 * np.nanmax(np.abs(r)))))
+    assert true <= 3e-2 and 1 / 3 <= true / run.attrs["err_est_gdot"] <= 3.0, \
+        (true, run.attrs["err_est_gdot"])
