@@ -199,3 +199,15 @@ def test_other_direct_plots_accept_direct_values(scene_name):
         ax = fig.axes[0]  # alpha 0.3: the local exponents of the exact power laws
         y = np.concatenate([np.asarray(c.lines[0].get_ydata(), float) for c in ax.containers])
         assert np.allclose(np.sort(np.unique(np.round(y, 9))), [1.3, 1.6])
+
+
+def test_local_polynomials_take_least_squares_on_coincident_abscissae():
+    # the interpolating system is singular with a repeated sample: least squares (a
+    # family of polynomials through the distinct samples; at a sample, its value)
+    from hlcreep.analysis._numerics import local_extremum, local_root, local_value
+
+    x = np.array([0.0, 1.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    f = (x - 2.5) ** 2
+    assert local_value(x, f, 3.0) == pytest.approx(0.25, rel=1e-9)
+    assert local_extremum(x, -f, 3)[0] == pytest.approx(2.5, rel=1e-9)
+    assert local_root(x, f - 1.0, 4) == pytest.approx(3.5, rel=1e-9)

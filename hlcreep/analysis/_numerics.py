@@ -90,40 +90,6 @@ def local_derivative(x, y, k=7):
     return np.einsum("ij,ij->i", w, y[idx]) / scale
 
 
-def _window(k, n, half):
-    lo = max(k - half, 0)
-    hi = min(k + half + 1, n)
-    # keep the window size when near an end
-    size = min(2 * half + 1, n)
-    if hi - lo < size:
-        if lo == 0:
-            hi = size
-        else:
-            lo = n - size
-    return lo, hi
-
-
-def _fit(x, f, lo, hi, deg, xc, h):
-    """Coefficients (increasing powers) of the least-squares polynomial of degree
-    ``deg`` (interpolating when it has as many coefficients as samples) in
-    u = (x - xc) / h through the samples lo:hi (compiled:
-    :mod:`hlcreep.kernels.localpoly`)."""
-    from ..kernels import localpoly
-
-    try:
-        return localpoly.fit(x, f, lo, hi, deg, float(xc), float(h))
-    except np.linalg.LinAlgError:  # coincident abscissae: least squares instead
-        u = (x[lo:hi] - xc) / h
-        V = np.vander(u, min(deg, hi - lo - 1) + 1, increasing=True)
-        return np.linalg.lstsq(V, f[lo:hi], rcond=None)[0]
-
-
-def _peval(c, u):
-    from ..kernels.localpoly import peval
-
-    return peval(c, float(u))
-
-
 def local_extremum(x, f, k, kind="max", half=3, deg=6):
     """Refine the discrete extremum f[k] with a local polynomial.
 
@@ -137,43 +103,9 @@ def local_extremum(x, f, k, kind="max", half=3, deg=6):
 
     x = np.ascontiguousarray(x, dtype=float)
     f = np.ascontiguousarray(f, dtype=float)
-    try:  # compiled (as local_root)
-        xe, fe = localpoly.extremum_near(x, f, int(k), 1.0 if kind == "max" else -1.0,
-                                         int(half), int(deg))
-        return float(xe), float(fe)
-    except np.linalg.LinAlgError:  # coincident abscissae: least squares below
-        pass
-    n = x.size
-    if n < 3:
-        return x[k], f[k]
-    lo, hi = _window(k, n, half)
-    h = max(x[min(k + 1, n - 1)] - x[max(k - 1, 0)], np.finfo(float).tiny) / 2
-    xc = x[k]
-    a = (x[max(k - 1, 0)] - xc) / h
-    b = (x[min(k + 1, n - 1)] - xc) / h
-    from ..kernels.localpoly import deriv, sign_change_roots
-
-    sign = 1.0 if kind == "max" else -1.0
-    p = _fit(x, f, lo, hi, deg, xc, h)
-    dp = deriv(p)
-    d2p = deriv(dp)
-    best = None
-    for r in sign_change_roots(dp, a, b):
-        if sign * _peval(d2p, r) < 0:
-            val = _peval(p, r)
-            if best is None or sign * val > sign * best[1]:
-                best = (float(r), val)
-    if best is None:  # 3-point parabola
-        if 0 < k < n - 1:
-            q = _fit(x, f, k - 1, k + 2, 2, xc, h)
-            c2 = q[2] if q.size > 2 else 0.0
-            if sign * c2 < 0:
-                r = -q[1] / (2 * c2)
-                if a <= r <= b:
-                    best = (r, _peval(q, r))
-    if best is None:
-        return x[k], f[k]
-    return xc + h * best[0], float(best[1])
+    xe, fe = localpoly.extremum_near(x, f, int(k), 1.0 if kind == "max" else -1.0,
+                                     int(half), int(deg))
+    return float(xe), float(fe)
 
 
 def local_root(x, f, k, half=3, deg=5):
@@ -188,49 +120,18 @@ def local_root(x, f, k, half=3, deg=5):
 
     x = np.ascontiguousarray(x, dtype=float)
     f = np.ascontiguousarray(f, dtype=float)
-    try:  # compiled: ~10 us a call in numpy, six calls per creep trace (measured)
-        return float(localpoly.root_in(x, f, int(k), int(half), int(deg)))
-    except np.linalg.LinAlgError:  # coincident abscissae: the least-squares path below
-        pass
-    n = x.size
-    lo = max(k - half + 1, 0)
-    hi = min(k + half + 1, n)
-    if hi - lo < min(2 * half, n):
-        lo, hi = (0, min(2 * half, n)) if lo == 0 else (max(n - 2 * half, 0), n)
-    h = max(x[k + 1] - x[k], np.finfo(float).tiny)
-    xc = x[k]
-    lin = f[k] / (f[k] - f[k + 1]) if f[k + 1] != f[k] else 0.0
-    from ..kernels.localpoly import sign_change_roots
-
-    p = _fit(x, f, lo, hi, deg, xc, h)
-    fa, fb = _peval(p, 0.0), _peval(p, 1.0)
-    if np.sign(fa) != np.sign(fb) and fa != 0 and fb != 0:
-        roots = sign_change_roots(p, 0.0, 1.0)
-        if roots.size:
-            return xc + h * float(roots[np.argmin(np.abs(roots - lin))])
-    # fall back to linear interpolation of the samples
-    return x[k] + (x[k + 1] - x[k]) * lin
+    return float(localpoly.root_in(x, f, int(k), int(half), int(deg)))
 
 
 def local_value(x, f, x0, half=3, deg=6):
-    """Value at x0 of the local polynomial fitted around the nearest samples."""
-    x = np.asarray(x, dtype=float)
-    f = np.asarray(f, dtype=float)
-    n = x.size
-    if n == 0 or not np.isfinite(x0):
-        return np.nan
-    if n == 1:
-        return f[0]
+    """Value at x0 of the local polynomial fitted around the nearest samples (compiled:
+    :func:`hlcreep.kernels.localpoly.value_at`)."""
     from ..kernels import localpoly
 
-    try:
-        return float(localpoly.value_at(np.ascontiguousarray(x), np.ascontiguousarray(f),
-                                        float(x0), int(half), int(deg)))
-    except np.linalg.LinAlgError:  # coincident abscissae: least squares below
-        pass
-    k = int(np.clip(np.searchsorted(x, x0), 1, n - 1))
-    # centre between k-1 and k
-    lo, hi = _window(k, n, half)
-    h = max(x[k] - x[k - 1], np.finfo(float).tiny)
-    p = _fit(x, f, lo, hi, deg, x[k - 1], h)
-    return float(_peval(p, (x0 - x[k - 1]) / h))
+    x = np.ascontiguousarray(x, dtype=float)
+    f = np.ascontiguousarray(f, dtype=float)
+    if x.size == 0 or not np.isfinite(x0):
+        return np.nan
+    if x.size == 1:
+        return float(f[0])
+    return float(localpoly.value_at(x, f, float(x0), int(half), int(deg)))

@@ -19,7 +19,8 @@ _TINY = np.finfo(np.float64).tiny
 @njit(cache=True)
 def fit(x, f, lo, hi, deg, xc, h):
     """Coefficients of the least-squares polynomial of degree ``deg`` (interpolating
-    when deg + 1 = hi - lo) through the samples lo:hi, in u = (x - xc) / h."""
+    when deg + 1 = hi - lo) through the samples lo:hi, in u = (x - xc) / h; least
+    squares also when the interpolating system is singular (coincident abscissae)."""
     n = hi - lo
     deg = min(deg, n - 1)
     V = np.empty((n, deg + 1))
@@ -32,7 +33,10 @@ def fit(x, f, lo, hi, deg, xc, h):
             v *= u
         b[i] = f[lo + i]
     if deg + 1 == n:
-        return np.linalg.solve(V, b)
+        try:
+            return np.linalg.solve(V, b)
+        except Exception:  # noqa: BLE001 (numba catches no specific class)
+            pass
     return np.linalg.lstsq(V, b)[0]
 
 
