@@ -746,7 +746,9 @@ def _attempt_cost(raw):
 
 def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     """Solve a prepared program (with its companion, and with tol refining until the
-    estimate meets it, within the budget) and build the Dataset."""
+    estimate meets it, within the budget; a refinement of a single run is an
+    extrapolated run when the point needs its accuracy, :func:`accuracy.switch_tol`)
+    and build the Dataset."""
     import json
     import warnings
 
