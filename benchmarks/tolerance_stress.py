@@ -16,7 +16,7 @@ or was flagged (``tol_met = 0``: the honest outcome of a budget that ran out), o
 raised a clear error.  Errors below 3x the reference's own estimate are not
 resolved and count as met.
 
-Writes results/benchmarks/tolerance_stress.{md,json}.
+Writes results/benchmarks/tolerance_stress.{md,json} (``--out`` names them).
 """
 
 import argparse
@@ -113,6 +113,8 @@ def main(argv=None):
                     help="kernel seconds a reference may take (default 120)")
     ap.add_argument("--wall", type=float, default=60.0,
                     help="kernel seconds a run may take (default 60)")
+    ap.add_argument("--out", default="tolerance_stress",
+                    help="name of the written files under results/benchmarks/")
     args = ap.parse_args(argv)
     tols = [float(x) for x in args.tols.split(",")]
     import hlcreep
@@ -174,12 +176,13 @@ def _resolved(r, key):
 
 def write(rows, refs, tols, args):
     os.makedirs(OUTDIR, exist_ok=True)
-    with open(os.path.join(OUTDIR, "tolerance_stress.json"), "w") as fh:
+    with open(os.path.join(OUTDIR, args.out + ".json"), "w") as fh:
         json.dump(dict(rows=rows, references=refs, args=vars(args)), fh, indent=1, default=float)
     ok_refs = sum(r["status"] == "ok" for r in refs)
     lines = ["# Tolerance proportionality over the stress test's random points", "",
              f"`python benchmarks/tolerance_stress.py --creep {args.creep} --startup "
-             f"{args.startup} --tols {args.tols}`: {len(refs)} points, {ok_refs} with a "
+             f"{args.startup} --tols {args.tols} --ref-tol {args.ref_tol:g}`: {len(refs)} "
+             f"points, {ok_refs} with a "
              f"reference at tol {args.ref_tol:g}. worst = the largest relative error over the "
              "response series, the strain and the observables; an error below 3x the "
              "reference's own estimate counts as within tol (not resolved).", "",
@@ -235,7 +238,7 @@ def write(rows, refs, tols, args):
         lines += ["", "Points without a reference: " + "; ".join(
             f"{r['label']} ({r['status']})" for r in bad)]
     text = "\n".join(lines) + "\n"
-    with open(os.path.join(OUTDIR, "tolerance_stress.md"), "w") as fh:
+    with open(os.path.join(OUTDIR, args.out + ".md"), "w") as fh:
         fh.write(text)
     print(text)
 
