@@ -105,6 +105,8 @@ def measure(ds, ref, protocol):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--from-json", default=None,
+                    help="rewrite the tables of a stored run (its .json) without running")
     ap.add_argument("--creep", type=int, default=24, help="creep points (default 24)")
     ap.add_argument("--startup", type=int, default=12, help="start-up points (default 12)")
     ap.add_argument("--tols", default="1e-2,1e-3,1e-4")
@@ -116,6 +118,13 @@ def main(argv=None):
     ap.add_argument("--out", default="tolerance_stress",
                     help="name of the written files under results/benchmarks/")
     args = ap.parse_args(argv)
+    if args.from_json:
+        with open(args.from_json) as fh:
+            stored = json.load(fh)
+        args = argparse.Namespace(**{**stored["args"], "out": args.out})
+        write(stored["rows"], stored["references"], [float(x) for x in args.tols.split(",")],
+              args)
+        return
     tols = [float(x) for x in args.tols.split(",")]
     import hlcreep
 
@@ -212,11 +221,12 @@ def write(rows, refs, tols, args):
         te = np.array([r["series"] / r["est"] for r in done if _resolved(r, "series") and r["est"] > 0])
         tm = np.array([r["wall"] for r in done])
         inside = np.mean((ratios >= 0.1) & (ratios <= 3.0)) * 100 if ratios.size else np.nan
+        flagged_ok = f"{np.mean(wf <= 3) * 100:.0f}% of {len(flagged)}" if wf.size else "none flagged"
         lines.append(
             f"| {tol:g} | {len(rs)} | {len(met)} / {len(flagged)} / {len(rs) - len(done)} | "
             f"{np.mean(w <= 1) * 100:.0f}% | {np.mean(w <= 3) * 100:.0f}% | "
             f"{np.median(w):.2f} | {w.max() if w.size else np.nan:.2f} | "
-            f"{(np.mean(wf <= 3) * 100 if wf.size else np.nan):.0f}% of {len(flagged)} | "
+            f"{flagged_ok} | "
             f"{np.median(te) if te.size else np.nan:.2f} | {inside:.0f}% of {ratios.size} | "
             f"{np.median(tm) * 1e3:.0f} ms | {tm.max():.2f} s |")
     lines += ["", "Within tol and within 3 tol count the runs that met tol (flagged runs "
