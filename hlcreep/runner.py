@@ -744,6 +744,35 @@ def _attempt_cost(raw):
     return raw.kernel_time + raw.discarded_time + raw.companion_time
 
 
+def _refinement(plan, raw, rtol, scale, err, extrapolated):
+    """(rtol, mesh scale, discarded kernel seconds) of the next attempt after ``raw``
+    missed tol with control error ``err``: the time share of the error from the time
+    comparison (an extrapolated run's own, or a time-only check at 10 x rtol on the same
+    mesh), the mesh share the rest (:func:`hlcreep.accuracy.refine`)."""
+    from . import accuracy
+    from . import extrapolation as ex
+
+    # no split when the time-only check fails: refine() puts it all on rtol
+    e_time, spent = math.nan, 0.0
+    if extrapolated:
+        raw_t = raw.time_comparison
+    else:
+        try:
+            raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
+                               keep_negative=True, scale=scale, pinned=pinned_ends(raw))
+        except RuntimeError:  # 10 x rtol failed its own checks
+            raw_t = None
+        else:
+            spent = raw_t.kernel_time + raw_t.discarded_time
+    if raw_t is not None:
+        e_time = max(accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
+                     accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
+    r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time,
+                                     **(dict(mesh_order=3, time_order=raw.time_order,
+                                             shares=ex.SHARES) if extrapolated else {}))
+    return r_next, s_next, spent
+
+
 def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     """Solve a prepared program (with its companion, and with tol refining until the
     estimate meets it, within the budget; a refinement of a single run is an
@@ -776,34 +805,16 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
             if _trace_full(plan, raw):
                 stopped_by = "max_trace"  # a refinement takes more steps still
                 break
-            e_time = math.nan  # no split when the time-only check fails: refine() puts it on rtol
-            cost_factor = None  # of the next attempt, per cell-step of this one
             harder = accuracy.switch_tol(plan.tol, err)
             if not extrapolated and accuracy.extrapolated(harder):
                 # the point needs the accuracy of an extrapolated run: refine by one, at the
                 # first guess of a tol as much tighter as this point is harder
                 extrapolated, solve_once = True, _extrapolated_once
                 r_next, s_next = accuracy.first_guess(harder, _has_stress(plan.program))
-                cost_factor = ex.COST_PER_SINGLE_ATTEMPT
-            elif extrapolated:  # the time share is known: the time comparison
-                raw_t = raw.time_comparison
+                cost_factor = ex.COST_PER_SINGLE_ATTEMPT  # of the next attempt, per cell-step
             else:
-                try:
-                    raw_t = plan.solve(_est.companion_settings(rtol)[0], snapshots=False,
-                                       keep_negative=True, scale=scale, pinned=pinned_ends(raw))
-                except RuntimeError:  # 10 x rtol failed its own checks
-                    raw_t = None
-                else:
-                    discarded += raw_t.kernel_time + raw_t.discarded_time
-            if cost_factor is None:
-                if raw_t is not None:
-                    e_time = max(
-                        accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
-                        accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
-                r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time,
-                                                 **(dict(mesh_order=3, time_order=raw.time_order,
-                                                         shares=ex.SHARES)
-                                                    if extrapolated else {}))
+                r_next, s_next, spent = _refinement(plan, raw, rtol, scale, err, extrapolated)
+                discarded += spent
                 cost_factor = 1.0
             make_grid, base_mesh = plan.solve.grid_maker(r_next, scale=s_next)
             try:
