@@ -681,12 +681,14 @@ def combined_overshoot(plan, raw):
     {} for any other run."""
     if not (_startup_program(plan) and raw.levels):
         return {}
-    main, comp = raw._overshoot, raw.companion._overshoot
-    if main is None or comp is None:
+    from .analysis.startup_features import COMBINED  # the names overshoot() reads
+
+    main, comp = _overshoot_of(raw), _overshoot_of(raw.companion)
+    if main is None or comp is None:  # the coarser runs had no overshoot to combine
         return {}
     unit = {"sigma_o": plan.model.sigma_c, "gamma_o": plan.model.strain_unit}
-    out = {f"{k}_extrapolated": float(main[k] * unit[k]) for k in CONTROLLED_STARTUP}
-    out |= {f"{k}_extrapolated_companion": float(comp[k] * unit[k]) for k in CONTROLLED_STARTUP}
+    out = {f"{k}_extrapolated": float(main[k] * unit[k]) for k in COMBINED}
+    out |= {f"{k}_extrapolated_companion": float(comp[k] * unit[k]) for k in COMBINED}
     out["overshoot_extrapolated_description"] = (
         "sigma_o, gamma_o combined from the overshoots of the extrapolation's runs "
         f"(hlcreep.extrapolation), and their comparison values X - {_est.COMPANION_DIVISOR:g} "
