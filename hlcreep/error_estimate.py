@@ -67,6 +67,12 @@ def _match(raw, raw_c):
     return row_of_request[raw.request]
 
 
+def relative_to(var):
+    """What a relative error of ``var`` is relative to, in words (:func:`_reference_size`)."""
+    return (f"relative to max(|{var}|, {FLOOR:g} max |{var}|), or to max |{var}| on a stage "
+            f"where it changes sign; at least {FLOORS[var]:g} in model units")
+
+
 def _reference_size(value, stage, on, floor=0.0):
     """What an error of ``value`` is relative to, per output: |value|, floored at
     FLOOR x its largest size (a rate decaying by ten decades has no meaningful
@@ -133,9 +139,7 @@ def estimate(raw, raw_c, controls, scale, size=None):
         attrs[f"err_est_{var}_description"] = (
             f"max over t of the estimated relative error of {var} (companion run at "
             f"{COMPANION_FACTOR:g} x rtol on a mesh coarser by sqrt({COMPANION_FACTOR:g}), "
-            f"difference / {COMPANION_DIVISOR:g}, relative to max(|{var}|, "
-            f"{FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign"
-            + f"; at least {FLOORS[var]:g} in model units): mesh and time error")
+            f"difference / {COMPANION_DIVISOR:g}, {relative_to(var)}): mesh and time error")
     attrs.update(companion_rtol=raw_c.rtol, companion_n_cells=raw_c.grid.n_cells,
                  companion_stop_reason=raw_c.stop_reason)
     return columns, attrs

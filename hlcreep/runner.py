@@ -547,9 +547,8 @@ def _describe_extrapolation(attrs, levels):
         attrs[key] = (
             f"max over t of the estimated relative error of {var}, Richardson-extrapolated from "
             f"three meshes and three step tolerances (|X_2 - X_1| / {ex.MESH_DIVISOR:g}: mesh; "
-            f"the time error left after its removal: time; hlcreep.extrapolation), relative "
-            f"to max(|{var}|, "
-            f"{_est.FLOOR:g} max |{var}|), or to max |{var}| on a stage where it changes sign")
+            f"the time error left after its removal: time; hlcreep.extrapolation), "
+            f"{_est.relative_to(var)}")
     q = ex.LEVEL_RATIO
     attrs.update(companion_rtol=max(r.rtol for r in ran),
                  companion_n_cells=levels[1].grid.n_cells,
