@@ -79,8 +79,11 @@ def run(case, **kw):
                            times=times, **kw)
 
 
-def _rel(y, r):
-    return float(np.nanmax(np.abs(y - r) / np.maximum(np.abs(r), 1e-6 * np.nanmax(np.abs(r)))))
+def _rel(y, r, floor=0.0):
+    """Largest |y - r| relative to max(|r|, 1e-6 max |r|, floor)."""
+    y, r = np.asarray(y, float), np.asarray(r, float)
+    scale = np.maximum(np.maximum(np.abs(r), 1e-6 * np.nanmax(np.abs(r))), floor)
+    return float(np.nanmax(np.abs(y - r) / scale))
 
 
 def reference_observables(ref, name, case):

@@ -29,6 +29,7 @@ import numpy as np
 
 from _common import OUTDIR
 import stress
+from tolerance import _rel
 from hlcreep.error_estimate import FLOORS
 
 T_END = stress.T_END
@@ -61,13 +62,6 @@ def run(p, tol, max_wall):
         return hlcreep.creep(p["alpha"], p["s_d"], dsigma=p["dsigma"], t_end=T_END,
                              stop_on_steady=False, stop_on_arrest=False, **kw)
     return hlcreep.startup(p["alpha"], p["s_d"], p["gdot"], strain_end=STRAIN_END, **kw)
-
-
-def _rel(y, r, floor=0.0):
-    """Largest |y - r| relative to max(|r|, 1e-6 max |r|, floor)."""
-    y, r = np.asarray(y, float), np.asarray(r, float)
-    scale = np.maximum(np.maximum(np.abs(r), 1e-6 * np.nanmax(np.abs(r))), floor)
-    return float(np.nanmax(np.abs(y - r) / scale))
 
 
 def observables(ds, protocol):
