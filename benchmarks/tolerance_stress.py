@@ -1,12 +1,17 @@
-"""Tolerance proportionality over the stress test's random points (far beyond the
-paper's range): the error a run at ``tol`` achieves, against the same point at a
-far tighter tol.
+"""Tolerance proportionality over random points: the stress test's (far beyond the
+paper's range) or the paper's range: the error a run at ``tol`` achieves, against
+the same point at a far tighter tol.
 
     python benchmarks/tolerance_stress.py [--creep 24] [--startup 12] [--tols 1e-2,1e-3,1e-4]
+    python benchmarks/tolerance_stress.py --points paper      # -> tolerance_paper.{md,json}
 
-The points are the first ones of the stress test's random group (its generator and
-seed, benchmarks/stress.py: alpha 0.05-0.49, s_d 0.02-1, dsigma -0.3-1.5, start-up
-gdot 1e-6-10), creep to t = 1e4 and start-up to strain 5 on fixed output times.
+``--points stress`` (default): the first points of the stress test's random group
+(its generator and seed, benchmarks/stress.py: alpha 0.05-0.49, s_d 0.02-1, dsigma
+-0.3-1.5, start-up gdot 1e-6-10).  ``--points paper``: uniform draws (seed
+``PAPER_SEED``) over the range the default tol is promised on (:data:`PAPER_RANGE`:
+alpha 0.2-0.4, s_d 0.22-0.34, dsigma 0.12-0.40; start-up gdot 1e-3-0.3,
+log-uniform), near sigma_y^S and the long creep regimes included.  Creep runs to
+t = 1e4 and start-up to strain 5 on fixed output times.
 Each is run at every tol and once at ``--ref-tol`` (default 1e-5), the reference;
 a point whose reference does not meet its tol within ``--ref-wall`` seconds is
 reported and left out.  Measured per run, as benchmarks/tolerance.py: the relative
@@ -16,7 +21,8 @@ or was flagged (``tol_met = 0``: the honest outcome of a budget that ran out), o
 raised a clear error.  Errors below 3x the reference's own estimate are not
 resolved and count as met.
 
-Writes results/benchmarks/tolerance_stress.{md,json} (``--out`` names them).
+Writes results/benchmarks/tolerance_stress.{md,json} (tolerance_paper.{md,json} for
+the paper's range; ``--out`` names them).
 """
 
 import argparse
@@ -41,8 +47,32 @@ STARTUP_OBS = ("sigma_o", "gamma_o")
 #: the stress test's default seed (its --seed)
 SEED = 2018
 
+#: seed of the paper-range points
+PAPER_SEED = 2019
+#: the range of the paper's figures, where the default tol is promised: (low, high) of
+#: alpha, s_d and dsigma (creep) or gdot (start-up, drawn log-uniform)
+PAPER_RANGE = dict(alpha=(0.2, 0.4), s_d=(0.22, 0.34), dsigma=(0.12, 0.40), gdot=(1e-3, 0.3))
 
-def points(n_creep, n_startup, seed=SEED):
+
+def paper_points(n_creep, n_startup, seed=PAPER_SEED):
+    """Points drawn uniformly over :data:`PAPER_RANGE` (gdot log-uniform)."""
+    rng = np.random.default_rng(seed)
+    R = PAPER_RANGE
+
+    def u(key):
+        return float(rng.uniform(*R[key]))
+
+    creep = [dict(protocol="creep", alpha=u("alpha"), s_d=u("s_d"), dsigma=u("dsigma"),
+                  kind="paper") for _ in range(n_creep)]
+    startup = [dict(protocol="startup", alpha=u("alpha"), s_d=u("s_d"),
+                    gdot=float(10 ** rng.uniform(*np.log10(R["gdot"]))), kind="paper")
+               for _ in range(n_startup)]
+    return creep + startup
+
+
+def points(n_creep, n_startup, seed=SEED, which="stress"):
+    if which == "paper":
+        return paper_points(n_creep, n_startup)
     return stress.creep_points(n_creep, seed) + stress.startup_points(n_startup, seed)
 
 
@@ -109,13 +139,18 @@ def main(argv=None):
                     help="kernel seconds a reference may take (default 120)")
     ap.add_argument("--wall", type=float, default=60.0,
                     help="kernel seconds a run may take (default 60)")
-    ap.add_argument("--out", default="tolerance_stress",
-                    help="name of the written files under results/benchmarks/")
+    ap.add_argument("--points", choices=("stress", "paper"), default="stress",
+                    help="the stress test's random points (default) or the paper's range")
+    ap.add_argument("--out", default=None,
+                    help="name of the written files under results/benchmarks/ (default "
+                         "tolerance_stress, or tolerance_paper with --points paper)")
     args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = "tolerance_paper" if args.points == "paper" else "tolerance_stress"
     if args.from_json:
         with open(args.from_json) as fh:
             stored = json.load(fh)
-        args = argparse.Namespace(**{**stored["args"], "out": args.out})
+        args = argparse.Namespace(**{"points": "stress", **stored["args"], "out": args.out})
         write(stored["rows"], stored["references"], [float(x) for x in args.tols.split(",")],
               args)
         return
@@ -124,7 +159,7 @@ def main(argv=None):
 
     hlcreep.creep(0.3, 0.28, dsigma=0.2, t_end=1.0)  # compile / load the cache
     rows, refs = [], []
-    for i, p in enumerate(points(args.creep, args.startup)):
+    for i, p in enumerate(points(args.creep, args.startup, which=args.points)):
         label = ", ".join(f"{k}={p[k]:.4g}" for k in ("alpha", "s_d", "dsigma", "gdot") if k in p)
         label = f"{p['protocol']} {label}"
         with warnings.catch_warnings():
@@ -182,9 +217,12 @@ def write(rows, refs, tols, args):
     with open(os.path.join(OUTDIR, args.out + ".json"), "w") as fh:
         json.dump(dict(rows=rows, references=refs, args=vars(args)), fh, indent=1, default=float)
     ok_refs = sum(r["status"] == "ok" for r in refs)
-    lines = ["# Tolerance proportionality over the stress test's random points", "",
-             f"`python benchmarks/tolerance_stress.py --creep {args.creep} --startup "
-             f"{args.startup} --tols {args.tols} --ref-tol {args.ref_tol:g}`: {len(refs)} "
+    where = ("random points of the paper's range" if args.points == "paper"
+             else "the stress test's random points")
+    lines = [f"# Tolerance proportionality over {where}", "",
+             f"`python benchmarks/tolerance_stress.py --points {args.points} --creep "
+             f"{args.creep} --startup {args.startup} --tols {args.tols} --ref-tol "
+             f"{args.ref_tol:g}`: {len(refs)} "
              f"points, {ok_refs} with a "
              f"reference at tol {args.ref_tol:g}. worst = the largest relative error over the "
              "response series, the strain and the observables; an error below 3x the "
