@@ -43,13 +43,15 @@ _RATE_H_MIN_AT_DEFAULT = 2.0e-4
 _RATE_H_OUT_AT_DEFAULT = 0.05
 _H_FAR = 0.5
 # Solver version: bump when the numerics change so the pipeline reruns the runs.
-SOLVER_VERSION = "fv-ros23-6"  # 6: near-field cells for an initial Gaussian beyond sigma_c
+SOLVER_VERSION = "fv-ros23-7"  # 7: the layer's cells scale with the mesh (layer_cells)
+#                                   6: near-field cells for an initial Gaussian beyond sigma_c
 #                                   4: mesh from the predicted layer, Péclet limit, reach
 #                                   3: loading programs (stages, elastic steps, sigma'(t))
 
 #: relative negativity min(P)/min(1, max P) beyond which a run is refined or warns
 NEGATIVITY_TOL = 1.0e-12
-#: the layer outside |s| = sigma_c must be resolved by this many cells of width h_min
+#: the layer outside |s| = sigma_c must be resolved by this many cells of width h_min on
+#: a mesh of scale 1 (the default rtol), and by more on finer ones (:func:`layer_cells`)
 CELLS_PER_LAYER = 4.0
 #: layers thinner than this (Gamma has collapsed: arrest) are not chased by refinement
 _ELL_FLOOR = 1.0e-6
@@ -281,6 +283,20 @@ STEPS_PER_DECADE = 50.0
 STEPS_PER_CYCLE = 40.0
 
 
+def layer_cells(scale):
+    """Cells of width h_min the absorbing layer needs on a mesh of scale ``scale``
+    (coarsening included): ``CELLS_PER_LAYER / min(1, scale)``.
+
+    The layer's cells belong to the mesh family like every other width.  With a fixed
+    number of them, a run whose layer thins as Gamma collapses gets one h_min on every
+    mesh of an extrapolated result (and on its companion), so the error of the layer
+    is neither removed nor seen: sub-threshold creep (alpha 0.26, s_d 0.234, dsigma
+    0.161) to t = 1e4 at tol 1e-4 was 2e-4 off in its late rate, estimated 40x low, and
+    its h_min at 6 cells per layer was itself worth -1.9e-4 there (measured against
+    h_min converged at 24 cells)."""
+    return CELLS_PER_LAYER / min(1.0, scale)
+
+
 def estimate_steps(stages, rtol, lower=False):
     """A rough step count of a program (kernel stages) at step tolerance ``rtol``: per
     stage, ``STEPS_PER_DECADE`` per decade of its duration above 1e-2 (plus one) or
@@ -331,7 +347,7 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
       40 decay lengths (4e4) of its steady tail;
     * ``ell_layer``, the thinnest absorbing layer predicted (steady states of the
       program's rates and stresses, the initial state), caps h_min at
-      ``ell_layer / CELLS_PER_LAYER``, so the first attempt resolves it (an
+      ``ell_layer / layer_cells(scale * coarsen)``, so the first attempt resolves it (an
       unresolved layer made a start-up at gdot = 1e-8 take 7.5e3 steps and 6.8e3
       rejections where the resolved one takes 290);
     * ``peclet = (width, extent, gdot, D)``: under stress control the faces are central, and
@@ -405,7 +421,7 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
         ratio = 1.0 + min(0.5, (ratio - 1.0) * coarsen)
         h_far = max(h_far, h_out)
     if ell_layer is not None and ell_layer > _ELL_FLOOR and not h_min_given:
-        h_min = min(h_min, ell_layer / CELLS_PER_LAYER)
+        h_min = min(h_min, ell_layer / layer_cells(scale * coarsen))
     pe_capped = False
     if pe_width < math.inf:
         if "h_in" not in user and h_in > pe_width:
@@ -751,15 +767,15 @@ def thinnest_layer(raw, alpha):
 
 
 def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
-          keep_negative=False, budget=None, start_mesh=None, **kernel_opts):
+          keep_negative=False, budget=None, start_mesh=None, mesh_scale=1.0, **kernel_opts):
     """Run the kernel, refining the mesh until the run is resolved.
 
     ``make_grid(mesh)`` builds the mesh from mesh options, ``make_P0(grid)`` the
     initial cell averages on it.  The absorbing layer's width is only known after
     a run (it follows Gamma(t)), so a run whose layer got thinner than
-    ``CELLS_PER_LAYER`` cells of width h_min is repeated on a mesh with a smaller
-    h_min (at most a few times; not when the user fixed h_min or ``refine`` is
-    off).  A run that went negative (central faces on a coarse interior under a
+    :func:`layer_cells` (``mesh_scale``: the mesh's scale, coarsening included) cells of
+    width h_min is repeated on a mesh with a smaller h_min (at most a few times; not when
+    the user fixed h_min or ``refine`` is off).  A run that went negative (central faces on a coarse interior under a
     fast front) is repeated with every width halved, at most twice, then fails
     naming the cause unless ``keep_negative`` (the error-estimate companion,
     whose own positivity nobody sees); only programs with a stress-controlled
@@ -781,6 +797,7 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
     # only stress-controlled stages keep central faces everywhere; imposed rates
     # have their own positivity guard (limited faces and step rejection)
     central_faces = any(s.mode == "stress" for s in stages)
+    cells_per_layer = layer_cells(mesh_scale)
     layer_refinements = 0
     negative_refinements = 0
     discarded = 0.0
@@ -791,10 +808,10 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
         discarded += raw.discarded_time
         ell = thinnest_layer(raw, alpha)
         h_min = float(grid.h.min())
-        layer_ok = (not refine or "h_min" in mesh_opts or h_min <= ell / CELLS_PER_LAYER
+        layer_ok = (not refine or "h_min" in mesh_opts or h_min <= ell / cells_per_layer
                     or layer_refinements >= _MAX_LAYER_REFINEMENTS)
         if not layer_ok:
-            mesh["h_min"] = ell / (1.5 * CELLS_PER_LAYER)
+            mesh["h_min"] = ell / (1.5 * cells_per_layer)
             layer_refinements += 1
             grid = _next_grid(make_grid, mesh, raw, budget,
                               f"the absorbing layer beyond sigma_c got {ell:.3g} thin (sigma_c "

@@ -162,3 +162,53 @@ def test_switch_tol_is_the_tol_as_many_times_tighter_as_the_point_is_harder():
     assert not accuracy.extrapolated(accuracy.switch_tol(1e-3, 2e-3))  # a near miss
     assert accuracy.switch_tol(1e-3, 0.0) == 1e-3
     assert accuracy.switch_tol(1e-3, float("inf")) == 1e-3  # says nothing of the point
+
+
+def _layer_h_min(monkeypatch):
+    """Record (coarsening, h_min) of every solve of a run."""
+    from hlcreep import runner
+
+    seen, call = [], runner._Solve.__call__
+
+    def spy(self, rtol, coarsen=1.0, **kw):
+        raw = call(self, rtol, coarsen=coarsen, **kw)
+        seen.append((coarsen, float(raw.grid.h.min())))
+        return raw
+
+    monkeypatch.setattr(runner._Solve, "__call__", spy)
+    return seen
+
+
+SUB_THRESHOLD = dict(dsigma=0.161, t_end=1e4, stop_on_steady=False, stop_on_arrest=False)
+
+
+def test_a_thinning_layer_is_resolved_by_every_mesh_of_the_family(monkeypatch):
+    """Sub-threshold creep: Gamma collapses and the absorbing layer thins below the
+    family's h_min, so h_min is refined for it.  The meshes of an extrapolated run keep
+    their ratios there too (coarsening 1 : 2 : 4); with one shared h_min the layer's
+    error was neither removed nor seen (this run was 2e-4 off in its late rate,
+    estimated 2.2e-5)."""
+    seen = _layer_h_min(monkeypatch)
+    run = h.creep(0.26, 0.234, tol=1e-4, **SUB_THRESHOLD)
+    assert run.attrs["tol_met"] == 1
+    fine = [hm for c, hm in seen if c == 1.0]
+    assert fine and fine[-1] < 1e-6  # the layer was refined for (the family's h_min ~ 9e-5)
+    by_coarsening = {c: hm for c, hm in seen}
+    for c in (2.0, 4.0):
+        assert by_coarsening[c] == pytest.approx(c * fine[-1], rel=0.05), (c, seen)
+    monkeypatch.undo()
+    ref = h.creep(0.26, 0.234, tol=1e-5, times=run.t.values, **SUB_THRESHOLD)
+    assert ref.attrs["tol_met"] == 1
+    true = _rel(run.gdot.values, ref.gdot.values)
+    assert true <= 1e-4 and 0.1 <= true / run.attrs["err_est_total"] <= 3.0, (true, run.attrs["err_est_total"])
+
+
+def test_the_companion_resolves_the_layer_on_its_own_coarser_scale(monkeypatch):
+    """The same at the default tol: every companion (coarsening sqrt 10) has the h_min of
+    the run it checks times its coarsening."""
+    seen = _layer_h_min(monkeypatch)
+    h.creep(0.26, 0.234, **SUB_THRESHOLD)
+    pairs = [(seen[i - 1][1], c, hm) for i, (c, hm) in enumerate(seen) if i and c != 1.0]
+    assert pairs and seen[0][1] < 1e-6, seen
+    for main, c, comp in pairs:
+        assert comp == pytest.approx(c * main, rel=0.05), seen
