@@ -145,15 +145,16 @@ def main(argv=None):
                     help="name of the written files under results/benchmarks/ (default "
                          "tolerance_stress, or tolerance_paper with --points paper)")
     args = ap.parse_args(argv)
-    if args.out is None:
-        args.out = "tolerance_paper" if args.points == "paper" else "tolerance_stress"
     if args.from_json:
         with open(args.from_json) as fh:
             stored = json.load(fh)
-        args = argparse.Namespace(**{"points": "stress", **stored["args"], "out": args.out})
+        args = argparse.Namespace(**{"points": "stress", **stored["args"],
+                                     "out": args.out or stored["args"]["out"]})
         write(stored["rows"], stored["references"], [float(x) for x in args.tols.split(",")],
               args)
         return
+    if args.out is None:
+        args.out = "tolerance_paper" if args.points == "paper" else "tolerance_stress"
     tols = [float(x) for x in args.tols.split(",")]
     import hlcreep
 
@@ -219,7 +220,7 @@ def write(rows, refs, tols, args):
     ok_refs = sum(r["status"] == "ok" for r in refs)
     where = ("random points of the paper's range" if args.points == "paper"
              else "the stress test's random points")
-    lines = [f"# Tolerance proportionality over {where}", "",
+    lines = [f"# Tolerance proportionality over {where}: tol {args.tols}", "",
              f"`python benchmarks/tolerance_stress.py --points {args.points} --creep "
              f"{args.creep} --startup {args.startup} --tols {args.tols} --ref-tol "
              f"{args.ref_tol:g}`: {len(refs)} "
