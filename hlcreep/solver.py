@@ -363,10 +363,11 @@ def default_grid(alpha, rtol, *, s_d=0.3, center=0.0, g_max=0.0, D_max=None, L=N
     (h_in, h_out, and h_min unless given) and ratio - 1, after the caps that
     resolve the initial Gaussian and the tail: the error-estimate companion uses
     it, since a coarser *scale* alone leaves the capped widths unchanged and
-    hides their error from the difference of the two runs.  The layer and Péclet
-    caps are applied after it (they keep the companion positive and resolved,
-    not accurate).  ``refine`` then multiplies every width and ratio - 1 (runs
-    that went negative are repeated with refine = 1/2).
+    hides their error from the difference of the two runs.  The layer cap comes
+    after it with the cells of the coarsened scale (:func:`layer_cells`: the
+    layer's cells belong to the family too); the Péclet cap after it as is (it
+    keeps the companion positive, not accurate).  ``refine`` then multiplies every
+    width and ratio - 1 (runs that went negative are repeated with refine = 1/2).
 
     The number of cells is computed before the mesh is built
     (:func:`hlcreep.grid.graded_cells`); above ``max_cells`` (default
