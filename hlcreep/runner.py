@@ -200,10 +200,9 @@ class _Solve:
         self.budget = budget
         self.hints = None
         self.rate_stages = any(program.imposes_rate(k) for k in range(len(program)))
-        #: the layer width an earlier solve refined its h_min for (a property of the
-        #: solution, not of the mesh): later solves start from it, each with the cells
-        #: per layer of its own mesh scale (solver.layer_cells), instead of
-        #: rediscovering it on a discarded attempt
+        #: the thinnest layer width a solve refined its h_min for: later solves start
+        #: from it (solver.solve's ``layer_width``) instead of rediscovering it on a
+        #: discarded attempt
         self.layer_width = None
 
     def grid_maker(self, rtol, coarsen=1.0, scale=None):
@@ -241,22 +240,15 @@ class _Solve:
         outputs, flags = self.outputs
         if not snapshots:
             outputs = [_solver.StageOutputs(o.times, o.snapshot & False) for o in outputs]
-        own = scale if scale is not None else self.scale
-        mesh_scale = coarsen * (own if own is not None else _solver.mesh_scale(rtol))
-        cells = _solver.layer_cells(mesh_scale)
-        start = {}
-        if self.layer_width is not None and "h_min" not in base_mesh:
-            start["h_min"] = self.layer_width / cells
         raw = _solver.solve(
             make_grid, lambda grid: self.init.cell_averages(grid, m.sigma_c), m.alpha_reduced,
             kstages, outputs, mesh_opts=base_mesh, refine=not self.init.fixed_mesh,
-            keep_negative=keep_negative, budget=self.budget, start_mesh=start,
+            keep_negative=keep_negative, budget=self.budget, layer_width=self.layer_width,
             gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
             reinject=self.reinject, rtol=rtol, is_output=flags,
-            mesh_scale=mesh_scale, **self.kernel_opts)
-        if "h_min" in raw.mesh and "h_min" not in base_mesh:
-            w = raw.mesh["h_min"] * cells
-            self.layer_width = w if self.layer_width is None else min(w, self.layer_width)
+            mesh_scale=coarsen * (self.scale if scale is None else scale), **self.kernel_opts)
+        if raw.layer_width is not None:
+            self.layer_width = min(raw.layer_width, self.layer_width or math.inf)
         return raw
 
 

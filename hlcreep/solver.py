@@ -221,6 +221,8 @@ class RawSolution:
     mass_drift: float = 0.0  # largest change of the mass in one step (projected back)
     mean_drift: float = 0.0  # same for the imposed mean stress (relative)
     mesh: dict = field(default_factory=dict)  # the mesh options the accepted attempt used
+    #: the layer width its h_min was refined for (solve's ``layer_width``), None if not
+    layer_width: float | None = None
     #: the step trace (kernels.program.TRACE_FIELDS): the solution at every step end of
     #: the stress-controlled stages; ``trace_full``: it reached TRACE_CAP rows and stops there
     trace: np.ndarray = field(default_factory=lambda: np.empty((0, kp.N_TRACE)), repr=False)
@@ -768,7 +770,7 @@ def thinnest_layer(raw, alpha):
 
 
 def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
-          keep_negative=False, budget=None, start_mesh=None, mesh_scale=1.0, **kernel_opts):
+          keep_negative=False, budget=None, layer_width=None, mesh_scale=1.0, **kernel_opts):
     """Run the kernel, refining the mesh until the run is resolved.
 
     ``make_grid(mesh)`` builds the mesh from mesh options, ``make_P0(grid)`` the
@@ -776,29 +778,32 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
     a run (it follows Gamma(t)), so a run whose layer got thinner than
     :func:`layer_cells` (``mesh_scale``: the mesh's scale, coarsening included) cells of
     width h_min is repeated on a mesh with a smaller h_min (at most a few times; not when
-    the user fixed h_min or ``refine`` is off).  A run that went negative (central faces on a coarse interior under a
-    fast front) is repeated with every width halved, at most twice, then fails
-    naming the cause unless ``keep_negative`` (the error-estimate companion,
-    whose own positivity nobody sees); only programs with a stress-controlled
-    stage (central faces) are refined so, since imposed rates have
+    the user fixed h_min or ``refine`` is off).  A run that went negative (central faces
+    on a coarse interior under a fast front) is repeated with every width halved, at
+    most twice, then fails naming the cause unless ``keep_negative`` (the
+    error-estimate companion, whose own positivity nobody sees); only programs with a
+    stress-controlled stage (central faces) are refined so, since imposed rates have
     their own positivity machinery.
 
     Every attempt is charged to ``budget`` (:class:`Budget`): a refinement whose
     mesh exceeds ``max_cells``, or whose cost predicted from the attempt before it
     (kernel time x cells ratio) exceeds what is left of ``max_wall``, raises a
     :class:`BudgetError` naming the refinement and its cause before it starts.
-    Returns the RawSolution with ``refinements``, ``ell_min`` and
+    Returns the RawSolution with ``refinements``, ``ell_min``, ``layer_width`` and
     ``discarded_time`` (the kernel time of every discarded attempt, the probes of
-    :func:`integrate` included) filled in.  ``start_mesh`` (e.g. the h_min an earlier
-    solve of the same program found for its layer) is merged into the first attempt's
-    mesh options without fixing them.
+    :func:`integrate` included) filled in.  ``layer_width``: the layer an earlier solve
+    of the same program refined its h_min for (a property of the solution, not of the
+    mesh): the first attempt starts from the h_min of this mesh's cells per layer, not
+    fixing it.
     """
     budget = Budget() if budget is None else budget
-    mesh = dict(mesh_opts) | dict(start_mesh or {})
+    cells_per_layer = layer_cells(mesh_scale)
+    mesh = dict(mesh_opts)
+    if layer_width is not None and "h_min" not in mesh:
+        mesh["h_min"] = layer_width / cells_per_layer
     # only stress-controlled stages keep central faces everywhere; imposed rates
     # have their own positivity guard (limited faces and step rejection)
     central_faces = any(s.mode == "stress" for s in stages)
-    cells_per_layer = layer_cells(mesh_scale)
     layer_refinements = 0
     negative_refinements = 0
     discarded = 0.0
@@ -842,6 +847,8 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
         raw.refinements = layer_refinements + negative_refinements
         raw.discarded_time = discarded
         raw.mesh = dict(mesh)
+        if "h_min" in mesh and "h_min" not in mesh_opts:
+            raw.layer_width = mesh["h_min"] * cells_per_layer
         return raw
 
 
