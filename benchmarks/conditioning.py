@@ -23,15 +23,13 @@ import time
 import numpy as np
 
 from _common import CASES, OUTDIR
-from tolerance import EXTRA
+from tolerance import EXTRA, run
 
 
 def tau_f(case, dsigma, tol):
     import hlcreep
 
-    ds = hlcreep.creep(case["alpha"], case["s_d"], dsigma=dsigma, t_end=case["t_end"], tol=tol,
-                       stop_on_steady=False, stop_on_arrest=False)
-    return float(hlcreep.features(ds)["tau_f"])
+    return float(hlcreep.features(run(dict(case, dsigma=dsigma), tol=tol))["tau_f"])
 
 
 def main(argv=None):
