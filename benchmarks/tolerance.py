@@ -146,7 +146,18 @@ def main(argv=None):
     ap.add_argument("--budget", type=float, default=120.0,
                     help="skip tighter tols of a case once a run took longer (s)")
     ap.add_argument("--cases", default=None, help="comma-separated subset")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="threads of a run (default: hlcreep's, 2 on two cores or more)")
     args = ap.parse_args(argv)
+    from hlcreep.solver import default_threads, using_threads
+
+    with using_threads(args.threads or default_threads()):
+        measure_all(args)
+
+
+def measure_all(args):
+    from hlcreep.solver import default_threads
+
     tols = [float(x) for x in args.tols.split(",")]
     cases = {**CASES, **EXTRA}
     if args.cases:
@@ -181,10 +192,10 @@ def main(argv=None):
                   f"{rec['cells']} cells, {rec['steps']} steps, {wall:.2f} s", flush=True)
             if wall > args.budget:
                 skip = True
-    write(rows, tols, cases)
+    write(rows, tols, cases, default_threads())
 
 
-def write(rows, tols, cases):
+def write(rows, tols, cases, threads):
     os.makedirs(OUTDIR, exist_ok=True)
     with open(os.path.join(OUTDIR, "tolerance.json"), "w") as fh:
         json.dump(rows, fh, indent=1, default=float)
@@ -192,7 +203,8 @@ def write(rows, tols, cases):
     lines = ["# Tolerance proportionality", "",
              "True error against converged references (`python benchmarks/tolerance.py`); "
              "worst = the largest relative error over the response series, the strain and the "
-             "observables of a run; est = the run's own err_est_total.", "",
+             f"observables of a run; est = the run's own err_est_total. Times on {threads} "
+             "thread(s), the error estimate and refinements included.", "",
              "| tol | runs | median worst/tol | max worst/tol | within tol | median true/est | "
              "range true/est (series) | median time | max time |",
              "|---|---|---|---|---|---|---|---|---|"]

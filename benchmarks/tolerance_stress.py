@@ -141,6 +141,8 @@ def main(argv=None):
                     help="kernel seconds a run may take (default 60)")
     ap.add_argument("--points", choices=("stress", "paper"), default="stress",
                     help="the stress test's random points (default) or the paper's range")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="threads of a run (default: hlcreep's, 2 on two cores or more)")
     ap.add_argument("--out", default=None,
                     help="name of the written files under results/benchmarks/ (default "
                          "tolerance_stress, or tolerance_paper with --points paper)")
@@ -148,13 +150,21 @@ def main(argv=None):
     if args.from_json:
         with open(args.from_json) as fh:
             stored = json.load(fh)
-        args = argparse.Namespace(**{"points": "stress", **stored["args"],
+        args = argparse.Namespace(**{"points": "stress", "threads": 1, **stored["args"],
                                      "out": args.out or stored["args"]["out"]})
         write(stored["rows"], stored["references"], [float(x) for x in args.tols.split(",")],
               args)
         return
     if args.out is None:
         args.out = "tolerance_paper" if args.points == "paper" else "tolerance_stress"
+    from hlcreep.solver import default_threads, using_threads
+
+    args.threads = args.threads or default_threads()
+    with using_threads(args.threads):
+        measure_all(args)
+
+
+def measure_all(args):
     tols = [float(x) for x in args.tols.split(",")]
     import hlcreep
 
@@ -227,7 +237,8 @@ def write(rows, refs, tols, args):
              f"points, {ok_refs} with a "
              f"reference at tol {args.ref_tol:g}. worst = the largest relative error over the "
              "response series, the strain and the observables; an error below 3x the "
-             "reference's own estimate counts as within tol (not resolved).", "",
+             "reference's own estimate counts as within tol (not resolved). Times on "
+             f"{args.threads} thread(s).", "",
              "| tol | runs | met / flagged / clear error | within tol | within 3 tol | "
              "median worst/tol | max worst/tol | flagged runs within 3 tol | median true/est "
              "(series) | true/est in [1/10, 3] (resolved, series and observables) | "

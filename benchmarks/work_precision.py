@@ -223,9 +223,10 @@ def markdown(rows, spd, comp, args):
              f"{' --quick' if args.quick else ''}`), {time.strftime('%Y-%m-%d')}. "
              "Errors are relative, against the Richardson-extrapolated reference "
              "(`results/benchmarks/reference.nc`). Times: median of repeats (column k), "
-             "compile excluded; for partial explicit runs (`run` < 100%) the full-horizon time "
-             "is extrapolated linearly from the measured fraction and the errors cover the "
-             "reached window only.", ""]
+             "compile excluded; fv runs (their companion included) on "
+             f"{args.threads} thread(s). For partial explicit runs (`run` < 100%) the "
+             "full-horizon time is extrapolated linearly from the measured fraction and the "
+             "errors cover the reached window only.", ""]
     for name, case in CASES.items():
         rs = [r for r in rows if r["case"] == name]
         if not rs:
@@ -324,7 +325,17 @@ def main():
     ap.add_argument("--paper-max-steps", type=float, default=None,
                     help="step budget per explicit run (default 4e6; quick 2e5)")
     ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--threads", type=int, default=1,
+                    help="threads of an fv run (default 1: the paper's scheme runs on one, "
+                         "and the times compare one core with one core)")
     args = ap.parse_args()
+    from hlcreep.solver import using_threads
+
+    with using_threads(args.threads):
+        measure(args)
+
+
+def measure(args):
     cases = args.cases.split(",")
     max_steps = args.paper_max_steps or (2e5 if args.quick else 4e6)
     repeats = args.repeats or (3 if args.quick else 5)

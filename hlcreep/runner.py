@@ -29,8 +29,8 @@ KERNEL_KEYS = ("atol", "h0", "steady_tol", "steady_slope", "steady_hold", "gamma
                "wall_tol", "strain_tol")
 #: options of the stages that impose a nonzero rate (fronts advected while D ~ 0)
 RATE_KEYS = ("limiter", "gamma_atol", "pos_tol")
-#: the cost budget of a run (:class:`hlcreep.solver.Budget`)
-BUDGET_KEYS = ("max_cells", "max_steps", "max_wall")
+#: the cost budget of a run (:class:`hlcreep.solver.Budget`), the threads it may use included
+BUDGET_KEYS = ("max_cells", "max_steps", "max_wall", "threads")
 #: how each numeric option is checked: "positive", "nonnegative" or "ratio"
 _OPTION_RULES = {"L": "positive", "h_min": "positive", "ratio": "ratio", "h_in": "positive",
                  "h_out": "positive", "h_zero": "positive", "near": "positive",
@@ -84,7 +84,7 @@ def split_options(options):
         if k == "limiter":
             _solver.limiter_code(v)  # validate before any work
             checked[k] = v
-        elif k in ("max_cells", "max_steps"):
+        elif k in ("max_cells", "max_steps", "threads"):
             checked[k] = _solver.check_count(k, v)
         elif _OPTION_RULES[k] == "ratio":
             r = check_finite(k, v)
@@ -187,6 +187,10 @@ def _yield(a):
     return yield_stress(a) if a < 0.5 else 0.0
 
 
+#: the default of :meth:`_Solve.__call__`'s ``layer_width``: the thinnest found so far
+_KNOWN = object()
+
+
 class _Solve:
     """One program on one model, solvable at any tolerance and mesh coarsening (the
     main run and its companion share everything else, the budget included)."""
@@ -230,8 +234,14 @@ class _Solve:
         return make_grid, base_mesh
 
     def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None,
-                 pinned=None):
+                 pinned=None, layer_width=_KNOWN):
+        """One solve.  ``layer_width``: the absorbing layer's width to start from (default:
+        the thinnest found so far, and this solve's own is kept for later solves; given,
+        nothing is kept: the caller keeps the solves it uses, :meth:`keep_layer`)."""
         m = self.model
+        known = layer_width is _KNOWN
+        if known:
+            layer_width = self.layer_width
         kstages = self.kstages_at(rtol)
         if pinned:  # stages ended by an event in another run: its durations, no event
             kstages = [replace(ks, duration=pinned[k], until=frozenset()) if k in pinned else ks
@@ -243,13 +253,22 @@ class _Solve:
         raw = _solver.solve(
             make_grid, lambda grid: self.init.cell_averages(grid, m.sigma_c), m.alpha_reduced,
             kstages, outputs, mesh_opts=base_mesh, refine=not self.init.fixed_mesh,
-            keep_negative=keep_negative, budget=self.budget, layer_width=self.layer_width,
+            keep_negative=keep_negative, budget=self.budget, layer_width=layer_width,
             gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
             reinject=self.reinject, rtol=rtol, is_output=flags,
             mesh_scale=coarsen * (self.scale if scale is None else scale), **self.kernel_opts)
-        if raw.layer_width is not None:
-            self.layer_width = min(raw.layer_width, self.layer_width or math.inf)
+        if known:
+            self.keep_layer(raw)
         return raw
+
+    def keep_layer(self, raw):
+        """Later solves start from the layer ``raw`` refined for, if thinner."""
+        self.layer_width = thinner(self.layer_width, raw.layer_width)
+
+
+def thinner(a, b):
+    """The thinner of two layer widths (None: no layer found)."""
+    return b if a is None else a if b is None else min(a, b)
 
 
 @dataclass
@@ -416,8 +435,12 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
         keys (atol, h0, steady_tol, steady_slope, steady_hold, gamma_floor,
         wall_tol, strain_tol), the imposed-rate keys (limiter, gamma_atol, pos_tol) and the
         cost budget: ``max_cells`` (largest mesh, default 200000), ``max_steps``
-        (steps of one kernel call, default 1000000) and ``max_wall`` (kernel seconds
-        of the whole run, every attempt included, default 600).
+        (steps of one kernel call, default 1000000), ``max_wall`` (kernel seconds
+        of the whole run, every attempt included and summed over threads, default
+        600) and ``threads``, how many of an attempt's solves run side by side (the
+        meshes of an extrapolated run, a run and its companion; default 2 on a
+        machine with two cores or more, or what :func:`hlcreep.solver.using_threads`
+        set; the results are the same bit for bit whatever the threads).
 
     The cost is estimated before any work (``attrs["estimated_cells"]``,
     ``estimated_steps``, ``estimated_kernel_time``); a run predicted or found to
@@ -466,15 +489,129 @@ def _estimate(plan, raw, raw_c, size=None):
                          size=size)
 
 
+def side_by_side(plan, calls):
+    """The results of the independent solves ``calls`` (callables without arguments), in
+    order, on up to ``plan.budget.threads`` threads (the time loop releases the GIL; the
+    Python around it is ~1 ms a solve).  The first failure is raised, after every call
+    has ended."""
+    n = min(plan.budget.threads, len(calls))
+    if n <= 1:
+        return [c() for c in calls]
+    import threading
+
+    # the calls are taken in order by n threads (this one among them), so that the
+    # first call, the longest, starts at once
+    results = [None] * len(calls)
+    lock = threading.Lock()
+    todo = iter(range(len(calls)))
+
+    def work():
+        while True:
+            with lock:
+                i = next(todo, None)
+            if i is None:
+                return
+            try:
+                results[i] = (calls[i](), None)
+            except BaseException as e:  # noqa: BLE001 - raised below, in this thread
+                results[i] = (None, e)
+
+    helpers = [threading.Thread(target=work, name="hlcreep-solve", daemon=True)
+               for _ in range(n - 1)]
+    for t in helpers:
+        t.start()
+    work()
+    for t in helpers:
+        t.join()
+    for value, error in results:
+        if error is not None:
+            raise error
+    return [value for value, _ in results]
+
+
+class _Outcome:
+    """A call's result or its exception, and the kernel seconds it spent."""
+
+    def __init__(self, value=None, error=None):
+        self.value, self.error = value, error
+        self.spent = 0.0 if value is None else value.kernel_time + value.discarded_time
+
+    def result(self):
+        if self.error is not None:
+            raise self.error
+        return self.value
+
+
+def _captured(call):
+    """``call`` returning an :class:`_Outcome` instead of raising."""
+
+    def run():
+        try:
+            return _Outcome(call())
+        except Exception as e:  # noqa: BLE001 - re-raised by _Outcome.result()
+            return _Outcome(error=e)
+
+    return run
+
+
+def _pins_ends(plan, last):
+    """Whether a comparison run may need the durations of the main run's stages
+    (:func:`pinned_ends` with ``last``): a stage that can end at an event (steady flow,
+    arrest), the last stage counted only with ``last``."""
+    stages = plan.solve.kstages_at(plan.rtol)
+    return any(ks.until for ks in (stages if last else stages[:-1]))
+
+
+def with_comparisons(plan, main, comparisons, last):
+    """(main result, comparison results) of an attempt.  ``main(layer_width)`` is the run;
+    ``comparisons(pinned, layer_width)`` gives the calls of its comparison runs, which
+    take the stage durations ``pinned`` (:func:`pinned_ends` with ``last``) and start from
+    the layer width the main run leaves.  They depend on the main run through these two
+    only.  When no stage can need pinning (:func:`_pins_ends`) and the run has threads,
+    all of them run at once from the width known before, and the comparisons are repeated
+    only if the main run found a thinner layer; otherwise the comparisons run side by
+    side after the main run.  Either way the results are those of the main run first
+    and then the comparisons, bit for bit, whatever the threads (a layer a comparison
+    found is kept for later solves only from the runs that are used)."""
+    solve = plan.solve
+    width0 = solve.layer_width
+    if plan.budget.threads > 1 and not _pins_ends(plan, last):
+        out = side_by_side(plan, [lambda: main(width0)]
+                           + [_captured(c) for c in comparisons({}, width0)])
+        raw = out[0]
+        width = thinner(width0, raw.layer_width)
+        if width == width0:  # what the comparisons would have run after the main run
+            rest = [r.result() for r in out[1:]]
+            solve.keep_layer(raw)
+            for r in rest:
+                if r is not None:
+                    solve.keep_layer(r)
+            return raw, rest
+        # the comparisons ran from a thicker layer than the run's: discarded
+        raw.discarded_time += sum(r.spent for r in out[1:])
+    else:
+        raw = main(width0)
+        width = thinner(width0, raw.layer_width)
+    solve.keep_layer(raw)
+    rest = side_by_side(plan, comparisons(pinned_ends(raw, last=last), width))
+    for r in rest:
+        if r is not None:
+            solve.keep_layer(r)
+    return raw, rest
+
+
 def _solve_once(plan, rtol, scale, estimate_error):
     """The main run and, with ``estimate_error``, its companion and estimate."""
-    raw = plan.solve(rtol, scale=scale)
-    raw.companion_time = 0.0
     if not estimate_error:
+        raw = plan.solve(rtol, scale=scale)
+        raw.companion_time = 0.0
         return raw, None
     r_c, coarsen = _est.companion_settings(rtol)
-    raw_c = plan.solve(r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale,
-                       pinned=pinned_ends(raw))
+    raw, (raw_c,) = with_comparisons(
+        plan, lambda width: plan.solve(rtol, scale=scale, layer_width=width),
+        lambda pinned, width: [lambda: plan.solve(
+            r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale,
+            pinned=pinned, layer_width=width)], last=False)
     estimate = _estimate(plan, raw, raw_c)
     raw.discarded_time += raw_c.discarded_time
     raw.companion_time = raw_c.kernel_time
@@ -492,21 +629,26 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     extrapolate without it.)"""
     from . import extrapolation as ex
 
-    fine = plan.solve(rtol, scale=scale)
-    opts = dict(snapshots=False, keep_negative=True, scale=scale,
-                pinned=pinned_ends(fine, last=True))
-    levels = [fine]
-    for coarsen, factor in ex.RUNS[1:]:
+    def level(coarsen, factor, pinned, width):
         r = factor * rtol
         if r > 0.1:
-            levels.append(None)
-            continue
-        try:
-            levels.append(plan.solve(r, coarsen=coarsen, **opts))
-        except RuntimeError:
-            if factor < ex.TIME_FACTOR ** 2:
-                raise
-            levels.append(None)  # 100 x rtol failed its own checks: the time error is kept
+            return lambda: None
+
+        def call():
+            try:
+                return plan.solve(r, coarsen=coarsen, snapshots=False, keep_negative=True,
+                                  scale=scale, pinned=pinned, layer_width=width)
+            except RuntimeError:
+                if factor < ex.TIME_FACTOR ** 2:
+                    raise
+                return None  # 100 x rtol failed its own checks: the time error is kept
+
+        return call
+
+    fine, rest = with_comparisons(
+        plan, lambda width: plan.solve(rtol, scale=scale, layer_width=width),
+        lambda pinned, width: [level(c, f, pinned, width) for c, f in ex.RUNS[1:]], last=True)
+    levels = [fine] + list(rest)
     ran = [r for r in levels if r is not None]
     for r in ran:
         _project_outputs(r, plan.solve.kstages_at(r.rtol), plan.solve.reinject)
@@ -888,7 +1030,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     base = dict(program=plan.program.to_json(), initial_state=json.dumps(plan.init.describe(),
                                                                           default=float),
                 mesh_scale=scale, max_cells=budget.max_cells, max_steps=budget.max_steps,
-                max_wall=budget.max_wall, estimated_cells=est.get("cells", -1),
+                max_wall=budget.max_wall, threads=budget.threads,
+                estimated_cells=est.get("cells", -1),
                 estimated_steps=est.get("steps", -1),
                 estimated_kernel_time=est.get("seconds", math.nan),
                 companion_kernel_time=raw.companion_time, total_kernel_time=budget.spent)

@@ -8,9 +8,13 @@ once, :func:`solve` repeats it on refined meshes until the thinnest absorbing
 layer is resolved and the density stays non-negative.
 """
 
+import contextvars
 import math
+import os
+import threading
 import time as _time
 from collections import namedtuple
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,6 +70,7 @@ TRACE_CAP = 100000
 _MAX_NEGATIVE_REFINEMENTS = 2
 
 # ---- the cost budget of a run (all its attempts: refinements, companions, tol attempts)
+_SPENT_LOCK = threading.Lock()
 #: default largest mesh (the tol refinements stop before it; a first mesh above it
 #: is refused before any work)
 DEFAULT_MAX_CELLS = 200_000
@@ -73,6 +78,33 @@ DEFAULT_MAX_CELLS = 200_000
 DEFAULT_MAX_STEPS = 1_000_000
 #: default limit on the kernel wall time of a run, all attempts together (s)
 DEFAULT_MAX_WALL = 600.0
+#: default number of threads of a run: an attempt's independent solves (the meshes of
+#: an extrapolated run, a run and its companion) run side by side.  Two are enough:
+#: the finest mesh takes about half of an extrapolated attempt's cell-steps (1 of
+#: 1 + 1/2 + 1/4 + 1/4 x (0.46 + 0.22)), and more threads would wait for it
+DEFAULT_THREADS = max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                             else (os.cpu_count() or 1)))
+_THREADS = contextvars.ContextVar("hlcreep_threads", default=None)
+
+
+def default_threads():
+    """The threads of a run that does not set ``threads``: those of the innermost
+    :func:`using_threads` of this context, else ``DEFAULT_THREADS``."""
+    n = _THREADS.get()
+    return DEFAULT_THREADS if n is None else n
+
+
+@contextmanager
+def using_threads(n):
+    """Runs started in this context (this thread) default to ``n`` threads: a caller
+    that already keeps the cores busy (the pipeline's jobs, a pool of workers) gives 1."""
+    token = _THREADS.set(check_count("threads", n))
+    try:
+        yield
+    finally:
+        _THREADS.reset(token)
+
+
 #: a kernel call on a budget first runs at most this many cell-steps (~5 s at the
 #: ~30-40 ns per cell and step measured), and at most half of what is left of
 #: ``max_wall`` at COST_PER_CELL_STEP; if that is not enough, the per-step cost it
@@ -120,20 +152,29 @@ class BudgetError(RuntimeError):
 class Budget:
     """The cost limits of one run and what it has spent: ``max_cells`` (cells of any
     mesh), ``max_steps`` (steps of one kernel call), ``max_wall`` (kernel wall time
-    of all attempts together, seconds); ``spent`` is that time so far."""
+    of all attempts together, seconds: summed over threads, so that the threads do
+    not change what a run may spend), ``threads`` (how many solves of an attempt may
+    run at once); ``spent`` is that time so far."""
 
     max_cells: int = DEFAULT_MAX_CELLS
     max_steps: int = DEFAULT_MAX_STEPS
     max_wall: float = DEFAULT_MAX_WALL
+    threads: int = 1
     spent: float = 0.0
 
     @classmethod
-    def from_options(cls, max_cells=None, max_steps=None, max_wall=None):
+    def from_options(cls, max_cells=None, max_steps=None, max_wall=None, threads=None):
         """A budget from user options (None: the default), validated."""
         return cls(DEFAULT_MAX_CELLS if max_cells is None else check_count("max_cells", max_cells),
                    DEFAULT_MAX_STEPS if max_steps is None else check_count("max_steps", max_steps),
                    DEFAULT_MAX_WALL if max_wall is None
-                   else check_finite("max_wall", max_wall, positive=True))
+                   else check_finite("max_wall", max_wall, positive=True),
+                   default_threads() if threads is None else check_count("threads", threads))
+
+    def charge(self, seconds):
+        """Add ``seconds`` of kernel time to ``spent`` (from any thread of the run)."""
+        with _SPENT_LOCK:
+            self.spent += seconds
 
     @property
     def remaining(self):
@@ -599,7 +640,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
                         int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps,
                         trace, run_stats, stage_stats)
         elapsed = _time.perf_counter() - t_start
-        budget.spent += elapsed
+        budget.charge(elapsed)
         return status, P, diag, snaps, trace, run_stats, stage_stats, elapsed
 
     if not budget.remaining > 0:

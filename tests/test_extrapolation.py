@@ -180,6 +180,8 @@ def _layer_h_min(monkeypatch):
 
 
 SUB_THRESHOLD = dict(dsigma=0.161, t_end=1e4, stop_on_steady=False, stop_on_arrest=False)
+#: one thread: the spy pairs each solve with the one before it
+IN_ORDER = dict(threads=1)
 
 
 def test_a_thinning_layer_is_resolved_by_every_mesh_of_the_family(monkeypatch):
@@ -189,7 +191,7 @@ def test_a_thinning_layer_is_resolved_by_every_mesh_of_the_family(monkeypatch):
     error was neither removed nor seen (this run was 2e-4 off in its late rate,
     estimated 2.2e-5)."""
     seen = _layer_h_min(monkeypatch)
-    run = h.creep(0.26, 0.234, tol=1e-4, **SUB_THRESHOLD)
+    run = h.creep(0.26, 0.234, tol=1e-4, **SUB_THRESHOLD, **IN_ORDER)
     assert run.attrs["tol_met"] == 1
     fine = [hm for c, hm in seen if c == 1.0]
     assert fine and fine[-1] < 1e-6  # the layer was refined for (the family's h_min ~ 9e-5)
@@ -207,7 +209,7 @@ def test_the_companion_resolves_the_layer_on_its_own_coarser_scale(monkeypatch):
     """The same at the default tol: every companion (coarsening sqrt 10) has the h_min of
     the run it checks times its coarsening."""
     seen = _layer_h_min(monkeypatch)
-    h.creep(0.26, 0.234, **SUB_THRESHOLD)
+    h.creep(0.26, 0.234, **SUB_THRESHOLD, **IN_ORDER)
     pairs = [(seen[i - 1][1], c, hm) for i, (c, hm) in enumerate(seen) if i and c != 1.0]
     assert pairs and seen[0][1] < 1e-6, seen
     for main, c, comp in pairs:

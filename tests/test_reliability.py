@@ -116,7 +116,8 @@ def test_wall_and_step_limits_stop_a_run_with_a_clear_error():
 
 def test_a_refinement_beyond_the_budget_is_refused_before_it_starts(monkeypatch):
     """The layer refinement of a start-up at gdot = 1e-8 needs ~3000 cells: with a budget
-    of 2500 the refinement is refused naming the layer, after one attempt only."""
+    of 2500 the refinement is refused naming the layer, after one attempt only (on one
+    thread; on two, the companion started beside the run is refused the same way)."""
     calls = []
     original = solver.integrate
 
@@ -125,9 +126,12 @@ def test_a_refinement_beyond_the_budget_is_refused_before_it_starts(monkeypatch)
         return original(*a, **k)
 
     monkeypatch.setattr(solver, "integrate", counted)
-    with pytest.raises(BudgetError, match=r"refinement after .*absorbing layer.*max_cells = 2500"):
-        h.startup(0.2, 0.26, 1e-8, max_cells=2500)
+    refused = r"refinement after .*absorbing layer.*max_cells = 2500"
+    with pytest.raises(BudgetError, match=refused):
+        h.startup(0.2, 0.26, 1e-8, max_cells=2500, threads=1)
     assert len(calls) == 1
+    with pytest.raises(BudgetError, match=refused):
+        h.startup(0.2, 0.26, 1e-8, max_cells=2500, threads=2)
 
 
 def test_cost_is_estimated_before_the_run_and_every_attempt_is_accounted():

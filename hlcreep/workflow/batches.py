@@ -123,8 +123,11 @@ def solve_record(protocol, coords, opts, store, key):
     """Solve one point and return its record (the unit of work of every executor)."""
     p = PROTOCOLS[protocol]
     point = dict(zip(p.axis_names, coords))
+    from hlcreep.solver import using_threads
+
     try:
-        ds = p.solve(point, dict(opts))
+        with using_threads(1):  # the executors keep the cores busy with points
+            ds = p.solve(point, dict(opts))
         return compact(protocol, coords, opts, ds, store, key)
     except Exception as exc:
         raise RuntimeError(f"{protocol} point {point} (options {opts}) failed: "
