@@ -30,7 +30,7 @@ import tolerance as T
 import tolerance_stress as TS
 
 TIMING = ("wall_time", "kernel_time", "companion_kernel_time", "total_kernel_time",
-          "discarded_kernel_time", "threads")
+          "discarded_kernel_time", "speculative_kernel_time", "threads")
 
 
 def identical(a, b):

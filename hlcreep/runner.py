@@ -587,8 +587,12 @@ def with_comparisons(plan, main, comparisons, last):
                 if r is not None:
                     solve.keep_layer(r)
             return raw, rest
-        # the comparisons ran from a thicker layer than the run's: discarded
-        raw.discarded_time += sum(r.spent for r in out[1:])
+        # the comparisons ran from a thicker layer than the run's: discarded, and not
+        # charged to the budget (they ran beside the main run, and one thread would not
+        # have run them at all)
+        stale = sum(r.spent for r in out[1:])
+        raw.speculative_time += stale
+        plan.budget.refund(stale)
     else:
         raw = main(width0)
         width = thinner(width0, raw.layer_width)
@@ -937,7 +941,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
     extra = {}
     if plan.tol is not None:
         attempts = [(scale, raw.grid.n_cells)]
-        discarded = 0.0
+        discarded = speculative = 0.0
         stopped_by = ""
         est_err, err = _errors(plan, raw, estimate) if estimate else (math.nan, math.nan)
         while estimate is not None and not err <= plan.tol \
@@ -970,6 +974,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 stopped_by = "max_wall"
                 break
             discarded += _attempt_cost(raw)
+            speculative += raw.speculative_time
             rtol, scale = r_next, s_next
             raw, estimate = solve_once(plan, rtol, scale, estimate_error)
             est_err, err = _errors(plan, raw, estimate)
@@ -981,6 +986,7 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 stopped_by = "undecided_observable"
                 break
         raw.discarded_time += discarded
+        raw.speculative_time += speculative
         met = bool(err <= plan.tol) if estimate is not None else None
         extra = dict(tol=plan.tol, tol_met=-1 if met is None else int(met),
                      tol_met_description=(

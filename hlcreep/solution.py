@@ -87,6 +87,11 @@ def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protoco
             "(<= 1 by construction)"),
         wall_time=wall_time, kernel_time=raw.kernel_time,
         discarded_kernel_time=raw.discarded_time,
+        speculative_kernel_time=raw.speculative_time,
+        speculative_kernel_time_description=(
+            "kernel seconds of comparison runs started beside the main run on another "
+            "thread and redone from the thinner absorbing layer it found; not part of "
+            "total_kernel_time nor charged to max_wall"),
         negativity=neg,
         mesh_refinements=raw.refinements, ell_min=raw.ell_min,
         ell_min_description=("thinnest absorbing layer beyond sigma_c met during the run, "

@@ -152,9 +152,10 @@ class BudgetError(RuntimeError):
 class Budget:
     """The cost limits of one run and what it has spent: ``max_cells`` (cells of any
     mesh), ``max_steps`` (steps of one kernel call), ``max_wall`` (kernel wall time
-    of all attempts together, seconds: summed over threads, so that the threads do
-    not change what a run may spend), ``threads`` (how many solves of an attempt may
-    run at once); ``spent`` is that time so far."""
+    of all attempts together, seconds: summed over threads, and without the solves
+    that ran ahead on a second thread and were redone, so that the threads do not
+    change what a run may spend), ``threads`` (how many solves of an attempt may run
+    at once); ``spent`` is that time so far."""
 
     max_cells: int = DEFAULT_MAX_CELLS
     max_steps: int = DEFAULT_MAX_STEPS
@@ -175,6 +176,12 @@ class Budget:
         """Add ``seconds`` of kernel time to ``spent`` (from any thread of the run)."""
         with _SPENT_LOCK:
             self.spent += seconds
+
+    def refund(self, seconds):
+        """Take back ``seconds`` charged by solves whose results were not used because
+        another thread's result made them stale (:func:`hlcreep.runner.with_comparisons`)."""
+        with _SPENT_LOCK:
+            self.spent -= seconds
 
     @property
     def remaining(self):
@@ -259,6 +266,9 @@ class RawSolution:
     refinements: int = 0
     ell_min: float = math.inf
     discarded_time: float = 0.0  # kernel time of the attempts a refinement discarded
+    #: kernel time of comparison runs started beside this run on another thread and
+    #: redone once this run found a thinner layer (not charged to the budget)
+    speculative_time: float = 0.0
     mass_drift: float = 0.0  # largest change of the mass in one step (projected back)
     mean_drift: float = 0.0  # same for the imposed mean stress (relative)
     mesh: dict = field(default_factory=dict)  # the mesh options the accepted attempt used

@@ -9,7 +9,7 @@ from hlcreep import runner, solver
 
 #: attributes that measure time (the only ones the threads may change)
 TIMING = {"wall_time", "kernel_time", "companion_kernel_time", "total_kernel_time",
-          "discarded_kernel_time", "threads"}
+          "discarded_kernel_time", "speculative_kernel_time", "threads"}
 
 
 def _same(a, b):
@@ -49,7 +49,9 @@ def test_two_threads_give_the_results_of_one(name):
 def test_the_speculative_companion_is_discarded_when_the_run_finds_a_thinner_layer(
         monkeypatch):
     """Sub-threshold creep at the default tol: the companion started before the run knew of
-    the layer is repeated from the run's layer, and its time counts as discarded."""
+    the layer is repeated from the run's layer; its time is reported apart and not charged
+    to the budget (the run's kernel time is its runs', its companions' and its discarded
+    attempts', as on one thread)."""
     calls, call = [], runner._Solve.__call__
 
     def spy(self, rtol, coarsen=1.0, **kw):
@@ -61,7 +63,11 @@ def test_the_speculative_companion_is_discarded_when_the_run_finds_a_thinner_lay
     ds = CASES["sub-threshold"](threads=2)
     first_attempt = calls[:3]
     assert sorted(first_attempt) == [1.0, 10 ** 0.5, 10 ** 0.5], calls
-    assert ds.attrs["discarded_kernel_time"] > 0
+    a = ds.attrs
+    assert a["speculative_kernel_time"] > 0
+    parts = a["kernel_time"] + a["companion_kernel_time"] + a["discarded_kernel_time"]
+    assert abs(parts - a["total_kernel_time"]) <= 1e-9 * a["total_kernel_time"]
+    assert CASES["sub-threshold"](threads=1).attrs["speculative_kernel_time"] == 0.0
 
 
 def test_a_failing_comparison_raises_as_it_would_in_order():
