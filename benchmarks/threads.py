@@ -2,10 +2,10 @@
 
     python benchmarks/threads.py [--tols 1e-3,1e-5] [--repeat 3] [--paper 24]
 
-An attempt's solves are independent of each other once the main run's events and
-absorbing layer are known (the meshes of an extrapolated run, a run and its
-companion; :func:`hlcreep.runner.with_comparisons`), so ``threads=2`` runs them on
-two cores.  Measured per point and tol, alternating between ``threads=1`` and
+The solves of an extrapolated attempt (three meshes, two looser step tolerances) are
+independent of each other once the finest mesh's events and absorbing layer are
+known (:func:`hlcreep.runner.with_comparisons`), so ``threads=2`` runs them on two
+cores; a single run and its companion run one after the other.  Measured per point and tol, alternating between ``threads=1`` and
 ``threads=2`` in the same process so that both see the same machine load: the
 median wall time of ``--repeat`` calls (error estimate and refinements included),
 the attempts, and whether the two results are identical bit for bit (every data

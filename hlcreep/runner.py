@@ -437,10 +437,11 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
         cost budget: ``max_cells`` (largest mesh, default 200000), ``max_steps``
         (steps of one kernel call, default 1000000), ``max_wall`` (kernel seconds
         of the whole run, every attempt included and summed over threads, default
-        600) and ``threads``, how many of an attempt's solves run side by side (the
-        meshes of an extrapolated run, a run and its companion; default 2 on a
-        machine with two cores or more, or what :func:`hlcreep.solver.using_threads`
-        set; the results are the same bit for bit whatever the threads).
+        600) and ``threads``, how many of an extrapolated attempt's solves run side
+        by side (its meshes and step tolerances, :mod:`hlcreep.extrapolation`;
+        default 2 on a machine with two cores or more, or what
+        :func:`hlcreep.solver.using_threads` set; the results are the same bit for
+        bit whatever the threads).
 
     The cost is estimated before any work (``attrs["estimated_cells"]``,
     ``estimated_steps``, ``estimated_kernel_time``); a run predicted or found to
@@ -605,17 +606,19 @@ def with_comparisons(plan, main, comparisons, last):
 
 
 def _solve_once(plan, rtol, scale, estimate_error):
-    """The main run and, with ``estimate_error``, its companion and estimate."""
+    """The main run and, with ``estimate_error``, its companion and estimate.  One after
+    the other, whatever the threads: beside the run, the companion (a third of its
+    cost) gained 4-5 % (default creep and start-up), and cost up to a third more where
+    the run refines for an absorbing layer and the companion has to be redone
+    (sub-threshold creep to t = 1e8, measured: the two threads share a core's
+    resources)."""
+    raw = plan.solve(rtol, scale=scale)
+    raw.companion_time = 0.0
     if not estimate_error:
-        raw = plan.solve(rtol, scale=scale)
-        raw.companion_time = 0.0
         return raw, None
     r_c, coarsen = _est.companion_settings(rtol)
-    raw, (raw_c,) = with_comparisons(
-        plan, lambda width: plan.solve(rtol, scale=scale, layer_width=width),
-        lambda pinned, width: [lambda: plan.solve(
-            r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale,
-            pinned=pinned, layer_width=width)], last=False)
+    raw_c = plan.solve(r_c, coarsen=coarsen, snapshots=False, keep_negative=True, scale=scale,
+                       pinned=pinned_ends(raw))
     estimate = _estimate(plan, raw, raw_c)
     raw.discarded_time += raw_c.discarded_time
     raw.companion_time = raw_c.kernel_time

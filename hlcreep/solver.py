@@ -78,9 +78,9 @@ DEFAULT_MAX_CELLS = 200_000
 DEFAULT_MAX_STEPS = 1_000_000
 #: default limit on the kernel wall time of a run, all attempts together (s)
 DEFAULT_MAX_WALL = 600.0
-#: default number of threads of a run: an attempt's independent solves (the meshes of
-#: an extrapolated run, a run and its companion) run side by side.  Two are enough:
-#: the finest mesh takes about half of an extrapolated attempt's cell-steps (1 of
+#: default number of threads of a run: the independent solves of an extrapolated
+#: attempt (its three meshes and two looser step tolerances) run side by side.  Two
+#: are enough: the finest mesh takes about half of the attempt's cell-steps (1 of
 #: 1 + 1/2 + 1/4 + 1/4 x (0.46 + 0.22)), and more threads would wait for it
 DEFAULT_THREADS = max(1, min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                              else (os.cpu_count() or 1)))

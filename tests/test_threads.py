@@ -1,5 +1,6 @@
-"""An attempt's solves side by side (``threads``): the same results bit for bit as one
-after the other, failures raised as they would be, and the pipeline's runs on one thread."""
+"""The solves of an extrapolated attempt side by side (``threads``): the same results bit
+for bit as one after the other, failures raised as they would be, and the pipeline's runs
+on one thread."""
 
 import numpy as np
 import pytest
@@ -22,20 +23,21 @@ def _same(a, b):
         assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), k
 
 
+NO_STOPS = dict(stop_on_steady=False, stop_on_arrest=False)
 CASES = {
-    # a single run and its companion, all at once (no stage needs pinning)
+    # a single run and its companion (one after the other whatever the threads)
     "creep": lambda **kw: h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, stop_on_steady=False,
                                   **kw),
-    # the main run refines for a thinning layer: the speculative companion is redone
-    "sub-threshold": lambda **kw: h.creep(0.26, 0.234, dsigma=0.161, t_end=1e4,
-                                          stop_on_steady=False, stop_on_arrest=False, **kw),
-    # five meshes and tolerances of an extrapolated run
+    # the five meshes and tolerances of an extrapolated run, all at once
     "extrapolated": lambda **kw: h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, tol=1e-4,
-                                         stop_on_steady=False, stop_on_arrest=False, **kw),
-    # a stage ended by steady flow before another: the comparisons wait for the run
-    "events": lambda **kw: h.run(0.3, h.Gaussian(0.28), [h.Stress(0.42, 1e3, until="steady"),
-                                                         h.Stress(0.0, 20.0)], **kw),
-    "start-up": lambda **kw: h.startup(0.2, 0.26, 1e-2, strain_end=1.5, **kw),
+                                         **NO_STOPS, **kw),
+    # the finest mesh refines for a thinning layer: the comparisons started beside it
+    # are redone from its layer
+    "sub-threshold": lambda **kw: h.creep(0.26, 0.234, dsigma=0.161, t_end=1e4, tol=1e-4,
+                                          **NO_STOPS, **kw),
+    # stopped by steady flow: the comparisons run for the finest mesh's duration, after it
+    "events": lambda **kw: h.creep(0.3, 0.28, dsigma=0.2, tol=1e-4, **kw),
+    "start-up": lambda **kw: h.startup(0.2, 0.26, 1e-2, strain_end=1.5, tol=1e-4, **kw),
 }
 
 
@@ -46,34 +48,38 @@ def test_two_threads_give_the_results_of_one(name):
     _same(one, two)
 
 
-def test_the_speculative_companion_is_discarded_when_the_run_finds_a_thinner_layer(
+def test_comparisons_run_ahead_are_redone_when_the_finest_mesh_finds_a_thinner_layer(
         monkeypatch):
-    """Sub-threshold creep at the default tol: the companion started before the run knew of
-    the layer is repeated from the run's layer; its time is reported apart and not charged
-    to the budget (the run's kernel time is its runs', its companions' and its discarded
-    attempts', as on one thread)."""
+    """Sub-threshold creep at tol 1e-4: the four comparisons started beside the finest mesh
+    before it knew of the layer are repeated from its layer; their time is reported apart
+    and not charged to the budget (the run's kernel time is its runs', its comparisons'
+    and its discarded attempts', as on one thread)."""
     calls, call = [], runner._Solve.__call__
 
     def spy(self, rtol, coarsen=1.0, **kw):
         raw = call(self, rtol, coarsen=coarsen, **kw)
-        calls.append(coarsen)
+        calls.append((coarsen, kw.get("layer_width")))
         return raw
 
     monkeypatch.setattr(runner._Solve, "__call__", spy)
     ds = CASES["sub-threshold"](threads=2)
-    first_attempt = calls[:3]
-    assert sorted(first_attempt) == [1.0, 10 ** 0.5, 10 ** 0.5], calls
+    ahead, redone = calls[:5], calls[5:9]
+    assert sorted(c for c, _ in ahead) == [1.0, 2.0, 4.0, 4.0, 4.0], calls
+    assert all(w is None for _, w in ahead), calls
+    assert sorted(c for c, _ in redone) == [2.0, 4.0, 4.0, 4.0], calls
+    assert all(w is not None for _, w in redone), calls
     a = ds.attrs
     assert a["speculative_kernel_time"] > 0
     parts = a["kernel_time"] + a["companion_kernel_time"] + a["discarded_kernel_time"]
     assert abs(parts - a["total_kernel_time"]) <= 1e-9 * a["total_kernel_time"]
+    monkeypatch.undo()
     assert CASES["sub-threshold"](threads=1).attrs["speculative_kernel_time"] == 0.0
 
 
-def test_a_failing_comparison_raises_as_it_would_in_order():
+def test_a_failing_solve_raises_as_it_would_in_order():
     for threads in (1, 2):
         with pytest.raises(solver.BudgetError, match="max_steps"):
-            h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, stop_on_steady=False, max_steps=40,
+            h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, tol=1e-4, max_steps=150, **NO_STOPS,
                     threads=threads)
 
 
