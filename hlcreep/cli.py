@@ -30,9 +30,22 @@ def _add_model(p):
     p.add_argument("--tau", type=float, default=1.0, help="plastic relaxation time (default 1)")
 
 
-def _add_rtol(p):
+def _add_numerics(p):
+    p.add_argument("--tol", type=float, default=None,
+                   help="relative accuracy wanted on the outputs (default 1e-3; the run refines "
+                        "until its error estimate meets it)")
     p.add_argument("--rtol", type=float, default=None,
-                   help="step tolerance, the expert's setting (default: chosen by tol = 1e-3)")
+                   help="step tolerance, the expert's setting instead of --tol (no global "
+                        "error control)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="solves of an extrapolated attempt run side by side (default 2 on two "
+                        "cores or more; 1 when running several hlcreep processes at once)")
+
+
+def _numerics(args):
+    """The solver keywords of --tol, --rtol and --threads that were given."""
+    return {k: v for k, v in (("tol", args.tol), ("rtol", args.rtol), ("threads", args.threads))
+            if v is not None}
 
 
 def _add_creep_stress(p):
@@ -46,7 +59,7 @@ def _add_creep_stress(p):
 
 def _add_run(p, schemes=("fv", "paper")):
     p.add_argument("--s-d", type=float, required=True, help="width of the initial Gaussian (age proxy)")
-    _add_rtol(p)
+    _add_numerics(p)
     if len(schemes) > 1:
         p.add_argument("--scheme", choices=schemes, default="fv",
                        help="fv: error-controlled default; paper: the paper's explicit Euler "
@@ -145,7 +158,7 @@ def _parser():
     p = sub.add_parser("run", help="a loading program from a YAML/JSON file (format: the README, Command line)")
     p.add_argument("program", help="file with alpha, initial and stages (YAML or JSON)")
     p.add_argument("--alpha", type=float, default=None, help="override the file's alpha")
-    _add_rtol(p)
+    _add_numerics(p)
     _add_out(p)
 
     p = sub.add_parser("relaxation", help="start-up to a strain, then rest (stress relaxation)")
@@ -154,7 +167,7 @@ def _parser():
     p.add_argument("--gdot", type=float, required=True, help="rate of the start-up")
     p.add_argument("--strain", type=float, required=True, help="strain at which the rest starts")
     p.add_argument("--t-relax", type=float, required=True, help="duration of the rest [tau]")
-    _add_rtol(p)
+    _add_numerics(p)
     _add_out(p)
 
     p = sub.add_parser("recovery", help="creep for a loading time, then the stress removed")
@@ -163,7 +176,7 @@ def _parser():
     p.add_argument("--sigma", type=float, required=True, help="applied stress")
     p.add_argument("--t-load", type=float, required=True, help="loading time [tau]")
     p.add_argument("--t-recover", type=float, required=True, help="recovery time [tau]")
-    _add_rtol(p)
+    _add_numerics(p)
     _add_out(p)
 
     p = sub.add_parser("aged-creep", help="steady pre-shear, rest t_w, then creep")
@@ -176,7 +189,7 @@ def _parser():
     p.add_argument("--s-d", type=float, default=None, help="Gaussian width (with --t-pre)")
     p.add_argument("--t-creep", type=float, default=None,
                    help="longest creep time, in the unit of --tau (default 1e4 tau)")
-    _add_rtol(p)
+    _add_numerics(p)
     _add_out(p)
 
     p = sub.add_parser("oscillatory", help="oscillatory shear: G', G'' per cycle")
@@ -190,7 +203,7 @@ def _parser():
                    help="start from a Gaussian of this width (default: the rest state, alpha > 1/2, "
                         "or the steady state at --gdot-pre)")
     p.add_argument("--gdot-pre", type=float, default=None, help="start from the steady state at this rate")
-    _add_rtol(p)
+    _add_numerics(p)
     _add_out(p)
 
     p = sub.add_parser("yield-stress", help="dynamic yield stress sigma_y(alpha) (exact)")
@@ -445,17 +458,27 @@ def _run(args):
           file=sys.stderr, flush=True)
     if args.command == "startup":
         ds = hlcreep.startup(args.alpha, args.s_d, args.gdot, strain_end=args.strain_end,
-                             rtol=args.rtol, scheme=args.scheme, **units, **opts)
+                             scheme=args.scheme, **_numerics(args), **units, **opts)
     else:
         fn = hlcreep.creep if args.command == "creep" else hlcreep.first_activation
         ds = fn(args.alpha, args.s_d, dsigma=args.dsigma, sigma_ext=args.sigma_ext,
-                t_end=args.t_end, rtol=args.rtol, scheme=args.scheme, **units, **opts)
+                t_end=args.t_end, scheme=args.scheme, **_numerics(args), **units, **opts)
     a = ds.attrs
     print(f"hlcreep {args.command}: done in {time.perf_counter() - t0:.3f} s "
           f"(stop: {a.get('stop_reason')}, t_stop={a.get('t_stop', float('nan')):.4g}, "
-          f"steps: {a.get('n_steps')}, cells: {a.get('n_cells', a.get('N'))})",
+          f"steps: {a.get('n_steps')}, cells: {a.get('n_cells', a.get('N'))}){_accuracy(a)}",
           file=sys.stderr, flush=True)
     return ds
+
+
+def _accuracy(a):
+    """What tol's control did, for the done line ("" without tol)."""
+    if "tol" not in a:
+        return ""
+    met = {1: "met", 0: "NOT met", -1: "not checked"}.get(int(a.get("tol_met", -1)), "?")
+    why = f" ({a['tol_stopped_by']})" if a.get("tol_stopped_by") else ""
+    return (f"; tol {a['tol']:g} {met}{why}, estimated error {a.get('err_est_total', float('nan')):.2g}"
+            f" after {a.get('tol_attempts', 1)} attempt(s)")
 
 
 def _run_program(args, hlcreep):
@@ -463,10 +486,13 @@ def _run_program(args, hlcreep):
     print(f"hlcreep {args.command}: ...", file=sys.stderr, flush=True)
     if args.command == "run":
         alpha, initial, stages, options = _read_program(args.program, args.alpha)
-        options = {"rtol": args.rtol, **options} if args.rtol is not None else options
+        numerics = _numerics(args)
+        if "tol" in numerics or "rtol" in numerics:  # the command line's accuracy replaces
+            options = {k: v for k, v in options.items() if k not in ("tol", "rtol")}
+        options = options | numerics
         ds = hlcreep.run(alpha, initial, stages, **options)
     else:
-        units = dict(sigma_c=args.sigma_c, G0=args.G0, tau=args.tau, rtol=args.rtol)
+        units = dict(sigma_c=args.sigma_c, G0=args.G0, tau=args.tau) | _numerics(args)
         if args.command == "relaxation":
             ds = hlcreep.relaxation(args.alpha, args.s_d, args.gdot, args.strain, args.t_relax,
                                     **units)
@@ -486,7 +512,7 @@ def _run_program(args, hlcreep):
     a = ds.attrs
     print(f"hlcreep {args.command}: done in {time.perf_counter() - t0:.3f} s "
           f"(stages ended: {a.get('stage_ends')}, steps: {a.get('n_steps')}, "
-          f"cells: {a.get('n_cells')})", file=sys.stderr, flush=True)
+          f"cells: {a.get('n_cells')}){_accuracy(a)}", file=sys.stderr, flush=True)
     if args.command == "oscillatory":
         print(ds[["G_storage", "G_loss", "I3_I1"]].to_dataframe().to_string())
     return ds

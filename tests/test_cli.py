@@ -35,7 +35,35 @@ def test_cli_startup_and_yield_stress(tmp_path, capsys):
     assert abs(float(out) - hlcreep.yield_stress(0.3)) < 1e-14
 
 
+def test_cli_tol_and_threads_reach_the_run(tmp_path, capsys):
+    """--tol is the run's accuracy (the same run as from Python), --threads its threads;
+    the done line says whether tol was met."""
+    nc = tmp_path / "t.nc"
+    assert main(["creep", "--alpha", "0.3", "--s-d", "0.28", "--dsigma", "0.2", "--t-end", "25",
+                 "--tol", "1e-4", "--threads", "1", "-o", str(nc)]) == 0
+    assert "tol 0.0001 met, estimated error" in capsys.readouterr().err
+    ds = hlcreep.open_results(nc)
+    assert ds.attrs["tol"] == 1e-4 and ds.attrs["tol_met"] == 1 and ds.attrs["threads"] == 1
+    ref = hlcreep.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, tol=1e-4)
+    assert ds.attrs["n_cells"] == ref.attrs["n_cells"]
+    assert abs(float(ds.gdot[-1]) / float(ref.gdot[-1]) - 1.0) < 1e-6
+
+
+def test_cli_tol_replaces_a_program_files_accuracy(tmp_path):
+    prog = tmp_path / "prog.yaml"
+    prog.write_text("alpha: 0.3\ninitial: {type: Gaussian, s_d: 0.28}\noptions: {rtol: 1e-4}\n"
+                    "stages:\n  - {type: Stress, sigma: 0.42, t: 20}\n")
+    nc = tmp_path / "p.nc"
+    assert main(["run", str(prog), "--tol", "1e-2", "-o", str(nc)]) == 0
+    assert hlcreep.open_results(nc).attrs["tol"] == 1e-2
+
+
 @pytest.mark.parametrize("argv,word", [
+    (["creep", "--alpha", "0.3", "--s-d", "0.2", "--dsigma", "0.2", "--tol", "1e-5",
+      "--rtol", "1e-5"], "tol"),
+    (["creep", "--alpha", "0.3", "--s-d", "0.2", "--dsigma", "0.2", "--tol", "1"], "tol"),
+    (["creep", "--alpha", "0.3", "--s-d", "0.2", "--dsigma", "0.2", "--threads", "0"],
+     "threads"),
     (["yield-stress", "--alpha", "0.6"], "alpha"),
     (["creep", "--alpha", "0.3", "--s-d", "-1", "--dsigma", "0.2"], "s_d"),
     (["creep", "--alpha", "0.3", "--s-d", "0.2", "--dsigma", "0.2", "--t-end", "0"], "t_end"),
