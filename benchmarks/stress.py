@@ -600,7 +600,10 @@ def run_point(p, rtol, accuracy=True):
 
 
 def _run_point_star(args):
-    return run_point(*args)
+    from hlcreep.solver import using_threads
+
+    with using_threads(1):  # the pool's processes keep the cores busy
+        return run_point(*args)
 
 
 def run_all(points, rtol=None, accuracy=True, log=print, jobs=1):

@@ -234,10 +234,11 @@ class _Solve:
         return make_grid, base_mesh
 
     def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None,
-                 pinned=None, layer_width=_KNOWN):
+                 pinned=None, layer_width=_KNOWN, on_layer=None):
         """One solve.  ``layer_width``: the absorbing layer's width to start from (default:
         the thinnest found so far, and this solve's own is kept for later solves; given,
-        nothing is kept: the caller keeps the solves it uses, :meth:`keep_layer`)."""
+        nothing is kept: the caller keeps the solves it uses, :meth:`keep_layer`).
+        ``on_layer``: :func:`hlcreep.solver.solve`'s."""
         m = self.model
         known = layer_width is _KNOWN
         if known:
@@ -256,7 +257,8 @@ class _Solve:
             keep_negative=keep_negative, budget=self.budget, layer_width=layer_width,
             gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
             reinject=self.reinject, rtol=rtol, is_output=flags,
-            mesh_scale=coarsen * (self.scale if scale is None else scale), **self.kernel_opts)
+            mesh_scale=coarsen * (self.scale if scale is None else scale), on_layer=on_layer,
+            **self.kernel_opts)
         if known:
             self.keep_layer(raw)
         return raw
@@ -564,41 +566,57 @@ def _pins_ends(plan, last):
 
 
 def with_comparisons(plan, main, comparisons, last):
-    """(main result, comparison results) of an attempt.  ``main(layer_width)`` is the run;
-    ``comparisons(pinned, layer_width)`` gives the calls of its comparison runs, which
-    take the stage durations ``pinned`` (:func:`pinned_ends` with ``last``) and start from
-    the layer width the main run leaves.  They depend on the main run through these two
-    only.  When no stage can need pinning (:func:`_pins_ends`) and the run has threads,
-    all of them run at once from the width known before, and the comparisons are repeated
-    only if the main run found a thinner layer; otherwise the comparisons run side by
-    side after the main run.  Either way the results are those of the main run first
-    and then the comparisons, bit for bit, whatever the threads (a layer a comparison
-    found is kept for later solves only from the runs that are used)."""
+    """(main result, comparison results) of an attempt.  ``main(layer_width, on_layer)`` is
+    the run; ``comparisons(pinned)`` gives its comparison runs, each a callable of the layer
+    width to start from, taking the stage durations ``pinned`` (:func:`pinned_ends` with
+    ``last``).  They depend on the main run through these two only, and must start from
+    the layer width the main run leaves.  When no stage can need pinning
+    (:func:`_pins_ends`) and the run has threads, they run beside the main run, each from
+    the thinnest layer the main run is known to need when it starts (the width known
+    before, or the one the main run refined for, ``on_layer``); those that started from
+    another width than the main run's final one are redone.  Otherwise they run side by
+    side after the main run.  Either way the results are those of the main run first and
+    then the comparisons, bit for bit, whatever the threads (a layer a comparison found
+    is kept for later solves only from the runs that are used)."""
     solve = plan.solve
     width0 = solve.layer_width
     if plan.budget.threads > 1 and not _pins_ends(plan, last):
-        out = side_by_side(plan, [lambda: main(width0)]
-                           + [_captured(c) for c in comparisons({}, width0)])
+        known = [width0]  # the thinnest layer the main run is known to need so far
+
+        def publish(width):
+            known[0] = thinner(known[0], width)
+
+        def ahead(call):
+            def run():
+                start = known[0]
+                return start, _captured(lambda: call(start))()
+
+            return run
+
+        out = side_by_side(plan, [lambda: main(width0, publish)]
+                           + [ahead(c) for c in comparisons({})])
         raw = out[0]
         width = thinner(width0, raw.layer_width)
-        if width == width0:  # what the comparisons would have run after the main run
-            rest = [r.result() for r in out[1:]]
-            solve.keep_layer(raw)
-            for r in rest:
-                if r is not None:
-                    solve.keep_layer(r)
-            return raw, rest
-        # the comparisons ran from a thicker layer than the run's: discarded, and not
-        # charged to the budget (they ran beside the main run, and one thread would not
-        # have run them at all)
-        stale = sum(r.spent for r in out[1:])
-        raw.speculative_time += stale
-        plan.budget.refund(stale)
+        rest, stale = [None] * (len(out) - 1), []
+        for k, (start, outcome) in enumerate(out[1:]):
+            if start == width:  # what it would have run after the main run
+                rest[k] = outcome.result()
+            else:
+                stale.append(k)
+                raw.speculative_time += outcome.spent
+                # not charged to the budget: one thread would not have run it at all
+                plan.budget.refund(outcome.spent)
+        if stale:
+            calls = comparisons({})
+            redone = side_by_side(plan, [lambda c=calls[k]: c(width) for k in stale])
+            for k, r in zip(stale, redone):
+                rest[k] = r
     else:
-        raw = main(width0)
+        raw = main(width0, None)
         width = thinner(width0, raw.layer_width)
+        calls = comparisons(pinned_ends(raw, last=last))
+        rest = side_by_side(plan, [lambda c=c: c(width) for c in calls])
     solve.keep_layer(raw)
-    rest = side_by_side(plan, comparisons(pinned_ends(raw, last=last), width))
     for r in rest:
         if r is not None:
             solve.keep_layer(r)
@@ -636,12 +654,12 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     extrapolate without it.)"""
     from . import extrapolation as ex
 
-    def level(coarsen, factor, pinned, width):
+    def level(coarsen, factor, pinned):
         r = factor * rtol
         if r > 0.1:
-            return lambda: None
+            return lambda width: None
 
-        def call():
+        def call(width):
             try:
                 return plan.solve(r, coarsen=coarsen, snapshots=False, keep_negative=True,
                                   scale=scale, pinned=pinned, layer_width=width)
@@ -653,8 +671,9 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
         return call
 
     fine, rest = with_comparisons(
-        plan, lambda width: plan.solve(rtol, scale=scale, layer_width=width),
-        lambda pinned, width: [level(c, f, pinned, width) for c, f in ex.RUNS[1:]], last=True)
+        plan, lambda width, on_layer: plan.solve(rtol, scale=scale, layer_width=width,
+                                                 on_layer=on_layer),
+        lambda pinned: [level(c, f, pinned) for c, f in ex.RUNS[1:]], last=True)
     levels = [fine] + list(rest)
     ran = [r for r in levels if r is not None]
     for r in ran:

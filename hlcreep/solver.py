@@ -821,7 +821,8 @@ def thinnest_layer(raw, alpha):
 
 
 def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
-          keep_negative=False, budget=None, layer_width=None, mesh_scale=1.0, **kernel_opts):
+          keep_negative=False, budget=None, layer_width=None, mesh_scale=1.0, on_layer=None,
+          **kernel_opts):
     """Run the kernel, refining the mesh until the run is resolved.
 
     ``make_grid(mesh)`` builds the mesh from mesh options, ``make_P0(grid)`` the
@@ -845,13 +846,16 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
     :func:`integrate` included) filled in.  ``layer_width``: the layer an earlier solve
     of the same program refined its h_min for (a property of the solution, not of the
     mesh): the first attempt starts from the h_min of this mesh's cells per layer, not
-    fixing it.
+    fixing it.  ``on_layer(width)``, if given, is called each time h_min is refined for
+    a layer, before the rerun (comparison runs on another thread start from it).
     """
     budget = Budget() if budget is None else budget
     cells_per_layer = layer_cells(mesh_scale)
     mesh = dict(mesh_opts)
+    width = None  # the layer width h_min is set for (returned as it is, not from h_min)
     if layer_width is not None and "h_min" not in mesh:
-        mesh["h_min"] = layer_width / cells_per_layer
+        width = layer_width
+        mesh["h_min"] = width / cells_per_layer
     # only stress-controlled stages keep central faces everywhere; imposed rates
     # have their own positivity guard (limited faces and step rejection)
     central_faces = any(s.mode == "stress" for s in stages)
@@ -868,8 +872,11 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
         layer_ok = (not refine or "h_min" in mesh_opts or h_min <= ell / cells_per_layer
                     or layer_refinements >= _MAX_LAYER_REFINEMENTS)
         if not layer_ok:
-            mesh["h_min"] = ell / (1.5 * cells_per_layer)
+            width = ell / 1.5
+            mesh["h_min"] = width / cells_per_layer
             layer_refinements += 1
+            if on_layer is not None:
+                on_layer(width)
             grid = _next_grid(make_grid, mesh, raw, budget,
                               f"the absorbing layer beyond sigma_c got {ell:.3g} thin (sigma_c "
                               f"units; Gamma collapsed toward arrest) and needs cells of "
@@ -898,8 +905,7 @@ def solve(make_grid, make_P0, alpha, stages, outputs, *, mesh_opts, refine=True,
         raw.refinements = layer_refinements + negative_refinements
         raw.discarded_time = discarded
         raw.mesh = dict(mesh)
-        if "h_min" in mesh and "h_min" not in mesh_opts:
-            raw.layer_width = mesh["h_min"] * cells_per_layer
+        raw.layer_width = width
         return raw
 
 

@@ -48,12 +48,13 @@ def test_two_threads_give_the_results_of_one(name):
     _same(one, two)
 
 
-def test_comparisons_run_ahead_are_redone_when_the_finest_mesh_finds_a_thinner_layer(
+def test_comparisons_run_ahead_are_redone_only_if_they_missed_the_finest_meshs_layer(
         monkeypatch):
-    """Sub-threshold creep at tol 1e-4: the four comparisons started beside the finest mesh
-    before it knew of the layer are repeated from its layer; their time is reported apart
-    and not charged to the budget (the run's kernel time is its runs', its comparisons'
-    and its discarded attempts', as on one thread)."""
+    """Sub-threshold creep at tol 1e-4: the finest mesh refines for the absorbing layer
+    and says so as it restarts; a comparison started before that (from no layer) is
+    redone from the finest mesh's layer, one started after it is kept.  The redone time
+    is reported apart and not charged to the budget (the run's kernel time is its
+    runs', its comparisons' and its discarded attempts', as on one thread)."""
     calls, call = [], runner._Solve.__call__
 
     def spy(self, rtol, coarsen=1.0, **kw):
@@ -63,11 +64,15 @@ def test_comparisons_run_ahead_are_redone_when_the_finest_mesh_finds_a_thinner_l
 
     monkeypatch.setattr(runner._Solve, "__call__", spy)
     ds = CASES["sub-threshold"](threads=2)
-    ahead, redone = calls[:5], calls[5:9]
-    assert sorted(c for c, _ in ahead) == [1.0, 2.0, 4.0, 4.0, 4.0], calls
-    assert all(w is None for _, w in ahead), calls
-    assert sorted(c for c, _ in redone) == [2.0, 4.0, 4.0, 4.0], calls
-    assert all(w is not None for _, w in redone), calls
+    # (the spy sees the solves as they end: the finest mesh among them)
+    assert [w for c, w in calls if c == 1.0] == [None], calls  # one attempt, from no layer
+    comparisons = [(c, w) for c, w in calls if c != 1.0]
+    widths = {w for c, w in comparisons if w is not None}
+    assert len(widths) == 1, calls  # every kept comparison starts from one layer width
+    kept = sorted(c for c, w in comparisons if w is not None)
+    stale = sorted(c for c, w in comparisons if w is None)
+    assert kept == [2.0, 4.0, 4.0, 4.0], calls  # one of each, from the finest mesh's layer
+    assert stale, calls  # the 2s mesh starts at once, before the finest mesh restarts
     a = ds.attrs
     assert a["speculative_kernel_time"] > 0
     parts = a["kernel_time"] + a["companion_kernel_time"] + a["discarded_kernel_time"]
