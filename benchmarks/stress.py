@@ -475,7 +475,8 @@ def run_cli(p):
         untouched = sorted(os.listdir(tmp)) == ["exists.nc"] and open(keep, "rb").read() == b"keep"
     ok = (r.returncode == 2 and len(errors) == 1 and lines[-1] == errors[0]
           and p["words"] in errors[0] and "Traceback" not in r.stderr and untouched)
-    rec["detail"] = (lines[-1] if lines else "")[:300]
+    # the message names the temporary directory: written as {tmp}, as in the command
+    rec["detail"] = (lines[-1] if lines else "").replace(tmp, "{tmp}")[:300]
     rec["outcome"] = "failed: invalid input" if ok else \
         f"silent: CLI (status {r.returncode}, {len(errors)} error lines, files untouched: {untouched})"
     return rec
