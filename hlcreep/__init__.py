@@ -23,6 +23,7 @@ _LAZY = {
     "gdot_of_sigma": "hlcreep.stationary",
     # loading programs: any history from any initial state
     "run": "hlcreep.runner",
+    "using_threads": "hlcreep.solver",
     "Gaussian": "hlcreep.initial",
     "Stationary": "hlcreep.initial",
     "Density": "hlcreep.initial",

@@ -96,7 +96,8 @@ def test_threads_must_be_a_positive_integer(bad):
 
 def test_using_threads_sets_the_default_of_the_runs_in_its_context():
     assert solver.default_threads() == solver.DEFAULT_THREADS
-    with solver.using_threads(1):
+    assert h.using_threads is solver.using_threads
+    with h.using_threads(1):
         assert h.creep(0.3, 0.28, dsigma=0.2).attrs["threads"] == 1
         assert h.creep(0.3, 0.28, dsigma=0.2, threads=2).attrs["threads"] == 2
     assert solver.default_threads() == solver.DEFAULT_THREADS
