@@ -26,24 +26,9 @@ import warnings
 import numpy as np
 
 from _common import CASES, OUTDIR
+from hlcreep.solution import differences
 import tolerance as T
 import tolerance_stress as TS
-
-TIMING = ("wall_time", "kernel_time", "companion_kernel_time", "total_kernel_time",
-          "discarded_kernel_time", "speculative_kernel_time", "threads")
-
-
-def identical(a, b):
-    if set(a.data_vars) != set(b.data_vars) or set(a.attrs) != set(b.attrs):
-        return False
-    for v in a.data_vars:
-        if not np.array_equal(a[v].values, b[v].values, equal_nan=True):
-            return False
-    for k in set(a.attrs) - set(TIMING):
-        x, y = np.asarray(a.attrs[k]), np.asarray(b.attrs[k])
-        if not np.array_equal(x, y, equal_nan=x.dtype.kind == "f"):
-            return False
-    return True
 
 
 def timed(call, repeat):
@@ -105,7 +90,7 @@ def main(argv=None):
                        wall_2=walls[2], speedup=walls[1] / walls[2],
                        attempts=int(one.attrs.get("tol_attempts", 1)),
                        extrapolated=int("extrapolation_n_cells" in one.attrs),
-                       identical=identical(one, two))
+                       identical=not differences(one, two))
             rows.append(rec)
             print(f"{label} tol {tol}: 1 thread {walls[1]:.3f} s, 2 threads {walls[2]:.3f} s "
                   f"(x{rec['speedup']:.2f}), {rec['attempts']} attempts, identical "

@@ -492,130 +492,83 @@ def _estimate(plan, raw, raw_c, size=None):
                          size=size)
 
 
+def _all_done(plan, calls):
+    """The futures of ``calls`` (callables without arguments) run on up to
+    ``plan.budget.threads`` threads, every one of them finished (the time loop releases
+    the GIL; the Python around it is ~1 ms a solve)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(min(plan.budget.threads, len(calls)),
+                            thread_name_prefix="hlcreep-solve") as pool:
+        futures = [pool.submit(c) for c in calls]
+    return futures
+
+
 def side_by_side(plan, calls):
-    """The results of the independent solves ``calls`` (callables without arguments), in
-    order, on up to ``plan.budget.threads`` threads (the time loop releases the GIL; the
-    Python around it is ~1 ms a solve).  The first failure is raised, after every call
-    has ended."""
-    n = min(plan.budget.threads, len(calls))
-    if n <= 1:
+    """The results of the independent solves ``calls``, in order, on up to
+    ``plan.budget.threads`` threads; the first failure is raised after every call ended."""
+    if min(plan.budget.threads, len(calls)) <= 1:
         return [c() for c in calls]
-    import threading
-
-    # the calls are taken in order by n threads (this one among them), so that the
-    # first call, the longest, starts at once
-    results = [None] * len(calls)
-    lock = threading.Lock()
-    todo = iter(range(len(calls)))
-
-    def work():
-        while True:
-            with lock:
-                i = next(todo, None)
-            if i is None:
-                return
-            try:
-                results[i] = (calls[i](), None)
-            except BaseException as e:  # noqa: BLE001 - raised below, in this thread
-                results[i] = (None, e)
-
-    helpers = [threading.Thread(target=work, name="hlcreep-solve", daemon=True)
-               for _ in range(n - 1)]
-    for t in helpers:
-        t.start()
-    work()
-    for t in helpers:
-        t.join()
-    for value, error in results:
-        if error is not None:
-            raise error
-    return [value for value, _ in results]
+    return [f.result() for f in _all_done(plan, calls)]
 
 
-class _Outcome:
-    """A call's result or its exception, and the kernel seconds it spent."""
-
-    def __init__(self, value=None, error=None):
-        self.value, self.error = value, error
-        self.spent = 0.0 if value is None else value.kernel_time + value.discarded_time
-
-    def result(self):
-        if self.error is not None:
-            raise self.error
-        return self.value
+def _ends_at_events(plan):
+    """Whether a stage of the program can end at an event (steady flow, arrest): the
+    comparison runs then take the main run's durations (:func:`pinned_ends`)."""
+    return any(ks.until for ks in plan.solve.kstages_at(plan.rtol))
 
 
-def _captured(call):
-    """``call`` returning an :class:`_Outcome` instead of raising."""
-
-    def run():
-        try:
-            return _Outcome(call())
-        except Exception as e:  # noqa: BLE001 - re-raised by _Outcome.result()
-            return _Outcome(error=e)
-
-    return run
-
-
-def _pins_ends(plan, last):
-    """Whether a comparison run may need the durations of the main run's stages
-    (:func:`pinned_ends` with ``last``): a stage that can end at an event (steady flow,
-    arrest), the last stage counted only with ``last``."""
-    stages = plan.solve.kstages_at(plan.rtol)
-    return any(ks.until for ks in (stages if last else stages[:-1]))
-
-
-def with_comparisons(plan, main, comparisons, last):
-    """(main result, comparison results) of an attempt.  ``main(layer_width, on_layer)`` is
-    the run; ``comparisons(pinned)`` gives its comparison runs, each a callable of the layer
-    width to start from, taking the stage durations ``pinned`` (:func:`pinned_ends` with
-    ``last``).  They depend on the main run through these two only, and must start from
-    the layer width the main run leaves.  When no stage can need pinning
-    (:func:`_pins_ends`) and the run has threads, they run beside the main run, each from
-    the thinnest layer the main run is known to need when it starts (the width known
-    before, or the one the main run refined for, ``on_layer``); those that started from
-    another width than the main run's final one are redone.  Otherwise they run side by
-    side after the main run.  Either way the results are those of the main run first and
-    then the comparisons, bit for bit, whatever the threads (a layer a comparison found
-    is kept for later solves only from the runs that are used)."""
+def with_comparisons(plan, main, comparisons):
+    """(main result, comparison results) of an extrapolated attempt.  ``main(layer_width,
+    on_layer)`` is the finest mesh's run; ``comparisons(pinned)`` gives the other runs,
+    each a callable of the layer width to start from, taking the stage durations
+    ``pinned`` (:func:`pinned_ends` of the main run, its last stage included).  They
+    depend on the main run through these two only, and must start from the layer width
+    the main run leaves.  When no stage can end at an event and the run has threads,
+    they run beside the main run, each from the thinnest layer the main run is known to
+    need when it starts (the width known before, or the one the main run refined for,
+    ``on_layer``); those that started from another width than the main run's final one
+    are redone.  Otherwise they run side by side after the main run.  Either way the
+    results are those of the main run first and then the comparisons, bit for bit,
+    whatever the threads (a layer a comparison found is kept for later solves only from
+    the runs that are used)."""
     solve = plan.solve
     width0 = solve.layer_width
-    if plan.budget.threads > 1 and not _pins_ends(plan, last):
+    if plan.budget.threads > 1 and not _ends_at_events(plan):
+        calls = comparisons({})
         known = [width0]  # the thinnest layer the main run is known to need so far
+        starts = [None] * len(calls)
 
         def publish(width):
             known[0] = thinner(known[0], width)
 
-        def ahead(call):
+        def ahead(k):
             def run():
-                start = known[0]
-                return start, _captured(lambda: call(start))()
+                starts[k] = known[0]
+                return calls[k](starts[k])
 
             return run
 
-        out = side_by_side(plan, [lambda: main(width0, publish)]
-                           + [ahead(c) for c in comparisons({})])
-        raw = out[0]
+        futures = _all_done(plan, [lambda: main(width0, publish)]
+                            + [ahead(k) for k in range(len(calls))])
+        raw = futures[0].result()
         width = thinner(width0, raw.layer_width)
-        rest, stale = [None] * (len(out) - 1), []
-        for k, (start, outcome) in enumerate(out[1:]):
-            if start == width:  # what it would have run after the main run
-                rest[k] = outcome.result()
-            else:
-                stale.append(k)
-                raw.speculative_time += outcome.spent
-                # not charged to the budget: one thread would not have run it at all
-                plan.budget.refund(outcome.spent)
-        if stale:
-            calls = comparisons({})
-            redone = side_by_side(plan, [lambda c=calls[k]: c(width) for k in stale])
-            for k, r in zip(stale, redone):
-                rest[k] = r
+        rest = [f.result() if start == width else None  # what it would have run after
+                for start, f in zip(starts, futures[1:])]
+        stale = [k for k, start in enumerate(starts) if start != width]
+        for k in stale:
+            r = futures[k + 1].result() if futures[k + 1].exception() is None else None
+            spent = r.kernel_time + r.discarded_time if r is not None else 0.0
+            raw.speculative_time += spent
+            plan.budget.refund(spent)  # one thread would not have run it at all
+        for k, r in zip(stale, side_by_side(plan, [lambda k=k: calls[k](width)
+                                                   for k in stale])):
+            rest[k] = r
     else:
         raw = main(width0, None)
         width = thinner(width0, raw.layer_width)
-        calls = comparisons(pinned_ends(raw, last=last))
-        rest = side_by_side(plan, [lambda c=c: c(width) for c in calls])
+        rest = side_by_side(plan, [lambda c=c: c(width)
+                                   for c in comparisons(pinned_ends(raw, last=True))])
     solve.keep_layer(raw)
     for r in rest:
         if r is not None:
@@ -673,7 +626,7 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     fine, rest = with_comparisons(
         plan, lambda width, on_layer: plan.solve(rtol, scale=scale, layer_width=width,
                                                  on_layer=on_layer),
-        lambda pinned: [level(c, f, pinned) for c, f in ex.RUNS[1:]], last=True)
+        lambda pinned: [level(c, f, pinned) for c, f in ex.RUNS[1:]])
     levels = [fine] + list(rest)
     ran = [r for r in levels if r is not None]
     for r in ran:

@@ -25,6 +25,27 @@ METHOD = ("finite volumes (graded mesh, volume-weighted faces, exact theta and d
           "Rosenbrock23 (ode23s) with exact tridiagonal+rank-2 Jacobian, PI step control")
 
 
+#: the attributes that say what a run cost and on how many threads: the only ones in
+#: which two runs of the same call may differ (:func:`differences`)
+RUN_COST_ATTRS = ("wall_time", "kernel_time", "companion_kernel_time", "total_kernel_time",
+                  "discarded_kernel_time", "speculative_kernel_time", "threads")
+
+
+def differences(a, b):
+    """Names of the data variables and attributes (``RUN_COST_ATTRS`` aside) in which two
+    run Datasets differ, bit for bit ([] when one is a repetition of the other)."""
+    names = sorted(set(a.data_vars) ^ set(b.data_vars)) + sorted(
+        set(a.attrs) ^ set(b.attrs))
+    for v in sorted(set(a.data_vars) & set(b.data_vars)):
+        if not np.array_equal(a[v].values, b[v].values, equal_nan=a[v].dtype.kind == "f"):
+            names.append(v)
+    for k in sorted((set(a.attrs) & set(b.attrs)) - set(RUN_COST_ATTRS)):
+        x, y = np.asarray(a.attrs[k]), np.asarray(b.attrs[k])
+        if not np.array_equal(x, y, equal_nan=x.dtype.kind == "f"):
+            names.append(k)
+    return names
+
+
 def unit_factors(model):
     """Factor from kernel units (sigma_c = G0 = tau = 1) to user units, per variable."""
     m = model

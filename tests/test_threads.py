@@ -2,25 +2,15 @@
 for bit as one after the other, failures raised as they would be, and the pipeline's runs
 on one thread."""
 
-import numpy as np
 import pytest
 
 import hlcreep as h
 from hlcreep import runner, solver
-
-#: attributes that measure time (the only ones the threads may change)
-TIMING = {"wall_time", "kernel_time", "companion_kernel_time", "total_kernel_time",
-          "discarded_kernel_time", "speculative_kernel_time", "threads"}
+from hlcreep.solution import differences
 
 
 def _same(a, b):
-    assert set(a.data_vars) == set(b.data_vars)
-    for v in a.data_vars:
-        assert np.array_equal(a[v].values, b[v].values, equal_nan=True), v
-    assert set(a.attrs) == set(b.attrs)
-    for k in set(a.attrs) - TIMING:
-        x, y = np.asarray(a.attrs[k]), np.asarray(b.attrs[k])
-        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), k
+    assert differences(a, b) == []
 
 
 NO_STOPS = dict(stop_on_steady=False, stop_on_arrest=False)
