@@ -92,13 +92,15 @@ def switch_tol(tol, err):
     return tol * tol / err if 0.0 < err < math.inf else tol
 
 
-def first_guess(tol, stress=True, extrapolate=True):
+def first_guess(tol, stress=True, extrapolate=True, rate_stages=None):
     """(rtol, mesh scale) of the first attempt at ``tol``; ``stress``: the program has a
     stress-controlled stage (a creep response, its extrema controlled too), else the
     first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT).  A run that is
     extrapolated (``extrapolate`` and :func:`extrapolated`) takes the mesh scale of its
     third-order error instead, (tol / extrapolation.MESH_CONSTANT)^(1/3), and the step
-    tolerance of its residual time error (~ TIME_CONSTANT rtol)."""
+    tolerance of its time error (~ the time scheme's time_constant x rtol, or what is left
+    of it: :func:`hlcreep.extrapolation.time_scheme`; ``rate_stages``, whether a stage
+    imposes the rate, default not ``stress``)."""
     from . import extrapolation
 
     per_tol, constant = (RTOL_PER_TOL, MESH_CONSTANT) if stress else \
@@ -107,7 +109,8 @@ def first_guess(tol, stress=True, extrapolate=True):
     if extrapolate and extrapolated(tol):
         scale = (tol / (extrapolation.MESH_CONSTANT if stress
                         else extrapolation.RATE_MESH_CONSTANT)) ** (1.0 / 3.0)
-        tc, margin = (extrapolation.TIME_CONSTANT, OBSERVABLE_MARGIN) if stress else \
+        scheme = extrapolation.time_scheme(not stress if rate_stages is None else rate_stages)
+        tc, margin = (scheme.time_constant, OBSERVABLE_MARGIN) if stress else \
             (extrapolation.RATE_TIME_CONSTANT, SERIES_MARGIN)
         rtol = extrapolation.SHARES[0] * tol / (margin * tc)
     else:

@@ -42,7 +42,7 @@ they do not have), the finest mesh's value is kept with its second-order estimat
 (y_2 - y_1) / 3.  The snapshots P(s) are the finest mesh's.
 """
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -95,12 +95,58 @@ RUNS = ((1.0, 1.0), (LEVEL_RATIO, 1.0), (LEVEL_RATIO ** 2, 1.0),
         (LEVEL_RATIO ** 2, TIME_FACTOR), (LEVEL_RATIO ** 2, TIME_FACTOR ** 2))
 _P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
 
+
+
+@dataclass(frozen=True)
+class TimeScheme:
+    """The time integrator of an extrapolated run and what its time error needs: the
+    kernel ``method`` (:data:`hlcreep.solver.METHODS`), the ``runs`` (:data:`RUNS` or the
+    first four of them), the order of the time error in rtol and its divisor
+    ``TIME_FACTOR^order - 1``, the order of what is left once it is removed (NaN: it is
+    not removed), and the first guess's ``time_constant`` (time error ~ constant x rtol,
+    or what is left of it)."""
+
+    method: str
+    runs: tuple
+    time_order: float
+    time_divisor: float
+    residual_order: float
+    time_constant: float
+
+    @property
+    def corrects_time(self):
+        """Whether the run at 100 x rtol removes the time error (else e_t is the estimate)."""
+        return len(self.runs) == len(RUNS)
+
+
+#: Rosenbrock23 (second order): its time error is removed and what is left estimated
+ROS23 = TimeScheme("ros23", RUNS, TIME_ORDER, TIME_DIVISOR, RESIDUAL_ORDER, TIME_CONSTANT)
+#: Rodas4's global time error is first order in rtol, ~ rtol itself.  Measured on the
+#: creep of benchmark case c on one mesh (1,206 cells) against rtol 1e-10: the error of
+#: gdot(t) is 0.80, 0.75, 0.80, 0.72, 0.77 x rtol at rtol 1e-4 .. 1e-8 (10.7, 9.4, 11.1,
+#: 9.4 per decade), that of gamma(t) 0.36-1.1 x rtol, in 144-1,461 steps (Rosenbrock23:
+#: 286-5,567 steps for 6.3e-3 - 2.3e-5).  So its time error is estimated from the run at
+#: 10 x rtol alone, e_t = (y_4' - y_4) / 9, and kept (the run at 100 x rtol is not made),
+#: at a step tolerance that puts it well inside tol (RODAS4_TIME_CONSTANT)
+RODAS4_TIME_ORDER = 1.0
+RODAS4_TIME_CONSTANT = 1.0
+RODAS4 = TimeScheme("rodas4", RUNS[:4], RODAS4_TIME_ORDER,
+                    TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0, float("nan"), RODAS4_TIME_CONSTANT)
+
+
+def time_scheme(rate_stages):
+    """The :class:`TimeScheme` of an extrapolated program: Rodas4 for programs of imposed
+    stress only, Rosenbrock23 when a stage imposes the rate (its limited faces have no
+    exact Jacobian, which Rodas4's order needs: :mod:`hlcreep.kernels.rodas`)."""
+    return ROS23 if rate_stages else RODAS4
+
+
 #: output columns that are extrapolated (the rest are the finest mesh's: the time and
 #: stage of a row, its mass (1 after the projection) and the smallest density)
 COLUMNS = ("gdot", "gamma", "Gamma", "sigma", "s2", "K", "dlngdot_dlnt")
 
 
-def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False):
+def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False, time_divisor=TIME_DIVISOR):
     """(X, X - divisor e, X - divisor e_time) from the values of the five runs (arrays or
     floats, NaN where a run has no value; module docstring): the result, the comparison
     value whose difference from it is ``divisor`` x its estimated error e_mesh + e_time,
@@ -109,11 +155,12 @@ def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False):
     and no shape is needed: the step-located observables).  Without y4'' the time error is
     kept and estimated by e_t; without y4 or y4', X = y1 with the estimate
     (y2 - y1) / 3; without y2 there is no estimate (NaN).  ``sizes``: also return
-    |e_mesh| + |e_time|, the size of the estimated error."""
+    |e_mesh| + |e_time|, the size of the estimated error.  ``time_divisor``: the
+    :class:`TimeScheme`'s (D above)."""
     y1, y2, y4, y4t, y4tt = (np.asarray(v, dtype=float) for v in (y1, y2, y4, y4t, y4tt))
     with np.errstate(invalid="ignore"):
-        e_t = (y4t - y4) / TIME_DIVISOR
-        residual = ((y4t - (y4tt - y4t) / TIME_DIVISOR) - (y4 - e_t)) / RESIDUAL_DIVISOR
+        e_t = (y4t - y4) / time_divisor
+        residual = ((y4t - (y4tt - y4t) / time_divisor) - (y4 - e_t)) / RESIDUAL_DIVISOR
         corrected = np.isfinite(residual)
         x = y1 + (y1 - y2) / _P
         e_mesh = (y2 + (y2 - y4) / _P - x) / MESH_DIVISOR
@@ -162,14 +209,15 @@ def _rows(raw, other):
     return out
 
 
-def extrapolate(levels, divisor, extrema=None, cache="_step_extrema"):
+def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS23):
     """(result, comparison, time comparison) RawSolutions from the runs ``levels`` (one per
     :data:`RUNS`, their outputs projected; None for a run that failed): the result has the
     finest run's rows with the :data:`COLUMNS` combined, the comparisons those of
     :func:`combine` (no snapshots).  ``extrema``: the observables of each run (dicts, or
     None: a creep run's step-located extrema, a start-up's overshoot), combined the same
     way and cached on the three results under ``cache``, as
-    :func:`hlcreep.runner._extrema_of` and ``_overshoot_of`` keep them."""
+    :func:`hlcreep.runner._extrema_of` and ``_overshoot_of`` keep them.  ``scheme``: the
+    :class:`TimeScheme` the runs were made with."""
     from .kernels import program as kp
 
     fine = levels[0]
@@ -179,7 +227,8 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema"):
     out = [fine.diag.copy() for _ in range(3)]
     sizes = {}
     for name, c in zip(COLUMNS, cols):
-        *values, sizes[name] = combine(*(di[:, c] for di in d), divisor, sizes=True)
+        *values, sizes[name] = combine(*(di[:, c] for di in d), divisor, sizes=True,
+                                       time_divisor=scheme.time_divisor)
         for o, v in zip(out, values):
             o[:, c] = v
     no_snaps = np.empty((0, fine.snaps.shape[1] if fine.snaps.ndim == 2 else 0))
@@ -199,7 +248,8 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema"):
             ex = tuple({} for _ in range(3))
             for k in extrema[0]:
                 vals = [_same_extremum(extrema[0][k], e[k]) for e in (extrema[1], *ex4)]
-                for dct, v in zip(ex, combine(extrema[0][k], *vals, divisor, signed=False)):
+                for dct, v in zip(ex, combine(extrema[0][k], *vals, divisor, signed=False,
+                                              time_divisor=scheme.time_divisor)):
                     dct[k] = float(v)
         for r, e in zip((result, comparison, timed), ex):
             setattr(r, cache, e)

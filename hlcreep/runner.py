@@ -234,11 +234,12 @@ class _Solve:
         return make_grid, base_mesh
 
     def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None,
-                 pinned=None, layer_width=_KNOWN, on_layer=None):
+                 pinned=None, layer_width=_KNOWN, on_layer=None, method="ros23"):
         """One solve.  ``layer_width``: the absorbing layer's width to start from (default:
         the thinnest found so far, and this solve's own is kept for later solves; given,
         nothing is kept: the caller keeps the solves it uses, :meth:`keep_layer`).
-        ``on_layer``: :func:`hlcreep.solver.solve`'s."""
+        ``on_layer``: :func:`hlcreep.solver.solve`'s; ``method``: the time integrator
+        (:data:`hlcreep.solver.METHODS`)."""
         m = self.model
         known = layer_width is _KNOWN
         if known:
@@ -258,7 +259,7 @@ class _Solve:
             gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
             reinject=self.reinject, rtol=rtol, is_output=flags,
             mesh_scale=coarsen * (self.scale if scale is None else scale), on_layer=on_layer,
-            **self.kernel_opts)
+            method=method, **self.kernel_opts)
         if known:
             self.keep_layer(raw)
         return raw
@@ -292,10 +293,11 @@ class Plan:
     estimate: dict = None
 
 
-def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True):
+def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True, rate_stages=None):
     """(tol, rtol, mesh scale): ``tol`` (default 1e-3 when nothing is given) sets both
     the step tolerance and the mesh (:func:`hlcreep.accuracy.first_guess`; ``stress``:
-    the program has a stress-controlled stage); an explicit ``rtol``, ``mesh_scale`` or
+    the program has a stress-controlled stage, ``rate_stages``: one that imposes the
+    rate, default not ``stress``); an explicit ``rtol``, ``mesh_scale`` or
     mesh key is the expert's mode (no global control), and contradicts ``tol``."""
     from . import accuracy
 
@@ -308,7 +310,7 @@ def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True):
         r = _solver.check_rtol(rtol)
         return None, r, check_mesh_scale(mesh_scale, r)
     tol = accuracy.check_tol(accuracy.DEFAULT_TOL if tol is None else tol)
-    r, scale = accuracy.first_guess(tol, stress)
+    r, scale = accuracy.first_guess(tol, stress, rate_stages=rate_stages)
     return tol, r, scale
 
 
@@ -358,7 +360,8 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     mesh_opts, kernel_opts, rate_opts, budget_opts = split_options(options)
     budget = _solver.Budget.from_options(**budget_opts)
     program = Program(stages)
-    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts, stress=_has_stress(program))
+    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts, stress=_has_stress(program),
+                                rate_stages=_has_rate(program))
     per_decade = check_count("per_decade", per_decade)
     n_out = check_count("n_out", n_out)
     from .program import POINTS_PER_CYCLE
@@ -598,14 +601,17 @@ def _solve_once(plan, rtol, scale, estimate_error):
 
 
 def _extrapolated_once(plan, rtol, scale, estimate_error=True):
-    """The Richardson-extrapolated result of the runs of ``extrapolation.RUNS`` (three
-    meshes, from mesh scale ``scale``, at ``rtol``, and the coarsest at 10 and 100 x rtol;
+    """The Richardson-extrapolated result of the runs of the program's time scheme
+    (:func:`hlcreep.extrapolation.time_scheme`: three meshes, from mesh scale ``scale``, at
+    ``rtol``, and the coarsest at 10 and, with Rosenbrock23, 100 x rtol;
     :mod:`hlcreep.extrapolation`), with its estimate; the comparison takes the companion's
     place (``raw.companion``) and the time comparison is kept as ``raw.time_comparison``
     for tol's split of the error.  (``estimate_error``: :func:`_solve_once`'s signature;
     the estimate is part of an extrapolated result, and :func:`finish` does not
     extrapolate without it.)"""
     from . import extrapolation as ex
+
+    scheme = ex.time_scheme(plan.solve.rate_stages)
 
     def level(coarsen, factor, pinned):
         r = factor * rtol
@@ -615,7 +621,8 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
         def call(width):
             try:
                 return plan.solve(r, coarsen=coarsen, snapshots=False, keep_negative=True,
-                                  scale=scale, pinned=pinned, layer_width=width)
+                                  scale=scale, pinned=pinned, layer_width=width,
+                                  method=scheme.method)
             except RuntimeError:
                 if factor < ex.TIME_FACTOR ** 2:
                     raise
@@ -625,9 +632,10 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
 
     fine, rest = with_comparisons(
         plan, lambda width, on_layer: plan.solve(rtol, scale=scale, layer_width=width,
-                                                 on_layer=on_layer),
-        lambda pinned: [level(c, f, pinned) for c, f in ex.RUNS[1:]])
-    levels = [fine] + list(rest)
+                                                 on_layer=on_layer, method=scheme.method),
+        lambda pinned: [level(c, f, pinned) for c, f in scheme.runs[1:]])
+    # one entry per run of extrapolation.RUNS, None for those the scheme does not make
+    levels = ([fine] + list(rest) + [None] * len(ex.RUNS))[:len(ex.RUNS)]
     ran = [r for r in levels if r is not None]
     for r in ran:
         _project_outputs(r, plan.solve.kstages_at(r.rtol), plan.solve.reinject)
@@ -640,23 +648,25 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     elif _startup_program(plan):
         extrema = [_overshoot_of(r) if r is not None else None for r in levels]
         cache = "_overshoot"
-    raw, comparison, timed = ex.extrapolate(levels, _est.COMPANION_DIVISOR, extrema, cache)
+    raw, comparison, timed = ex.extrapolate(levels, _est.COMPANION_DIVISOR, extrema, cache,
+                                            scheme)
     raw.companion = comparison
     raw.time_comparison = timed
     # the order in rtol of the time share: what is left after removing the time error,
     # or the time error itself
-    raw.time_order = ex.RESIDUAL_ORDER if levels[4] is not None else ex.TIME_ORDER
+    raw.time_order = scheme.residual_order if levels[4] is not None else scheme.time_order
     raw.levels = ran
     raw.companion_time = sum(r.kernel_time for r in ran[1:])
     raw.discarded_time = sum(r.discarded_time for r in ran)
     estimate = _estimate(plan, raw, comparison, size=raw.error_size)
-    _describe_extrapolation(estimate[1], levels)
+    _describe_extrapolation(estimate[1], levels, scheme)
     return raw, estimate
 
 
-def _describe_extrapolation(attrs, levels):
+def _describe_extrapolation(attrs, levels, scheme):
     """The estimate's attributes of an extrapolated run (``levels``: its runs, None for one
-    that did not run): what the estimates are, and the runs' meshes, tolerances and steps."""
+    that did not run; ``scheme``: their time scheme): what the estimates are, and the runs'
+    meshes, tolerances and steps."""
     from . import extrapolation as ex
 
     ran = [r for r in levels if r is not None]
@@ -664,9 +674,11 @@ def _describe_extrapolation(attrs, levels):
         var = key[len("err_est_"):-len("_description")]
         attrs[key] = (
             f"max over t of the estimated relative error of {var}, Richardson-extrapolated from "
-            f"three meshes and three step tolerances (|X_2 - X_1| / {ex.MESH_DIVISOR:g}: mesh; "
-            f"the time error left after its removal: time; hlcreep.extrapolation), "
-            f"{_est.relative_to(var)}")
+            f"three meshes and {len(scheme.runs) - 2} step tolerances (|X_2 - X_1| / "
+            f"{ex.MESH_DIVISOR:g}: mesh; "
+            + ("the time error left after its removal" if scheme.corrects_time else
+               f"the time error (y_4' - y_4) / {scheme.time_divisor:g}")
+            + f": time; hlcreep.extrapolation), {_est.relative_to(var)}")
     q = ex.LEVEL_RATIO
     attrs.update(companion_rtol=max(r.rtol for r in ran),
                  companion_n_cells=levels[1].grid.n_cells,
@@ -675,14 +687,17 @@ def _describe_extrapolation(attrs, levels):
                  extrapolation_rtol=np.array([r.rtol for r in ran]),
                  extrapolation_n_steps=np.array([r.n_steps for r in ran], dtype=np.int64),
                  extrapolation_time_corrected=int(levels[4] is not None),
+                 extrapolation_method=scheme.method,
                  extrapolation_description=(
                      "the result is Richardson-extrapolated (hlcreep.extrapolation): "
                      "extrapolation_n_cells, _rtol, _n_steps of its runs on the meshes of scale "
                      f"s, {q:g} s, {q * q:g} s at rtol and on the coarsest at "
-                     f"{ex.TIME_FACTOR:g} and {ex.TIME_FACTOR ** 2:g} x rtol; "
-                     "extrapolation_time_corrected: 1 if the time error was removed (0: the run "
-                     f"at {ex.TIME_FACTOR ** 2:g} x rtol failed, the time error is kept and "
-                     "estimated); <v>_companion and <name>_steps_companion are the comparison "
+                     f"{ex.TIME_FACTOR:g} (Rosenbrock23: and {ex.TIME_FACTOR ** 2:g}) x rtol; "
+                     "extrapolation_method: their time integrator (rodas4 for programs of "
+                     "imposed stress, ros23 otherwise); "
+                     "extrapolation_time_corrected: 1 if the time error was removed (0: Rodas4, "
+                     f"whose time error is kept and estimated, or the run at "
+                     f"{ex.TIME_FACTOR ** 2:g} x rtol failed); <v>_companion and <name>_steps_companion are the comparison "
                      f"values X - {_est.COMPANION_DIVISOR:g} x (estimated error), not a run; the "
                      "snapshots P(s) are the finest mesh's"))
 
@@ -698,6 +713,12 @@ def _trace_full(plan, raw):
 def _has_stress(program):
     """Whether the program has a stress-controlled stage (tol's first guess for it)."""
     return any(st.control == "stress" for st in program.stages)
+
+
+def _has_rate(program):
+    """Whether a stage of the program imposes the rate (its extrapolated runs take
+    Rosenbrock23: :func:`hlcreep.extrapolation.time_scheme`)."""
+    return any(program.imposes_rate(k) for k in range(len(program)))
 
 
 def _creep_program(plan):
@@ -929,7 +950,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 # the point needs the accuracy of an extrapolated run: refine by one, at the
                 # first guess of a tol as much tighter as this point is harder
                 extrapolated, solve_once = True, _extrapolated_once
-                r_next, s_next = accuracy.first_guess(harder, _has_stress(plan.program))
+                r_next, s_next = accuracy.first_guess(harder, _has_stress(plan.program),
+                                                      rate_stages=plan.solve.rate_stages)
                 cost_factor = ex.COST_PER_SINGLE_ATTEMPT  # of the next attempt, per cell-step
             else:
                 r_next, s_next, spent = _refinement(plan, raw, rtol, scale, err, extrapolated)

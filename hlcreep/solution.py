@@ -21,8 +21,14 @@ from .results import annotate, build_dataset
 #: kernel columns that become data variables, and their unit (see unit_factors)
 _COLUMNS = ("gdot", "gamma", "Gamma", "mass", "sigma", "s2", "K", "p_min", "dlngdot_dlnt")
 
-METHOD = ("finite volumes (graded mesh, volume-weighted faces, exact theta and delta) + "
-          "Rosenbrock23 (ode23s) with exact tridiagonal+rank-2 Jacobian, PI step control")
+_SPACE = "finite volumes (graded mesh, volume-weighted faces, exact theta and delta)"
+#: the ``method`` attribute per time integrator (hlcreep.solver.METHODS)
+METHOD = {
+    "ros23": f"{_SPACE} + Rosenbrock23 (ode23s) with exact tridiagonal+rank-2 Jacobian, PI step "
+             "control",
+    "rodas4": f"{_SPACE} + Rodas4 (Hairer-Wanner) with exact tridiagonal+rank-2 Jacobian, PI "
+              "step control (stages of imposed rate: Rosenbrock23)",
+}
 
 
 #: the attributes that say what a run cost and on how many threads: the only ones in
@@ -97,7 +103,7 @@ def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protoco
     ds.attrs.update(model.attrs())
     ds.attrs.update(attrs)
     ds.attrs.update(
-        protocol=protocol, scheme="fv", solver_version=_solver.SOLVER_VERSION, method=METHOD,
+        protocol=protocol, scheme="fv", solver_version=_solver.SOLVER_VERSION, method=METHOD[raw.method],
         rtol=raw.rtol, atol=raw.atol, n_cells=g.n_cells, L=g.L * u["s"],
         h_min=float(g.h.min()) * u["s"], grid_ratio=g.ratio, h_in=g.h_in * u["s"],
         h_out=g.h_out * u["s"], stop_reason=raw.stop_reason, t_stop=raw.t_final * u["t"],

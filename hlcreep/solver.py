@@ -47,7 +47,9 @@ _RATE_H_MIN_AT_DEFAULT = 2.0e-4
 _RATE_H_OUT_AT_DEFAULT = 0.05
 _H_FAR = 0.5
 # Solver version: bump when the numerics change so the pipeline reruns the runs.
-SOLVER_VERSION = "fv-ros23-7"  # 7: the layer's cells scale with the mesh (layer_cells)
+#: 7: the layer's cells scale with the mesh (layer_cells); 8: extrapolated programs of
+#: imposed stress step by Rodas4
+SOLVER_VERSION = "fv-8"
 #                                   6: near-field cells for an initial Gaussian beyond sigma_c
 #                                   4: mesh from the predicted layer, Péclet limit, reach
 #                                   3: loading programs (stages, elastic steps, sigma'(t))
@@ -131,7 +133,13 @@ KernelOutputs = namedtuple("KernelOutputs", ["t", "snap"])
 #: scalar options of the kernel
 KernelOptions = namedtuple("KernelOptions", ["rtol", "atol", "h0", "max_steps", "steady_tol",
                                              "steady_slope", "steady_hold", "gamma_floor",
-                                             "wall_tol", "d_extra", "fixed_dt", "strain_tol"])
+                                             "wall_tol", "d_extra", "fixed_dt", "strain_tol",
+                                             "method"])
+
+#: the time integrators of :func:`integrate` (``method``): Rosenbrock23
+#: (:mod:`hlcreep.kernels.rosenbrock`) and Rodas4 (:mod:`hlcreep.kernels.rodas`; stages
+#: with limited faces keep Rosenbrock23)
+METHODS = {"ros23": 0, "rodas4": 1}
 
 
 class BudgetError(RuntimeError):
@@ -261,6 +269,7 @@ class RawSolution:
     rtol: float
     atol: float
     P_final: np.ndarray = field(repr=False)
+    method: str = "ros23"  # the time integrator (METHODS)
     t_final: float = 0.0
     gamma_final: float = 0.0
     refinements: int = 0
@@ -605,7 +614,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
               rtol=DEFAULT_RTOL, atol=None, h0=0.0, max_steps=None, steady_tol=1.0e-2,
               steady_slope=1.0e-4, steady_hold=3.0, gamma_floor=1.0e-12, wall_tol=1.0e-10,
               d_extra=0.0, fixed_dt=0.0, theta=None, is_output=None, budget=None,
-              strain_tol=1.0e-4):
+              strain_tol=1.0e-4, method="ros23"):
     """Run the kernel once on dimensionless inputs; raise RuntimeError on a failed run.
 
     ``stages``: list of :class:`KernelStage`; ``outputs``: one :class:`StageOutputs`
@@ -613,6 +622,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     times are time-series outputs (the others are snapshot-only).
     ``strain_tol``: the arrest event's bound on the strain still to come of a
     converging power-law tail (0: Gamma floor only; see kernels.program).
+    ``method``: the time integrator, a key of :data:`METHODS`.
     ``theta`` overrides the yield indicator of the grid and ``d_extra`` adds a
     constant diffusion (both only for tests: theta = 0, g = 0 and d_extra > 0 is
     the pure diffusion equation); ``fixed_dt`` > 0 takes constant steps.
@@ -627,6 +637,8 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
     """
     budget = Budget() if budget is None else budget
     max_steps = budget.max_steps if max_steps is None else check_count("max_steps", max_steps)
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}")
     prog, outs, n_snap = compile_program(stages, outputs)
     n_out = outs.t.size
     if atol is None:
@@ -644,7 +656,8 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         P = np.array(P0, dtype=np.float64, copy=True)
         opts = KernelOptions(float(rtol), float(atol), float(h0), int(limit), float(steady_tol),
                              float(steady_slope), float(steady_hold), float(gamma_floor),
-                             float(wall_tol), float(d_extra), float(fixed_dt), float(strain_tol))
+                             float(wall_tol), float(d_extra), float(fixed_dt), float(strain_tol),
+                             METHODS[method])
         t_start = _time.perf_counter()
         status = kp.run(P, float(gamma0), float(t0), grid.x, grid.h, th, grid.faces,
                         int(bool(reinject)), float(alpha), prog, outs, opts, diag, snaps,
@@ -712,7 +725,7 @@ def integrate(P0, grid, alpha, stages, outputs, *, gamma0=0.0, t0=0.0, reinject=
         snap_t=diag[snap_rows, kp.DIAG_T], grid=grid, stages=stage_list,
         stop_reason=last_run[-1]["end"] if last_run else "t_end",
         n_steps=int(rs["n_steps"]), n_rejected=int(rs["n_rejected"]), err_est=float(rs["err_max"]),
-        kernel_time=kernel_time, rtol=float(rtol), atol=float(atol), P_final=P,
+        kernel_time=kernel_time, rtol=float(rtol), atol=float(atol), P_final=P, method=method,
         t_final=float(rs["t_reached"]), gamma_final=float(rs["gamma_final"]),
         mass_drift=float(rs["mass_drift"]), mean_drift=float(rs["mean_drift"]),
         discarded_time=discarded, trace=trace[:int(rs["n_trace"])].copy(),

@@ -74,17 +74,19 @@ def test_extrema_of_different_features_are_not_combined():
 
 
 def test_an_extrapolated_creep_run_meets_tight_tol_with_an_honest_estimate():
-    """Benchmark case a at tol 1e-5 against the same run extrapolated at tol 1e-7."""
+    """Benchmark case a at tol 1e-5 against the same run extrapolated at tol 1e-7: a
+    program of imposed stress steps by Rodas4, whose time error is estimated from one run
+    at 10 x rtol and kept."""
     kw = dict(dsigma=0.2, t_end=25.0, stop_on_steady=False)
     run = h.creep(0.3, 0.28, tol=1e-5, **kw)
     ref = h.creep(0.3, 0.28, tol=1e-7, times=run.t.values, **kw)
     assert accuracy.extrapolated(1e-5)
     assert run.attrs["tol_met"] == 1 and ref.attrs["tol_met"] == 1
     cells = run.attrs["extrapolation_n_cells"]
-    assert cells.size == 5 and cells[0] > cells[1] > cells[2] == cells[3] == cells[4]
-    assert run.attrs["extrapolation_rtol"][3:] == pytest.approx(
-        [ex.TIME_FACTOR * run.attrs["rtol"], ex.TIME_FACTOR ** 2 * run.attrs["rtol"]])
-    assert run.attrs["extrapolation_time_corrected"] == 1
+    assert cells.size == 4 and cells[0] > cells[1] > cells[2] == cells[3]
+    assert run.attrs["extrapolation_rtol"][3:] == pytest.approx([ex.TIME_FACTOR * run.attrs["rtol"]])
+    assert run.attrs["extrapolation_method"] == "rodas4" and "Rodas4" in run.attrs["method"]
+    assert run.attrs["extrapolation_time_corrected"] == 0
     assert "Richardson" in run.attrs["extrapolation_description"]
     true = max(_rel(run.gdot.values, ref.gdot.values), _rel(run.gamma.values[1:], ref.gamma.values[1:]))
     est = run.attrs["err_est_total"]
@@ -110,6 +112,8 @@ def test_a_startup_is_extrapolated_with_its_overshoot_controlled(gdot, tol):
     run = h.startup(alpha, s_d, gdot, strain_end=1.5, tol=tol)
     ref = h.startup(alpha, s_d, gdot, strain_end=1.5, tol=tol / 100, times=run.t.values)
     assert "extrapolation_n_cells" in run.attrs and run.attrs["tol_met"] == 1
+    # imposed rates keep Rosenbrock23 (limited faces: no exact Jacobian for Rodas4)
+    assert run.attrs["extrapolation_method"] == "ros23" and run.attrs["extrapolation_n_cells"].size == 5
     assert run.attrs["err_est_observables"] <= tol / 2
     true = _rel(run.sigma.values, ref.sigma.values)
     assert true <= tol and 0.1 <= true / run.attrs["err_est_total"] <= 3.0

@@ -5,6 +5,7 @@ on one thread."""
 import pytest
 
 import hlcreep as h
+from hlcreep import extrapolation as ex
 from hlcreep import runner, solver
 from hlcreep.solution import differences
 
@@ -61,7 +62,8 @@ def test_comparisons_run_ahead_are_redone_only_if_they_missed_the_finest_meshs_l
     assert len(widths) == 1, calls  # every kept comparison starts from one layer width
     kept = sorted(c for c, w in comparisons if w is not None)
     stale = sorted(c for c, w in comparisons if w is None)
-    assert kept == [2.0, 4.0, 4.0, 4.0], calls  # one of each, from the finest mesh's layer
+    # one of each (Rodas4: 2s, 4s and 4s at 10 x rtol), from the finest mesh's layer
+    assert kept == sorted(c for c, f in ex.RODAS4.runs[1:]), calls
     assert stale, calls  # the 2s mesh starts at once, before the finest mesh restarts
     a = ds.attrs
     assert a["speculative_kernel_time"] > 0
@@ -74,7 +76,7 @@ def test_comparisons_run_ahead_are_redone_only_if_they_missed_the_finest_meshs_l
 def test_a_failing_solve_raises_as_it_would_in_order():
     for threads in (1, 2):
         with pytest.raises(solver.BudgetError, match="max_steps"):
-            h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, tol=1e-4, max_steps=150, **NO_STOPS,
+            h.creep(0.3, 0.28, dsigma=0.2, t_end=25.0, tol=1e-4, max_steps=40, **NO_STOPS,
                     threads=threads)
 
 

@@ -47,6 +47,9 @@ from .operators import (
 )
 from .operators import make_geometry
 from .remap import elastic_step, subcell_shift
+from .rodas import ORDER as RODAS_ORDER
+from .rodas import CT as RODAS_CT
+from .rodas import make_rodas_work, rodas_dense, rodas_step, rodas_strain
 from .rosenbrock import (
     dense_weights,
     goes_negative,
@@ -56,6 +59,10 @@ from .rosenbrock import (
     reject_factor,
     step,
 )
+
+#: time integrators (KernelOptions.method)
+METHOD_ROS23 = 0
+METHOD_RODAS4 = 1
 
 MODE_STRESS = 0
 MODE_RATE = 1
@@ -234,8 +241,8 @@ def min_and_finite(P):
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps, trace,
-                      run_stats, stage_stats):
+def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, diag, snaps,
+                      trace, run_stats, stage_stats):
     """Integrate the HL equation through every stage of ``prog`` from time t.
 
     P : (N,) cell averages, overwritten with the final state; gam : initial strain.
@@ -246,7 +253,9 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         row j of ``diag`` (``DIAG_FIELDS``) belongs to request j.
     trace : (cap, N_TRACE) rows of the step trace (``TRACE_FIELDS``), filled up to cap;
         the count is ``run_stats[0].n_trace``.
-    opts : :class:`~hlcreep.solver.KernelOptions`.
+    opts : :class:`~hlcreep.solver.KernelOptions`; ``opts.method`` METHOD_RODAS4 steps the
+        stages with central faces by Rodas4 (``rk``: its work arrays,
+        :mod:`hlcreep.kernels.rodas`), the others by Rosenbrock23.
     run_stats, stage_stats : records of ``RUN_STATS`` / ``STAGE_STATS``.
 
     Returns the status code (STATUS_*).
@@ -259,6 +268,9 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
     F0, F2, Pn, k1, k2, tmp, tmp2 = wk.F0, wk.F2, wk.Pn, wk.k1, wk.k2, wk.tmp, wk.tmp2
     amP, amN = wk.amP, wk.amN
     oP, o1, o2, oY = wk.oP, wk.o1, wk.o2, wk.oY
+    o3 = np.empty(N_W)
+    ges = np.zeros(7)  # Rodas4: the explicit rate at its stage times and at the step's end
+    Dv, H1, H2 = rk.D, rk.H1, rk.H2
     out_t, out_snap = outs.t, outs.snap
     n_stages = prog.mode.shape[0]
     n_steps = 0
@@ -279,6 +291,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
         stress = prog.mode[k] == MODE_STRESS
         closure = 1 if stress else 0
         lim = prog.limiter[k]
+        rodas = opts.method == METHOD_RODAS4 and lim == LIMITER_NONE
         duration = prog.duration[k]
         t_start = t
         t_stop = t_start + duration
@@ -363,14 +376,25 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 dt = t_stop - t
                 last = True
             tr = t - t_start
-            ge_half, _ = explicit_rate(prog, k, tr + 0.5 * dt)
             ge_new, _ = explicit_rate(prog, k, tr + dt)
-            err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = step(
-                P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, norm, ge_half, ge_new, dge,
-                opts.rtol, opts.atol, gamma_atol, g_atol, wk)
+            if rodas:
+                for q in range(6):
+                    v_q, _ = explicit_rate(prog, k, tr + RODAS_CT[q] * dt)
+                    ges[q] = v_q
+                ges[6] = ge_new
+                err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = \
+                    rodas_step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, norm, ges,
+                               dge, opts.rtol, opts.atol, gamma_atol, g_atol, wk, rk)
+            else:
+                ge_half, _ = explicit_rate(prog, k, tr + 0.5 * dt)
+                err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = step(
+                    P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, norm, ge_half,
+                    ge_new, dge, opts.rtol, opts.atol, gamma_atol, g_atol, wk)
             neg_step = False
             if pos_tol > 0.0 and err <= 1.0:
-                if stress:
+                if rodas:  # the step's end only (no parabola to scan)
+                    neg_step = pmin_new < -pos_tol * min(1.0, max(0.0, pmax_new))
+                elif stress:
                     neg_step = goes_negative(P, Pn, k1, k2, dt, pos_tol)
                 else:  # the same test from the step's own pass (goes_negative)
                     neg_step = y_min < -pos_tol * min(1.0, max(0.0, pmax_new))
@@ -382,7 +406,10 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 err = 0.0
             if err > 1.0:
                 n_rej += 1
-                dt = dt * reject_factor(err)
+                if rodas:
+                    dt = dt * max(0.1, 0.9 * err ** (-1.0 / RODAS_ORDER))
+                else:
+                    dt = dt * reject_factor(err)
                 continue
             # ---- accepted: dense output for the outputs in (t, t + dt]
             t_new = t_stop if last else t + dt
@@ -394,26 +421,40 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
             # cost as much as the rest of the output)
             pmin = min(pmin_cur, pmin_new)
             if j < j_end and t_start + out_t[j] <= t_new:
-                apply_weights3(W, P, k1, k2, oP, o1, o2)
+                if rodas:
+                    apply_weights(W, P, oP)
+                    apply_weights3(W, Dv, H1, H2, o1, o2, o3)
+                else:
+                    apply_weights3(W, P, k1, k2, oP, o1, o2)
             while j < j_end and t_start + out_t[j] <= t_new:
                 t_out = t_start + out_t[j]
                 th = (t_out - t) / dt
                 if th > 1.0:
                     th = 1.0
-                w1, w2 = dense_weights(th)
-                a1 = dt * w1
-                a2 = dt * w2
-                for q in range(N_W):
-                    oY[q] = oP[q] + a1 * o1[q] + a2 * o2[q]
-                gam_out = gam + dt * (w1 * k1g + w2 * k2g)
+                if rodas:
+                    a0, a1, a2 = rodas_dense(th)
+                    for q in range(N_W):
+                        oY[q] = oP[q] + a0 * o1[q] + a1 * o2[q] + a2 * o3[q]
+                    gam_out = rodas_strain(gam, gamn, rk.kg, th)
+                else:
+                    w1, w2 = dense_weights(th)
+                    a1 = dt * w1
+                    a2 = dt * w2
+                    for q in range(N_W):
+                        oY[q] = oP[q] + a1 * o1[q] + a2 * o2[q]
+                    gam_out = gam + dt * (w1 * k1g + w2 * k2g)
                 ge_out, dge_out = explicit_rate(prog, k, out_t[j])
                 g_out = (ge_out + oY[W_G]) / (oY[W_MASS] if mass_invariant else 1.0) \
                     if stress else ge_out
                 write_row(oY, gam_out, pmin, g_out, dge_out, stress, alpha, d_extra, t_out,
                           out_t[j], k, diag[j])
                 if out_snap[j] >= 0:
-                    for i in range(n):
-                        snaps[out_snap[j], i] = P[i] + a1 * k1[i] + a2 * k2[i]
+                    if rodas:
+                        for i in range(n):
+                            snaps[out_snap[j], i] = P[i] + a0 * Dv[i] + a1 * H1[i] + a2 * H2[i]
+                    else:
+                        for i in range(n):
+                            snaps[out_snap[j], i] = P[i] + a1 * k1[i] + a2 * k2[i]
                 j += 1
             dGam = Gamn - Gam
             t = t_new
@@ -520,7 +561,11 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, 
                 dt = opts.fixed_dt
             else:
                 e_use = max(err, 1e-10)
-                dt = dt * pi_factor(e_use, err_prev)
+                if rodas:
+                    fac = 0.9 * e_use ** (-0.7 / RODAS_ORDER) * err_prev ** (0.4 / RODAS_ORDER)
+                    dt = dt * min(5.0, max(0.2, fac))
+                else:
+                    dt = dt * pi_factor(e_use, err_prev)
                 err_prev = e_use
         stage_stats[k].t_end = t
         stage_stats[k].n_steps = n_steps - steps0
@@ -554,9 +599,10 @@ def _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag,
          run_stats, stage_stats, fpmode):
     geo = make_geometry(x, h, theta, reinject, alpha)
     wk = make_work(P.shape[0])
+    rk = make_rodas_work(P.shape[0] if opts.method == METHOD_RODAS4 else 1)
     set_fpmode(fpmode | FTZ_DAZ)
-    status = integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, diag, snaps,
-                               trace, run_stats, stage_stats)
+    status = integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, diag,
+                               snaps, trace, run_stats, stage_stats)
     set_fpmode(fpmode)
     return status
 
