@@ -10,7 +10,11 @@ second order in h; the observed order ``p = log2(|Q0 - Q1| / |Q1 - Q2|)`` is
 stored for each scalar, and the reference value is the Richardson extrapolation
 ``Q2 + (Q2 - Q1) / (2**2 - 1)`` (order 2 assumed, pointwise for gdot(t) and
 sigma(t)) less the levels' common time error (from level 0 rerun at 10 x rtol:
-``time_error``).  ``|Q_ext - Q2|`` plus a fifth of the time error is stored as the
+``time_error``).  Creep cases step by Rodas4 (``integrator="rodas4"``), whose time error
+is ~ rtol, so ~1e-9 here; with Rosenbrock23 it was 2.0e-5 on gdot(t) of case c at rtol
+1e-9, and what its removal left (up to a fifth of it) was as large as the errors of the
+runs at tol 1e-6 that the tolerance benchmark measures.  Start-ups keep Rosenbrock23
+(their limited faces have no exact Jacobian for Rodas4).  ``|Q_ext - Q2|`` plus a fifth of the time error is stored as the
 reference's own error bound; the benchmark's errors are meaningful only above it.
 
 Usage: python benchmarks/reference.py [--force] [--cases a,b,c,d]
@@ -26,7 +30,7 @@ import numpy as np
 import xarray as xr
 
 from _common import CASES, OUTDIR, ROOT, features, run_case  # noqa: F401
-from hlcreep.extrapolation import TIME_DIVISOR, TIME_FACTOR
+from hlcreep.extrapolation import RODAS4, ROS23, TIME_FACTOR
 
 REF_RTOL = 1.0e-9
 #: the levels share their time error (near sigma_y^S, case c: 2.0e-5 on gdot(t) at rtol
@@ -53,23 +57,30 @@ def richardson(q0, q1, q2, p=2.0):
     return ext, p_obs, np.abs(ext - q2)
 
 
-def time_error(q, q_loose):
+#: the time integrator of a case's reference runs, by protocol
+INTEGRATOR = {"creep": RODAS4, "startup": ROS23}
+
+
+def time_error(q, q_loose, scheme):
     """The time error of a value at REF_RTOL from the same mesh at TIME_FACTOR x REF_RTOL:
-    the global time error goes as rtol^(2/3), and it does not depend on the mesh
-    (hlcreep.extrapolation, whose divisor this is)."""
-    return (q_loose - q) / TIME_DIVISOR
+    the global time error goes as rtol^order (2/3 with Rosenbrock23, 1 with Rodas4), and
+    it does not depend on the mesh (hlcreep.extrapolation, whose divisors these are)."""
+    return (q_loose - q) / scheme.time_divisor
 
 
 def compute_case(name, case, log=print):
+    scheme = INTEGRATOR[case["protocol"]]
     runs = []
     for k in range(LEVELS):
         t0 = time.perf_counter()
-        ds = run_case(case, rtol=REF_RTOL, estimate_error=False, **mesh_level(k))
+        ds = run_case(case, rtol=REF_RTOL, estimate_error=False, integrator=scheme.method,
+                      **mesh_level(k))
         f = features(ds)
         runs.append((ds, f))
         log(f"  ref {name} level {k}: {ds.attrs['n_cells']} cells, {ds.attrs['n_steps']} steps, "
             f"{time.perf_counter() - t0:.2f} s, " + ", ".join(f"{k_}={v:.8g}" for k_, v in f.items()))
-    loose = run_case(case, rtol=TIME_FACTOR * REF_RTOL, estimate_error=False, **mesh_level(0))
+    loose = run_case(case, rtol=TIME_FACTOR * REF_RTOL, estimate_error=False,
+                     integrator=scheme.method, **mesh_level(0))
     f_loose = features(loose)
     out = xr.Dataset()
     sfx = "_" + name
@@ -83,7 +94,7 @@ def compute_case(name, case, log=print):
         raise RuntimeError(f"reference {name}: the time-error run stopped early")
     y = [ds[series].values for ds, _ in runs]
     ext, _, err = richardson(*y)
-    e_t = time_error(y[0], loose[series].values)
+    e_t = time_error(y[0], loose[series].values, scheme)
     out[series + sfx] = (tname, ext - e_t, {"long_name": f"reference {series}, Richardson-"
                                                          "extrapolated, time error removed"})
     out[series + "_fine" + sfx] = (tname, y[2], {"long_name": f"{series} on the finest level"})
@@ -92,14 +103,15 @@ def compute_case(name, case, log=print):
     out[series + "_err" + sfx] = (tname, err + TIME_REMAINDER * np.abs(e_t), {
         "long_name": "|extrapolated - finest| + TIME_REMAINDER |time error|"})
     gam = [ds.gamma.values for ds, _ in runs]
-    out["gamma" + sfx] = (tname, richardson(*gam)[0] - time_error(gam[0], loose.gamma.values))
+    out["gamma" + sfx] = (tname, richardson(*gam)[0]
+                          - time_error(gam[0], loose.gamma.values, scheme))
     out["Gamma" + sfx] = (tname, runs[-1][0].Gamma.values)
     out = out.assign_coords({tname: t})
     scal = {}
     for key in runs[0][1]:
         q = [f[key] for _, f in runs]
         ext, p_obs, err = richardson(*q)
-        e_t = time_error(q[0], f_loose[key])
+        e_t = time_error(q[0], f_loose[key], scheme)
         if np.isfinite(e_t):  # (a feature the looser run lacks keeps its time error)
             ext, err = ext - e_t, err + TIME_REMAINDER * abs(e_t)
         scal[key] = dict(value=float(ext), levels=[float(v) for v in q], order=float(p_obs),
@@ -107,6 +119,7 @@ def compute_case(name, case, log=print):
         out[key + sfx] = ((), float(ext), {"levels": json.dumps(q), "observed_order": float(p_obs),
                                            "err_bound": float(err)})
     out.attrs["case" + sfx] = json.dumps(case)
+    out.attrs["integrator" + sfx] = scheme.method
     out.attrs["levels" + sfx] = json.dumps([dict(mesh_level(k), n_cells=int(ds.attrs["n_cells"]),
                                                   n_steps=int(ds.attrs["n_steps"]))
                                              for k, (ds, _) in enumerate(runs)])

@@ -26,7 +26,11 @@ y_4'' the looser step tolerances (D = 10^(2/3) - 1 = 3.64):
 (measured: |X_2 - X_1| / 7 was 0.6-1.3x the true mesh error at mesh scale 0.2,
 and the residual estimate 0.5-1.6x the residual time error).  Without y_4'' (a run
 at 100 r that failed its own checks) the time error is not removed and e_t is its
-estimate.  Both shares are estimates of the error with its sign, so their sum is
+estimate.  That is the scheme of Rosenbrock23 (:data:`ROS23`), which programs with a
+stage of imposed rate keep.  Programs of imposed stress step by Rodas4
+(:data:`RODAS4`, :func:`time_scheme`), whose time error is ~ rtol itself: they make
+the first four runs only, with D = 10 - 1 = 9, keep the time error (X = X_1) and take
+e_t as its estimate, at a step tolerance that puts it well inside tol.  Both shares are estimates of the error with its sign, so their sum is
 the estimate.  The result carries a comparison series ``X - COMPANION_DIVISOR e``
 in the place of the companion run (``<v>_companion``, ``<name>_steps_companion``),
 so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
@@ -34,7 +38,7 @@ so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
 position of an extremum needs (:mod:`hlcreep.error_estimate`).  The series' own
 estimates (``<v>_err_est``, tol's control) take |e_mesh| + |e_time|, which cannot
 cancel.  A creep run's step-located observables (tau_m, tau_f, ...) and a start-up's
-sigma_o and gamma_o are combined the same way from the five runs' values, with
+sigma_o and gamma_o are combined the same way from the runs' values, with
 |e_mesh| + |e_time| too; the coarser runs look for the finest run's extrema.  tol's
 control splits the two shares (:func:`hlcreep.accuracy.refine` with ``mesh_order``
 3).  Where the coarser meshes have no value (a row they did not reach, an extremum
@@ -82,7 +86,10 @@ RATE_TIME_CONSTANT = 1.5
 SHARES = (0.4, 0.5)
 #: kernel time of an extrapolated attempt per cell-step of a run and its companion on
 #: its finest mesh: the five runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/3) + 1/4 100^(-1/3) =
-#: 1.9 runs, the companion (10 x rtol, a mesh coarser by sqrt 10) 0.15
+#: 1.9 runs, the companion (10 x rtol, a mesh coarser by sqrt 10) 0.15.  Rodas4's four
+#: runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/4) = 1.9 of its runs, and one of them about what
+#: a Rosenbrock23 run costs at the same rtol (2.2-2.8x the cost per step, 0.36-0.5x the
+#: steps: case c on 1,206 cells), so the one constant serves both
 COST_PER_SINGLE_ATTEMPT = 1.9 / 1.15
 #: divisors of the estimates: 2^3 - 1 (third-order extrapolated error over a mesh ratio
 #: of 2), TIME_FACTOR^TIME_ORDER - 1 (the time error), TIME_FACTOR^RESIDUAL_ORDER - 1
@@ -126,10 +133,13 @@ ROS23 = TimeScheme("ros23", RUNS, TIME_ORDER, TIME_DIVISOR, RESIDUAL_ORDER, TIME
 #: gdot(t) is 0.80, 0.75, 0.80, 0.72, 0.77 x rtol at rtol 1e-4 .. 1e-8 (10.7, 9.4, 11.1,
 #: 9.4 per decade), that of gamma(t) 0.36-1.1 x rtol, in 144-1,461 steps (Rosenbrock23:
 #: 286-5,567 steps for 6.3e-3 - 2.3e-5).  So its time error is estimated from the run at
-#: 10 x rtol alone, e_t = (y_4' - y_4) / 9, and kept (the run at 100 x rtol is not made),
-#: at a step tolerance that puts it well inside tol (RODAS4_TIME_CONSTANT)
+#: 10 x rtol alone, e_t = (y_4' - y_4) / 9, and kept (the run at 100 x rtol is not made).
+#: The first guess's constant: at tol 1e-5 (rtol 2e-6) the time share of the control
+#: error, its margin included, was 0.06-0.47 rtol at cases a, b and points e-h and 2.6
+#: rtol near sigma_y^S (case c, whose mesh needs refining anyway); 0.5 puts the first at
+#: 0.03-0.2 tol, within the share of SHARES[0] = 0.4 tol beside the mesh's
 RODAS4_TIME_ORDER = 1.0
-RODAS4_TIME_CONSTANT = 1.0
+RODAS4_TIME_CONSTANT = 0.5
 RODAS4 = TimeScheme("rodas4", RUNS[:4], RODAS4_TIME_ORDER,
                     TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0, float("nan"), RODAS4_TIME_CONSTANT)
 

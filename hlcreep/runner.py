@@ -26,7 +26,7 @@ from .solution import run_dataset
 
 MESH_KEYS = ("L", "h_min", "ratio", "h_in", "h_out", "h_zero", "near", "h_far")
 KERNEL_KEYS = ("atol", "h0", "steady_tol", "steady_slope", "steady_hold", "gamma_floor",
-               "wall_tol", "strain_tol")
+               "wall_tol", "strain_tol", "integrator")
 #: options of the stages that impose a nonzero rate (fronts advected while D ~ 0)
 RATE_KEYS = ("limiter", "gamma_atol", "pos_tol")
 #: the cost budget of a run (:class:`hlcreep.solver.Budget`), the threads it may use included
@@ -83,6 +83,10 @@ def split_options(options):
     for k, v in options.items():
         if k == "limiter":
             _solver.limiter_code(v)  # validate before any work
+            checked[k] = v
+        elif k == "integrator":
+            if not isinstance(v, str) or v not in _solver.METHODS:
+                raise ValueError(f"integrator must be one of {sorted(_solver.METHODS)}, got {v!r}")
             checked[k] = v
         elif k in ("max_cells", "max_steps", "threads"):
             checked[k] = _solver.check_count(k, v)
@@ -234,12 +238,13 @@ class _Solve:
         return make_grid, base_mesh
 
     def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None,
-                 pinned=None, layer_width=_KNOWN, on_layer=None, method="ros23"):
+                 pinned=None, layer_width=_KNOWN, on_layer=None, method=None):
         """One solve.  ``layer_width``: the absorbing layer's width to start from (default:
         the thinnest found so far, and this solve's own is kept for later solves; given,
         nothing is kept: the caller keeps the solves it uses, :meth:`keep_layer`).
         ``on_layer``: :func:`hlcreep.solver.solve`'s; ``method``: the time integrator
-        (:data:`hlcreep.solver.METHODS`)."""
+        (:data:`hlcreep.solver.METHODS`; default the expert's ``integrator`` option, else
+        Rosenbrock23)."""
         m = self.model
         known = layer_width is _KNOWN
         if known:
@@ -259,7 +264,8 @@ class _Solve:
             gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
             reinject=self.reinject, rtol=rtol, is_output=flags,
             mesh_scale=coarsen * (self.scale if scale is None else scale), on_layer=on_layer,
-            method=method, **self.kernel_opts)
+            method=self.kernel_opts.get("integrator", "ros23") if method is None else method,
+            **{k: v for k, v in self.kernel_opts.items() if k != "integrator"})
         if known:
             self.keep_layer(raw)
         return raw
@@ -298,7 +304,9 @@ def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True, rate_stages=None):
     the step tolerance and the mesh (:func:`hlcreep.accuracy.first_guess`; ``stress``:
     the program has a stress-controlled stage, ``rate_stages``: one that imposes the
     rate, default not ``stress``); an explicit ``rtol``, ``mesh_scale`` or
-    mesh key is the expert's mode (no global control), and contradicts ``tol``."""
+    mesh key (or the ``integrator``, in ``mesh_opts`` too) is the expert's mode (no global
+    control), and contradicts ``tol``: tol chooses the step tolerance, the mesh and the time
+    integrator itself."""
     from . import accuracy
 
     expert = [k for k, v in (("rtol", rtol), ("mesh_scale", mesh_scale)) if v is not None]
@@ -360,8 +368,10 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     mesh_opts, kernel_opts, rate_opts, budget_opts = split_options(options)
     budget = _solver.Budget.from_options(**budget_opts)
     program = Program(stages)
-    tol, rtol, scale = numerics(tol, rtol, mesh_scale, mesh_opts, stress=_has_stress(program),
-                                rate_stages=_has_rate(program))
+    tol, rtol, scale = numerics(tol, rtol, mesh_scale,
+                                mesh_opts | {k: kernel_opts[k] for k in ("integrator",)
+                                             if k in kernel_opts},
+                                stress=_has_stress(program), rate_stages=_has_rate(program))
     per_decade = check_count("per_decade", per_decade)
     n_out = check_count("n_out", n_out)
     from .program import POINTS_PER_CYCLE
@@ -438,7 +448,9 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
         P_q of paper Eq. 4).
     **options : mesh keys (L, h_min, ratio, h_in, h_out, h_zero, near, h_far), kernel
         keys (atol, h0, steady_tol, steady_slope, steady_hold, gamma_floor,
-        wall_tol, strain_tol), the imposed-rate keys (limiter, gamma_atol, pos_tol) and the
+        wall_tol, strain_tol; with ``rtol``, ``integrator``: "ros23", the default, or
+        "rodas4" for the stages with central faces, :data:`hlcreep.solver.METHODS`),
+        the imposed-rate keys (limiter, gamma_atol, pos_tol) and the
         cost budget: ``max_cells`` (largest mesh, default 200000), ``max_steps``
         (steps of one kernel call, default 1000000), ``max_wall`` (kernel seconds
         of the whole run, every attempt included and summed over threads, default

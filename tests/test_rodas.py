@@ -107,3 +107,24 @@ def test_rodas4s_error_follows_rtol():
 def test_an_unknown_method_is_refused():
     with pytest.raises(ValueError, match="method"):
         _run(KernelStage("stress", SIG, 1.0), [1.0], 0.0, method="rk4")
+
+
+def test_the_expert_chooses_the_integrator_beside_rtol():
+    kw = dict(dsigma=0.2, t_end=25.0, stop_on_steady=False, rtol=1e-7)
+    rodas = hlcreep.creep(0.3, 0.28, integrator="rodas4", **kw)
+    ros = hlcreep.creep(0.3, 0.28, **kw)
+    assert "Rodas4" in rodas.attrs["method"] and "Rodas4" not in ros.attrs["method"]
+    assert rodas.attrs["n_cells"] == ros.attrs["n_cells"]
+    assert rodas.attrs["n_steps"] < ros.attrs["n_steps"] / 2
+    # the companion follows it: the same mesh and 10 x rtol with either integrator
+    assert rodas.attrs["companion_n_cells"] == ros.attrs["companion_n_cells"]
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(tol=1e-5, integrator="rodas4"), "not both"),
+    (dict(rtol=1e-6, integrator="rk45"), "integrator"),
+    (dict(rtol=1e-6, integrator=4), "integrator"),
+])
+def test_a_bad_integrator_is_refused(kw, match):
+    with pytest.raises(ValueError, match=match):
+        hlcreep.creep(0.3, 0.28, dsigma=0.2, **kw)

@@ -47,9 +47,10 @@ from .operators import (
 )
 from .operators import make_geometry
 from .remap import elastic_step, subcell_shift
-from .rodas import ORDER as RODAS_ORDER
 from .rodas import CT as RODAS_CT
 from .rodas import make_rodas_work, rodas_dense, rodas_step, rodas_strain
+from .rodas import pi_factor as rodas_pi_factor
+from .rodas import reject_factor as rodas_reject_factor
 from .rosenbrock import (
     dense_weights,
     goes_negative,
@@ -406,10 +407,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
                 err = 0.0
             if err > 1.0:
                 n_rej += 1
-                if rodas:
-                    dt = dt * max(0.1, 0.9 * err ** (-1.0 / RODAS_ORDER))
-                else:
-                    dt = dt * reject_factor(err)
+                dt = dt * (rodas_reject_factor(err) if rodas else reject_factor(err))
                 continue
             # ---- accepted: dense output for the outputs in (t, t + dt]
             t_new = t_stop if last else t + dt
@@ -561,11 +559,8 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
                 dt = opts.fixed_dt
             else:
                 e_use = max(err, 1e-10)
-                if rodas:
-                    fac = 0.9 * e_use ** (-0.7 / RODAS_ORDER) * err_prev ** (0.4 / RODAS_ORDER)
-                    dt = dt * min(5.0, max(0.2, fac))
-                else:
-                    dt = dt * pi_factor(e_use, err_prev)
+                dt = dt * (rodas_pi_factor(e_use, err_prev) if rodas
+                           else pi_factor(e_use, err_prev))
                 err_prev = e_use
         stage_stats[k].t_end = t
         stage_stats[k].n_steps = n_steps - steps0

@@ -132,31 +132,35 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
         C11 = 1.0 - dot(b, z1)
     idt = 1.0 / dt
     for s in range(N_STAGES):
-        # the stage state and its right-hand side (stage 0: the step's start, F0)
+        # the stage state Y = P + sum a_sj k_j and r = sum C_sj k_j / dt in one pass over
+        # the k_j, then the stage's right-hand side (stage 0: the step's start, F0)
         Fs = F0
         gY = F0g
-        if s > 0:
+        tc = DT[s] * dt * dge
+        if s == 0:
+            for i in range(n):
+                r[i] = hd * (F0[i] + tc * adv[i])
+        else:
             GamY = 0.0
             cY = 0.0
             mY = 0.0
             for i in range(n):
                 v = P[i]
+                w = 0.0
                 for j in range(s):
-                    v += Aa[s, j] * K[j, i]
+                    kji = K[j, i]
+                    v += Aa[s, j] * kji
+                    w += Cc[s, j] * kji
                 Y[i] = v
+                r[i] = w * idt + tc * adv[i]
                 GamY += b[i] * v
                 cY += c[i] * v
                 mY += h[i] * v
             ge = ges[s]
             gY = (ge + cY) / (mY if mass_norm else 1.0) if closure else ge
             rhs(Y, gY, GamY, alpha, d_extra, geo, LIMITER_NONE, F1, wk.amS)
-            Fs = F1
-        tc = DT[s] * dt * dge
-        for i in range(n):
-            v = Fs[i]
-            for j in range(s):
-                v += Cc[s, j] * idt * K[j, i]
-            r[i] = hd * (v + tc * adv[i])
+            for i in range(n):
+                r[i] = hd * (F1[i] + r[i])
         ks = K[s]
         solve_tridiag(fw, bw, inv, r, ks)
         if closure:
@@ -194,21 +198,20 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
         cE += cj[i] * e
         sc = atol + rtol * max(abs(P[i]), abs(v)) + 1e-300
         eP += h[i] * (e / sc) ** 2
+        a1 = 0.0  # the dense output's H1, H2 (stages 0..4)
+        a2 = 0.0
+        for j in range(N_STAGES - 1):
+            kji = K[j, i]
+            a1 += Hh[0, j] * kji
+            a2 += Hh[1, j] * kji
+        H1[i] = a1
+        H2[i] = a2
     gn = (ges[6] + gn) / (mn if mass_norm else 1.0) if closure else ges[6]
     gamn = gam
     for j in range(N_STAGES - 1):
         gamn += Aa[5, j] * kg[j]
     gamn += kg[5]
     rhs(Pn, gn, Gamn, alpha, d_extra, geo, LIMITER_NONE, F2, wk.amN)
-    # the dense output's H1, H2 (stages 0..4)
-    for i in range(n):
-        a1 = 0.0
-        a2 = 0.0
-        for j in range(N_STAGES - 1):
-            a1 += Hh[0, j] * K[j, i]
-            a2 += Hh[1, j] * K[j, i]
-        H1[i] = a1
-        H2[i] = a2
     err = np.sqrt(eP / geo.hsum)
     eG = abs(bE) / (rtol * max(abs(Gam), abs(Gamn)) + gamma_atol + 1e-300)
     if eG > err:
@@ -237,3 +240,17 @@ def rodas_strain(gam, gamn, kg, th):
         a2 += H[1, j] * kg[j]
     wd, w1, w2 = rodas_dense(th)
     return gam + wd * (gamn - gam) + w1 * a1 + w2 * a2
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def pi_factor(err, err_prev):
+    """Step growth after an accepted step: PI controller (Gustafsson), local error O(dt^4)
+    (:func:`hlcreep.kernels.rosenbrock.pi_factor` with ORDER for 3)."""
+    fac = 0.9 * err ** (-0.7 / ORDER) * err_prev ** (0.4 / ORDER)
+    return min(5.0, max(0.2, fac))
+
+
+@njit(cache=True, fastmath=FM, inline="always")
+def reject_factor(err):
+    """Step reduction after a rejected step."""
+    return max(0.1, 0.9 * err ** (-1.0 / ORDER))
