@@ -2,7 +2,7 @@
 
     python benchmarks/threads.py [--tols 1e-3,1e-5] [--repeat 3] [--paper 24]
 
-The solves of an extrapolated attempt (three meshes, two looser step tolerances) are
+The solves of an extrapolated attempt (three meshes, one or two looser step tolerances) are
 independent of each other once the finest mesh's events and absorbing layer are
 known (:func:`hlcreep.runner.with_comparisons`), so ``threads=2`` runs them on two
 cores; a single run and its companion run one after the other.  Measured per point and tol, alternating between ``threads=1`` and
@@ -12,7 +12,8 @@ the attempts, and whether the two results are identical bit for bit (every data
 variable and every attribute but the times).  Points: the creep cases of
 benchmarks/tolerance.py (a-c, e-h) as that benchmark runs them, the first
 ``--paper`` creep points of the paper's range of benchmarks/tolerance_stress.py
-(to t = 1e4, no stops), and the default creep and start-up calls.
+(to t = 1e4, no stops, and again with the default steady and arrest stops), and the
+default creep and start-up calls.
 
 Writes results/benchmarks/threads.{md,json,png}.
 """
@@ -29,6 +30,11 @@ from _common import CASES, OUTDIR
 from hlcreep.solution import differences
 import tolerance as T
 import tolerance_stress as TS
+
+
+#: kinds of points and their names in the tables
+KINDS = {"case": "benchmark cases", "paper": "paper range",
+         "stops": "paper range, default stops"}
 
 
 def timed(call, repeat):
@@ -59,6 +65,11 @@ def points(n_paper):
         label = f"paper creep alpha={p['alpha']:.3f}, s_d={p['s_d']:.3f}, dsigma={p['dsigma']:.3f}"
         out.append((label, "paper", lambda tol, th, p=p: _with_threads(
             lambda: TS.run(p, tol, 600.0), th)))
+    for p in creeps[:n_paper]:
+        label = (f"paper creep alpha={p['alpha']:.3f}, s_d={p['s_d']:.3f}, "
+                 f"dsigma={p['dsigma']:.3f}, default stops")
+        out.append((label, "stops", lambda tol, th, p=p: hlcreep.creep(
+            p["alpha"], p["s_d"], dsigma=p["dsigma"], t_end=TS.T_END, tol=tol, threads=th)))
     return out
 
 
@@ -114,13 +125,13 @@ def write(rows, tols, args):
              "| points | tol | runs | median time, 1 / 2 threads | max time, 1 / 2 threads | "
              "median speed-up | runs <= 0.2 s, 1 / 2 threads |",
              "|---|---|---|---|---|---|---|"]
-    for kind in ("case", "paper"):
+    for kind in KINDS:
         for tol in tols:
             rs = [r for r in rows if r["kind"] == kind and r["tol"] == tol]
             if not rs:
                 continue
             w1, w2 = np.array([r["wall_1"] for r in rs]), np.array([r["wall_2"] for r in rs])
-            lines.append(f"| {'benchmark cases' if kind == 'case' else 'paper range'} | {tol:g} | "
+            lines.append(f"| {KINDS[kind]} | {tol:g} | "
                          f"{len(rs)} | {np.median(w1):.3f} / {np.median(w2):.3f} s | "
                          f"{w1.max():.2f} / {w2.max():.2f} s | "
                          f"{np.median(w1 / w2):.2f} | {(w1 <= 0.2).sum()} / {(w2 <= 0.2).sum()} |")
@@ -146,13 +157,11 @@ def plot(rows, tols, path):
 
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
     for tol, marker in zip(tols, "os^v"):
-        for kind, color in (("case", "C0"), ("paper", "C1")):
+        for kind, color in zip(KINDS, ("C0", "C1", "C2")):
             rs = [r for r in rows if r["kind"] == kind and r["tol"] == tol]
             if rs:
                 ax.loglog([r["wall_1"] for r in rs], [r["wall_2"] for r in rs], marker,
-                          color=color, ms=4, ls="none",
-                          label=f"{'benchmark cases' if kind == 'case' else 'paper range'}, "
-                                f"tol {tol:g}")
+                          color=color, ms=4, ls="none", label=f"{KINDS[kind]}, tol {tol:g}")
     lo = min(r["wall_2"] for r in rows) / 2
     hi = max(r["wall_1"] for r in rows) * 2
     ax.plot([lo, hi], [lo, hi], "k-", lw=0.8, label="equal")

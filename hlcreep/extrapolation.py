@@ -88,8 +88,8 @@ SHARES = (0.4, 0.5)
 #: its finest mesh: the five runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/3) + 1/4 100^(-1/3) =
 #: 1.9 runs, the companion (10 x rtol, a mesh coarser by sqrt 10) 0.15.  Rodas4's four
 #: runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/4) = 1.9 of its runs, and one of them about what
-#: a Rosenbrock23 run costs at the same rtol (2.2-2.8x the cost per step, 0.36-0.5x the
-#: steps: case c on 1,206 cells), so the one constant serves both
+#: a Rosenbrock23 run costs at the same rtol (2.3x the cost per step, 0.36-0.5x the
+#: steps: case c on 1,206-3,590 cells), so the one constant serves both
 COST_PER_SINGLE_ATTEMPT = 1.9 / 1.15
 #: divisors of the estimates: 2^3 - 1 (third-order extrapolated error over a mesh ratio
 #: of 2), TIME_FACTOR^TIME_ORDER - 1 (the time error), TIME_FACTOR^RESIDUAL_ORDER - 1

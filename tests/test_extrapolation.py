@@ -84,7 +84,8 @@ def test_an_extrapolated_creep_run_meets_tight_tol_with_an_honest_estimate():
     assert run.attrs["tol_met"] == 1 and ref.attrs["tol_met"] == 1
     cells = run.attrs["extrapolation_n_cells"]
     assert cells.size == 4 and cells[0] > cells[1] > cells[2] == cells[3]
-    assert run.attrs["extrapolation_rtol"][3:] == pytest.approx([ex.TIME_FACTOR * run.attrs["rtol"]])
+    assert run.attrs["extrapolation_rtol"][3:] == pytest.approx(
+        [ex.TIME_FACTOR * run.attrs["rtol"]])
     assert run.attrs["extrapolation_method"] == "rodas4" and "Rodas4" in run.attrs["method"]
     assert run.attrs["extrapolation_time_corrected"] == 0
     assert "Richardson" in run.attrs["extrapolation_description"]

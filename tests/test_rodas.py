@@ -21,8 +21,8 @@ def _creep_grid():
 def _run(stage, times, dt, method="rodas4", rtol=1.0, grid=None):
     grid = _creep_grid() if grid is None else grid
     P0 = Gaussian(0.28, SIG).cell_averages(grid)
-    return solver.integrate(P0, grid, 0.3, [stage], [StageOutputs(times, np.zeros(len(times), bool))],
-                            rtol=rtol, fixed_dt=dt, method=method)
+    outputs = [StageOutputs(times, np.zeros(len(times), bool))]
+    return solver.integrate(P0, grid, 0.3, [stage], outputs, rtol=rtol, fixed_dt=dt, method=method)
 
 
 def _orders(values_at, dts, ref_dt):
