@@ -8,7 +8,9 @@ sub-threshold tail.
    call) divided by cells x (accepted + rejected steps), the best of ``--repeat``,
    for the default creep run (alpha 0.3, s_d 0.28, dsigma 0.2, to steady flow) and
    the default start-up (alpha 0.2, s_d 0.26, gdot 1e-2, to strain 5), both
-   without the error-estimate companion.  Beside
+   without the error-estimate companion, and benchmark case c (alpha 0.4, s_d 0.26,
+   dsigma 0.2, to t = 800) at rtol 1e-6 on one mesh (scale 0.1) with each time
+   integrator, Rosenbrock23 and Rodas4 (``integrator``).  Beside
    them the pieces of a step timed alone at a mid-run state of each (ns per cell
    per call, best of ``--repeat`` blocks of calls): the right-hand side and the
    tridiagonal Jacobian with central and with limited faces, the whole
@@ -381,12 +383,19 @@ def main(argv=None):
     for name, fn in (("creep (0.3, 0.28, dsigma 0.2)", lambda: creep_run(estimate_error=False)),
                      ("start-up (0.2, 0.26, gdot 1e-2)", lambda: startup_run(estimate_error=False)),
                      ("sub-threshold (0.4, 0.26, dsigma 0.18), rtol 1e-5, to arrest",
-                      lambda: sub_run(t_end=1e8, rtol=1e-5, estimate_error=False))):
+                      lambda: sub_run(t_end=1e8, rtol=1e-5, estimate_error=False)),
+                     *((f"case c (0.4, 0.26, dsigma 0.2), rtol 1e-6, mesh scale 0.1, {m}",
+                        lambda m=m: hlcreep.creep(0.4, 0.26, dsigma=0.2, t_end=800.0, rtol=1e-6,
+                                                  mesh_scale=0.1, estimate_error=False,
+                                                  stop_on_steady=False, stop_on_arrest=False,
+                                                  integrator=m))
+                       for m in ("ros23", "rodas4"))):
         c, n, s, r, ms = per_cell_step(fn, repeat)
         costs[name] = c
         lines.append(f"| {name} | {n} | {s} | {r} | {ms:.2f} | {c:.1f} |")
-    a, b = list(costs.values())[:2]
-    lines += ["", f"start-up / creep per cell and step: {b / a:.2f}", ""]
+    a, b, _, ros, rodas = list(costs.values())
+    lines += ["", f"start-up / creep per cell and step: {b / a:.2f}; Rodas4 / Rosenbrock23 "
+              f"(case c): {rodas / ros:.2f}", ""]
     lines += ["## Pieces of a step at a mid-run state (ns per cell and call, thread CPU time)", "",
               "| piece | creep (t = 5) | start-up (t = 150) | start-up (t = 5) |",
               "|---|---|---|---|"]

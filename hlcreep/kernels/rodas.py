@@ -35,6 +35,7 @@ from numba import njit
 from .linalg import capacitance, dot, factor_tridiag, solve_tridiag, solve_tridiag2, woodbury, \
     woodbury1
 from .operators import FM, LIMITER_NONE, build_M, rhs, woodbury_columns
+from .rosenbrock import closure_gradient
 
 #: the order of the error estimate's local error, O(dt^ORDER): the step controller's exponent
 ORDER = 4.0
@@ -102,15 +103,7 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
     c = geo.c if closure else wk.czero
     cj = wk.cj if closure else wk.czero
     if closure:
-        mP = 1.0
-        gh = 0.0
-        if mass_norm:
-            mP = 0.0
-            for i in range(n):
-                mP += h[i] * P[i]
-            gh = g
-        for i in range(n):
-            cj[i] = (c[i] - gh * h[i]) / mP
+        closure_gradient(P, g, h, c, mass_norm, cj)
     lo, di, up, fw, bw, inv = wk.lo, wk.di, wk.up, wk.fw, wk.bw, wk.inv
     F0, F1, F2 = wk.F0, wk.F1, wk.F2
     Y, Pn, u1, u2, z1, z2, r, adv = wk.Y, wk.Pn, wk.u1, wk.u2, wk.z1, wk.z2, wk.r, wk.adv

@@ -52,6 +52,24 @@ def make_work(n):
                 e(N_W), e(N_W), e(N_W), e(N_W), e(n), e(n), e(n))
 
 
+@njit(cache=True, fastmath=FM, inline="always")
+def closure_gradient(P, g, h, c, mass_norm, cj):
+    """cj = dg/dP of the rate closure g = (g_e + c.P) / h.P: (c - g h) / h.P (with
+    ``mass_norm``; else c).  Its h part is what keeps the mean an exact invariant of a
+    step (with c alone, l^T J = g h^T and the round-off of h.F entered the mean
+    multiplied by hd dt: 1e-6 a step at dt ~ 1e8)."""
+    n = P.shape[0]
+    mP = 1.0
+    gh = 0.0
+    if mass_norm:
+        mP = 0.0
+        for i in range(n):
+            mP += h[i] * P[i]
+        gh = g
+    for i in range(n):
+        cj[i] = (c[i] - gh * h[i]) / mP
+
+
 @njit(cache=True, fastmath=FM, error_model="numpy")
 def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm, ge_half,
          ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
@@ -92,20 +110,9 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
     n = P.shape[0]
     b, h, hx = geo.b, geo.h, geo.W[W_MEAN]
     c = geo.c if closure else wk.czero
-    # cj = dg/dP of the closure g = (g_e + c.P) / h.P: (c - g h) / h.P.  Its h part is
-    # what keeps the mean an exact invariant of the step (with c alone, l^T J = g h^T and
-    # the round-off of h.F entered the mean multiplied by hd dt: 1e-6 a step at dt ~ 1e8)
     cj = wk.cj if closure else wk.czero
     if closure:
-        mP = 1.0
-        gh = 0.0
-        if mass_norm:
-            mP = 0.0
-            for i in range(n):
-                mP += h[i] * P[i]
-            gh = g
-        for i in range(n):
-            cj[i] = (c[i] - gh * h[i]) / mP
+        closure_gradient(P, g, h, c, mass_norm, cj)
     lo, di, up, fw, bw, inv = wk.lo, wk.di, wk.up, wk.fw, wk.bw, wk.inv
     F0, F1, F2, k1, k2, k3 = wk.F0, wk.F1, wk.F2, wk.k1, wk.k2, wk.k3
     Y, Pn, u1, u2, z1, z2, r, adv = wk.Y, wk.Pn, wk.u1, wk.u2, wk.z1, wk.z2, wk.r, wk.adv
