@@ -48,9 +48,8 @@ from .operators import (
 from .operators import make_geometry
 from .remap import elastic_step, subcell_shift
 from .rodas import CT as RODAS_CT
+from .rodas import ORDER as RODAS_ORDER
 from .rodas import make_rodas_work, rodas_dense, rodas_step, rodas_strain
-from .rodas import pi_factor as rodas_pi_factor
-from .rodas import reject_factor as rodas_reject_factor
 from .rosenbrock import (
     dense_weights,
     goes_negative,
@@ -407,7 +406,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
                 err = 0.0
             if err > 1.0:
                 n_rej += 1
-                dt = dt * (rodas_reject_factor(err) if rodas else reject_factor(err))
+                dt = dt * (reject_factor(err, RODAS_ORDER) if rodas else reject_factor(err))
                 continue
             # ---- accepted: dense output for the outputs in (t, t + dt]
             t_new = t_stop if last else t + dt
@@ -559,7 +558,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
                 dt = opts.fixed_dt
             else:
                 e_use = max(err, 1e-10)
-                dt = dt * (rodas_pi_factor(e_use, err_prev) if rodas
+                dt = dt * (pi_factor(e_use, err_prev, RODAS_ORDER) if rodas
                            else pi_factor(e_use, err_prev))
                 err_prev = e_use
         stage_stats[k].t_end = t

@@ -35,9 +35,10 @@ from numba import njit
 from .linalg import capacitance, dot, factor_tridiag, solve_tridiag, solve_tridiag2, woodbury, \
     woodbury1
 from .operators import FM, LIMITER_NONE, build_M, rhs, woodbury_columns
-from .rosenbrock import closure_gradient
+from .rosenbrock import closure_gradient, error_norm
 
-#: the order of the error estimate's local error, O(dt^ORDER): the step controller's exponent
+#: the order of the error estimate's local error, O(dt^ORDER): the step controller's
+#: (:func:`hlcreep.kernels.rosenbrock.pi_factor`, ``reject_factor``)
 ORDER = 4.0
 N_STAGES = 6
 GAMMA = 0.25
@@ -205,14 +206,7 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
         gamn += Aa[5, j] * kg[j]
     gamn += kg[5]
     rhs(Pn, gn, Gamn, alpha, d_extra, geo, LIMITER_NONE, F2, wk.amN)
-    err = np.sqrt(eP / geo.hsum)
-    eG = abs(bE) / (rtol * max(abs(Gam), abs(Gamn)) + gamma_atol + 1e-300)
-    if eG > err:
-        err = eG
-    if closure:
-        eg = abs(cE) / (rtol * max(abs(g), abs(gn)) + g_atol + 1e-300)
-        if eg > err:
-            err = eg
+    err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol)
     return err, Gamn, gn, gamn, 0.0, 0.0, mn, sn, pn_min, pn_max, np.inf
 
 
@@ -234,16 +228,3 @@ def rodas_strain(gam, gamn, kg, th):
     wd, w1, w2 = rodas_dense(th)
     return gam + wd * (gamn - gam) + w1 * a1 + w2 * a2
 
-
-@njit(cache=True, fastmath=FM, inline="always")
-def pi_factor(err, err_prev):
-    """Step growth after an accepted step: PI controller (Gustafsson), local error O(dt^4)
-    (:func:`hlcreep.kernels.rosenbrock.pi_factor` with ORDER for 3)."""
-    fac = 0.9 * err ** (-0.7 / ORDER) * err_prev ** (0.4 / ORDER)
-    return min(5.0, max(0.2, fac))
-
-
-@njit(cache=True, fastmath=FM, inline="always")
-def reject_factor(err):
-    """Step reduction after a rejected step."""
-    return max(0.1, 0.9 * err ** (-1.0 / ORDER))

@@ -70,6 +70,24 @@ def closure_gradient(P, g, h, c, mass_norm, cj):
         cj[i] = (c[i] - gh * h[i]) / mP
 
 
+@njit(cache=True, fastmath=FM, inline="always")
+def error_norm(eP, hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol):
+    """The error norm of a step in units of the tolerance, from the sum eP of h (e / sc)^2
+    over the cells and the errors bE = b.e of Gamma and cE = cj.e of the rate: the largest
+    of the cell-width weighted RMS of P and the relative errors of Gamma (down to
+    ``gamma_atol``) and, under stress control (``closure``), of the rate (down to
+    ``g_atol``)."""
+    err = np.sqrt(eP / hsum)
+    eG = abs(bE) / (rtol * max(abs(Gam), abs(Gamn)) + gamma_atol + 1e-300)
+    if eG > err:
+        err = eG
+    if closure:
+        eg = abs(cE) / (rtol * max(abs(g), abs(gn)) + g_atol + 1e-300)
+        if eg > err:
+            err = eg
+    return err
+
+
 @njit(cache=True, fastmath=FM, error_model="numpy")
 def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm, ge_half,
          ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
@@ -219,14 +237,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
             inside = qa > 0.0 and qb < 0.0 and -qb < 2.0 * qa
             yv = P[i] + cc * th * (qb + qa * th)
             y_min = min(y_min, yv if inside else Pn[i], Pn[i])
-    err = np.sqrt(eP / geo.hsum)
-    eG = abs(bE) / (rtol * max(abs(Gam), abs(Gamn)) + gamma_atol + 1e-300)
-    if eG > err:
-        err = eG
-    if closure:
-        eg = abs(cE) / (rtol * max(abs(g), abs(gn)) + g_atol + 1e-300)
-        if eg > err:
-            err = eg
+    err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol)
     return err, Gamn, gn, gamn, k1g, k2g, mn, sn, pn_min, pn_max, y_min
 
 
@@ -281,13 +292,14 @@ def dense_weights(th):
 
 
 @njit(cache=True, fastmath=FM, inline="always")
-def pi_factor(err, err_prev):
-    """Step growth after an accepted step: PI controller (Gustafsson), local error O(dt^3)."""
-    fac = 0.9 * err ** (-0.7 / 3.0) * err_prev ** (0.4 / 3.0)
+def pi_factor(err, err_prev, order=3.0):
+    """Step growth after an accepted step: PI controller (Gustafsson) for a local error
+    estimate O(dt^order) (Rosenbrock23's: 3)."""
+    fac = 0.9 * err ** (-0.7 / order) * err_prev ** (0.4 / order)
     return min(5.0, max(0.2, fac))
 
 
 @njit(cache=True, fastmath=FM, inline="always")
-def reject_factor(err):
-    """Step reduction after a rejected step."""
-    return max(0.1, 0.9 * err ** (-1.0 / 3.0))
+def reject_factor(err, order=3.0):
+    """Step reduction after a rejected step (local error O(dt^order))."""
+    return max(0.1, 0.9 * err ** (-1.0 / order))
