@@ -30,8 +30,8 @@ estimate.  That is the scheme of Rosenbrock23 (:data:`ROS23`), which programs wi
 stage of imposed rate keep.  Programs of imposed stress step by Rodas4
 (:data:`RODAS4`, :func:`time_scheme`), whose time error is ~ rtol itself: they make
 the first four runs only, with D = 10 - 1 = 9, keep the time error (X = X_1) and take
-e_t as its estimate, at a step tolerance that puts it well inside tol.  Both shares are estimates of the error with its sign, so their sum is
-the estimate.  The result carries a comparison series ``X - COMPANION_DIVISOR e``
+e_t as its estimate, at a step tolerance that puts it well inside tol.  Both shares
+are estimates of the error with its sign, so their sum is the estimate.  The result carries a comparison series ``X - COMPANION_DIVISOR e``
 in the place of the companion run (``<v>_companion``, ``<name>_steps_companion``),
 so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
 |e_mesh + e_time|, and the comparison has the shape of the error, which the
@@ -103,7 +103,6 @@ RUNS = ((1.0, 1.0), (LEVEL_RATIO, 1.0), (LEVEL_RATIO ** 2, 1.0),
 _P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
 
 
-
 @dataclass(frozen=True)
 class TimeScheme:
     """The time integrator of an extrapolated run and what its time error needs: the
@@ -156,7 +155,8 @@ def time_scheme(rate_stages):
 COLUMNS = ("gdot", "gamma", "Gamma", "sigma", "s2", "K", "dlngdot_dlnt")
 
 
-def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False, time_divisor=TIME_DIVISOR):
+def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False,
+            time_divisor=TIME_DIVISOR):
     """(X, X - divisor e, X - divisor e_time) from the values of the five runs (arrays or
     floats, NaN where a run has no value; module docstring): the result, the comparison
     value whose difference from it is ``divisor`` x its estimated error e_mesh + e_time,

@@ -203,11 +203,14 @@ class _Solve:
                  rate_opts, scale, reinject, budget):
         self.model, self.init, self.program = model, init, program
         self.kstages_at, self.outputs = kstages_at, outputs
-        self.mesh_opts, self.kernel_opts, self.rate_opts = mesh_opts, kernel_opts, rate_opts
+        self.mesh_opts, self.rate_opts = mesh_opts, rate_opts
+        #: the expert's time integrator (solver.METHODS), apart from the kernel keys
+        self.integrator = kernel_opts.get("integrator", "ros23")
+        self.kernel_opts = {k: v for k, v in kernel_opts.items() if k != "integrator"}
         self.scale, self.reinject = scale, reinject
         self.budget = budget
         self.hints = None
-        self.rate_stages = any(program.imposes_rate(k) for k in range(len(program)))
+        self.rate_stages = _has_rate(program)
         #: the thinnest layer width a solve refined its h_min for: later solves start
         #: from it (solver.solve's ``layer_width``) instead of rediscovering it on a
         #: discarded attempt
@@ -264,8 +267,7 @@ class _Solve:
             gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
             reinject=self.reinject, rtol=rtol, is_output=flags,
             mesh_scale=coarsen * (self.scale if scale is None else scale), on_layer=on_layer,
-            method=self.kernel_opts.get("integrator", "ros23") if method is None else method,
-            **{k: v for k, v in self.kernel_opts.items() if k != "integrator"})
+            method=self.integrator if method is None else method, **self.kernel_opts)
         if known:
             self.keep_layer(raw)
         return raw
@@ -368,10 +370,11 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     mesh_opts, kernel_opts, rate_opts, budget_opts = split_options(options)
     budget = _solver.Budget.from_options(**budget_opts)
     program = Program(stages)
-    tol, rtol, scale = numerics(tol, rtol, mesh_scale,
-                                mesh_opts | {k: kernel_opts[k] for k in ("integrator",)
-                                             if k in kernel_opts},
-                                stress=_has_stress(program), rate_stages=_has_rate(program))
+    # the integrator is an expert setting beside the mesh keys: tol chooses it itself
+    expert_opts = mesh_opts | ({"integrator": kernel_opts["integrator"]}
+                               if "integrator" in kernel_opts else {})
+    tol, rtol, scale = numerics(tol, rtol, mesh_scale, expert_opts, stress=_has_stress(program),
+                                rate_stages=_has_rate(program))
     per_decade = check_count("per_decade", per_decade)
     n_out = check_count("n_out", n_out)
     from .program import POINTS_PER_CYCLE
@@ -709,7 +712,8 @@ def _describe_extrapolation(attrs, levels, scheme):
                      "imposed stress, ros23 otherwise); "
                      "extrapolation_time_corrected: 1 if the time error was removed (0: Rodas4, "
                      f"whose time error is kept and estimated, or the run at "
-                     f"{ex.TIME_FACTOR ** 2:g} x rtol failed); <v>_companion and <name>_steps_companion are the comparison "
+                     f"{ex.TIME_FACTOR ** 2:g} x rtol failed); <v>_companion and "
+                     "<name>_steps_companion are the comparison "
                      f"values X - {_est.COMPANION_DIVISOR:g} x (estimated error), not a run; the "
                      "snapshots P(s) are the finest mesh's"))
 

@@ -103,7 +103,8 @@ def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protoco
     ds.attrs.update(model.attrs())
     ds.attrs.update(attrs)
     ds.attrs.update(
-        protocol=protocol, scheme="fv", solver_version=_solver.SOLVER_VERSION, method=METHOD[raw.method],
+        protocol=protocol, scheme="fv", solver_version=_solver.SOLVER_VERSION,
+        method=METHOD[raw.method],
         rtol=raw.rtol, atol=raw.atol, n_cells=g.n_cells, L=g.L * u["s"],
         h_min=float(g.h.min()) * u["s"], grid_ratio=g.ratio, h_in=g.h_in * u["s"],
         h_out=g.h_out * u["s"], stop_reason=raw.stop_reason, t_stop=raw.t_final * u["t"],

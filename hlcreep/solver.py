@@ -139,7 +139,7 @@ KernelOptions = namedtuple("KernelOptions", ["rtol", "atol", "h0", "max_steps", 
 #: the time integrators of :func:`integrate` (``method``): Rosenbrock23
 #: (:mod:`hlcreep.kernels.rosenbrock`) and Rodas4 (:mod:`hlcreep.kernels.rodas`; stages
 #: with limited faces keep Rosenbrock23)
-METHODS = {"ros23": 0, "rodas4": 1}
+METHODS = {"ros23": kp.METHOD_ROS23, "rodas4": kp.METHOD_RODAS4}
 
 
 class BudgetError(RuntimeError):

@@ -12,12 +12,12 @@ with a continuous extension of order 3.  In the form of its implementations
     y(t + th dt) = (1 - th) y + th (y_new + (1 - th) (H1 + th H2)),
     H1 = sum_{j<6} h_1j k_j,  H2 = sum_{j<6} h_2j k_j.
 
-Measured on the creep system against a converged reference (benchmark case c
-near sigma_y^S on one mesh of 1,206 cells; a prototype of this step): the
-global error of gdot(t) is 0.04-0.5 x rtol over rtol 1e-4 .. 1e-8, in 252-1,611
-steps, where Rosenbrock23 needs 11,781 steps for 5e-6 (rtol 1e-9).  A step costs
-about twice a Rosenbrock23 step (six right-hand sides and six solves against two
-and three), so Rodas4 takes the tight tolerances (:mod:`hlcreep.extrapolation`).
+Measured on the creep system against rtol 1e-10 (benchmark case c near sigma_y^S
+on one mesh of 1,206 cells): the global error of gdot(t) is 0.72-0.80 x rtol over
+rtol 1e-4 .. 1e-8, in 144-1,461 steps, where Rosenbrock23 takes 5,567 steps for
+2.3e-5 at rtol 1e-8.  A step costs 1.9-2.3x a Rosenbrock23 step (six right-hand
+sides and six solves against two and three; benchmarks/kernel_profile.py), so
+Rodas4 takes the tight tolerances (:mod:`hlcreep.extrapolation`).
 
 It is a Rosenbrock method, not a W-method: its order needs the exact Jacobian,
 which the central faces have (tridiagonal plus rank 2, as for Rosenbrock23: see
@@ -67,13 +67,13 @@ H[1, :5] = (-0.6762803392801253, 6.087714651680015, 16.43084320892478, 24.767225
 
 #: work arrays of the Rodas4 stages: K (stages x N), the dense-output vectors H1, H2,
 #: the step D = y_new - y, and the strain's stage values kg
-RodasWork = namedtuple("RodasWork", ["K", "H1", "H2", "D", "kg", "A", "C", "H"])
+RodasWork = namedtuple("RodasWork", ["K", "H1", "H2", "D", "kg"])
 
 
 @njit(cache=True)
 def make_rodas_work(n):
     return RodasWork(np.zeros((N_STAGES, n)), np.zeros(n), np.zeros(n), np.zeros(n),
-                     np.zeros(N_STAGES), A.copy(), C.copy(), H.copy())
+                     np.zeros(N_STAGES))
 
 
 @njit(cache=True, fastmath=FM, error_model="numpy")
@@ -109,7 +109,6 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
     F0, F1, F2 = wk.F0, wk.F1, wk.F2
     Y, Pn, u1, u2, z1, z2, r, adv = wk.Y, wk.Pn, wk.u1, wk.u2, wk.z1, wk.z2, wk.r, wk.adv
     K, H1, H2, Dv, kg = rk.K, rk.H1, rk.H2, rk.D, rk.kg
-    Aa, Cc, Hh = rk.A, rk.C, rk.H
     hd = GAMMA * dt
     D = alpha * Gam + d_extra
     build_M(g, D, hd, geo, LIMITER_NONE, wk.amP, lo, di, up)
@@ -143,8 +142,8 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
                 w = 0.0
                 for j in range(s):
                     kji = K[j, i]
-                    v += Aa[s, j] * kji
-                    w += Cc[s, j] * kji
+                    v += A[s, j] * kji
+                    w += C[s, j] * kji
                 Y[i] = v
                 r[i] = w * idt + tc * adv[i]
                 GamY += b[i] * v
@@ -164,7 +163,7 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
             cjk = 0.0
         vg = gY + DT[s] * dt * dge
         for j in range(s):
-            vg += Cc[s, j] * idt * kg[j]
+            vg += C[s, j] * idt * kg[j]
         kg[s] = hd * vg + hd * cjk
 
     # new solution y + sum b_i k_i = Y_6 + k_6 (b = a_6j, 1), error k_6
@@ -196,14 +195,14 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
         a2 = 0.0
         for j in range(N_STAGES - 1):
             kji = K[j, i]
-            a1 += Hh[0, j] * kji
-            a2 += Hh[1, j] * kji
+            a1 += H[0, j] * kji
+            a2 += H[1, j] * kji
         H1[i] = a1
         H2[i] = a2
     gn = (ges[6] + gn) / (mn if mass_norm else 1.0) if closure else ges[6]
     gamn = gam
     for j in range(N_STAGES - 1):
-        gamn += Aa[5, j] * kg[j]
+        gamn += A[5, j] * kg[j]
     gamn += kg[5]
     rhs(Pn, gn, Gamn, alpha, d_extra, geo, LIMITER_NONE, F2, wk.amN)
     err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol)
