@@ -57,8 +57,12 @@ SERIES_MARGIN = 1.5
 OBSERVABLE_MARGIN = 2.0
 #: refinements after the first attempt
 MAX_REFINEMENTS = 4
-#: a refinement shrinks the mesh scale by at least this factor and at most 10x
+#: a refinement shrinks the mesh scale by at least this factor and at most _MAX_SHRINK x,
+#: whatever the order of its error (a fourth-order error capped at 100 x, as the
+#: second-order one was, let the scale shrink by 3.2 x only: near sigma_y^S, case c at
+#: tol 1e-5, the first nested attempt estimated 1.4e-2 and the point took three)
 _MIN_SHRINK = 0.7
+_MAX_SHRINK = 10.0
 
 
 def check_tol(tol):
@@ -77,19 +81,22 @@ def extrapolated(tol):
     return tol < EXTRAPOLATE_BELOW
 
 
-def switch_tol(tol, err):
+def switch_tol(tol, err, exponent=1.0):
     """The tol whose first guess a point needs, after one run at ``tol`` estimated an error
-    ``err`` (the control's): tol^2 / err.  The first guess of a single run meets tol at a
+    ``err`` (the control's): tol (tol / err)^exponent, tol^2 / err by default.  The first guess of a single run meets tol at a
     typical point (benchmark case a); a point where it estimates err is err / tol times
     harder, and its extrapolated error is taken to be as many times larger (near
     sigma_y^S, case c, 142 x at tol 1e-3 for the single run and 110 x at tol 1e-5 for the
     extrapolated one, against case a, measured).  When that tol is below
     ``extrapolation.EXTRAPOLATE_BELOW`` the refinement is an extrapolated run at its
     first guess (:func:`hlcreep.runner.finish`): a single run would need ~(err / tol)^(1/2)
-    times finer meshes, and more attempts."""
+    times finer meshes, and more attempts.  The mesh of that first guess takes the
+    scheme's ``hardness_exponent`` (:class:`hlcreep.extrapolation.ExtrapolationScheme`):
+    on nested meshes the fourth-order error of a hard point is harder still than its
+    second-order one (case c: its constant 2,000 x case a's against 142 x)."""
     # an infinite estimate (an observable found by one run and not the other) says
     # nothing of how much harder the point is
-    return tol * tol / err if 0.0 < err < math.inf else tol
+    return tol * (tol / err) ** exponent if 0.0 < err < math.inf else tol
 
 
 def first_guess(tol, stress=True, extrapolate=True, rate_stages=None):
@@ -97,19 +104,26 @@ def first_guess(tol, stress=True, extrapolate=True, rate_stages=None):
     stress-controlled stage (a creep response, its extrema controlled too), else the
     first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT).  A run that is
     extrapolated (``extrapolate`` and :func:`extrapolated`) takes the mesh scale of its
-    third-order error instead, (tol / extrapolation.MESH_CONSTANT)^(1/3), and the step
-    tolerance of its time error (~ the time scheme's time_constant x rtol, or what is left
-    of it: :func:`hlcreep.extrapolation.time_scheme`; ``rate_stages``, whether a stage
-    imposes the rate, default not ``stress``)."""
+    extrapolated error instead: on nested meshes (programs of imposed stress) fourth
+    order, (tol / extrapolation.NESTED_MESH_CONSTANT)^(1/4) and at most
+    extrapolation.NESTED_MAX_SCALE, else third order, (tol /
+    extrapolation.MESH_CONSTANT)^(1/3); and the step tolerance of its time error (~ the
+    scheme's time_constant x rtol, or what is left of it:
+    :func:`hlcreep.extrapolation.scheme_for`; ``rate_stages``, whether a stage imposes the
+    rate, default not ``stress``)."""
     from . import extrapolation
 
     per_tol, constant = (RTOL_PER_TOL, MESH_CONSTANT) if stress else \
         (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT)
     rtol = per_tol * tol
     if extrapolate and extrapolated(tol):
-        scale = (tol / (extrapolation.MESH_CONSTANT if stress
-                        else extrapolation.RATE_MESH_CONSTANT)) ** (1.0 / 3.0)
-        scheme = extrapolation.time_scheme(not stress if rate_stages is None else rate_stages)
+        scheme = extrapolation.scheme_for(not stress if rate_stages is None else rate_stages)
+        if scheme.nested:
+            scale = min(extrapolation.NESTED_MAX_SCALE,
+                        (tol / scheme.mesh_constant) ** (1.0 / scheme.mesh_order))
+        else:
+            scale = (tol / (extrapolation.MESH_CONSTANT if stress
+                            else extrapolation.RATE_MESH_CONSTANT)) ** (1.0 / 3.0)
         tc, margin = (scheme.time_constant, OBSERVABLE_MARGIN) if stress else \
             (extrapolation.RATE_TIME_CONSTANT, SERIES_MARGIN)
         rtol = extrapolation.SHARES[0] * tol / (margin * tc)
@@ -132,7 +146,7 @@ def refine(rtol, scale, tol, estimate, time_estimate, mesh_order=2, time_order=1
     tol / 2.5): rtol scales with its error, the mesh
     scale with the square root of its error (second order in h); at least one of
     them shrinks by 0.7 or more.  ``mesh_order``: the order of the mesh error in the mesh
-    scale (3 for an extrapolated run, whose time share is known exactly: its time
+    scale (3 or 4 for an extrapolated run, whose time share is known exactly: its time
     comparison), ``time_order`` that of the time error in rtol (2/3 there), ``shares``
     the fractions of tol the time and the mesh error are brought to (there the two
     estimates add up by construction and need no further margin: 0.4 and 0.5)."""
@@ -143,4 +157,4 @@ def refine(rtol, scale, tol, estimate, time_estimate, mesh_order=2, time_order=1
     if f_time < 1.0 / _MIN_SHRINK and f_mesh < 1.0 / _MIN_SHRINK ** mesh_order:
         f_mesh = 1.0 / _MIN_SHRINK ** mesh_order  # both small: make progress on the mesh
     return (max(1e-12, rtol / min(f_time ** (1.0 / time_order), 100.0)),
-            scale / min(f_mesh, 100.0) ** (1.0 / mesh_order))
+            scale / min(f_mesh ** (1.0 / mesh_order), _MAX_SHRINK))

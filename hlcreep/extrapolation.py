@@ -104,13 +104,17 @@ _P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
 
 
 @dataclass(frozen=True)
-class TimeScheme:
-    """The time integrator of an extrapolated run and what its time error needs: the
-    kernel ``method`` (:data:`hlcreep.solver.METHODS`), the ``runs`` (:data:`RUNS` or the
-    first four of them), the order of the time error in rtol and its divisor
-    ``TIME_FACTOR^order - 1``, the order of what is left once it is removed (NaN: it is
-    not removed), and the first guess's ``time_constant`` (time error ~ constant x rtol,
-    or what is left of it)."""
+class ExtrapolationScheme:
+    """How an extrapolated run is made and combined: the kernel ``method``
+    (:data:`hlcreep.solver.METHODS`), the ``runs`` (:data:`RUNS` or the first four of
+    them), the order of the time error in rtol and its divisor ``TIME_FACTOR^order - 1``,
+    the order of what is left once it is removed (NaN: it is not removed), the first
+    guess's ``time_constant`` (time error ~ constant x rtol, or what is left of it);
+    whether the coarser meshes are the finest mesh's cells merged (``nested``), the order
+    of the extrapolated mesh error in the mesh scale (``mesh_order``) and the first
+    guess's ``mesh_constant`` (that error ~ constant x scale^mesh_order, with the
+    control's margins) and the ``hardness_exponent`` of the mesh of a point refined from a
+    single run (:func:`hlcreep.accuracy.switch_tol`)."""
 
     method: str
     runs: tuple
@@ -118,15 +122,25 @@ class TimeScheme:
     time_divisor: float
     residual_order: float
     time_constant: float
+    nested: bool = False
+    mesh_order: float = 3.0
+    mesh_constant: float = MESH_CONSTANT
+    hardness_exponent: float = 1.0
 
     @property
     def corrects_time(self):
         """Whether the run at 100 x rtol removes the time error (else e_t is the estimate)."""
         return len(self.runs) == len(RUNS)
 
+    @property
+    def mesh_divisor(self):
+        """LEVEL_RATIO^mesh_order - 1: the divisor of e_mesh = (X_2 - X_1) / divisor."""
+        return LEVEL_RATIO ** self.mesh_order - 1.0
+
 
 #: Rosenbrock23 (second order): its time error is removed and what is left estimated
-ROS23 = TimeScheme("ros23", RUNS, TIME_ORDER, TIME_DIVISOR, RESIDUAL_ORDER, TIME_CONSTANT)
+ROS23 = ExtrapolationScheme("ros23", RUNS, TIME_ORDER, TIME_DIVISOR, RESIDUAL_ORDER,
+                            TIME_CONSTANT)
 #: Rodas4's global time error is first order in rtol, ~ rtol itself.  Measured on the
 #: creep of benchmark case c on one mesh (1,206 cells) against rtol 1e-10: the error of
 #: gdot(t) is 0.80, 0.75, 0.80, 0.72, 0.77 x rtol at rtol 1e-4 .. 1e-8 (10.7, 9.4, 11.1,
@@ -139,14 +153,40 @@ ROS23 = TimeScheme("ros23", RUNS, TIME_ORDER, TIME_DIVISOR, RESIDUAL_ORDER, TIME
 #: 0.03-0.2 tol, within the share of SHARES[0] = 0.4 tol beside the mesh's
 RODAS4_TIME_ORDER = 1.0
 RODAS4_TIME_CONSTANT = 0.5
-RODAS4 = TimeScheme("rodas4", RUNS[:4], RODAS4_TIME_ORDER,
-                    TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0, float("nan"), RODAS4_TIME_CONSTANT)
+#: the extrapolated mesh error on nested meshes is fourth order: the second-order
+#: error's expansion has the same coefficients on every level, and its third-order term
+#: vanishes.  Measured on the creep of cases a, b, c and points e-h at rtol 1e-9 against
+#: the references, mesh scales 0.4 / 0.2 / 0.1 (the coarsest of the levels 3.2): X_1 fell
+#: 15-17x from 0.4 to 0.2 at a, b, e-h, and |X_2 - X_1| / 15 was 0.64-1.03 x its true
+#: error at 0.2; at case c (near sigma_y^S) X_1 was 4.7e-4, 2.9e-5, 1.5e-6 at 0.2, 0.1,
+#: 0.05, where the meshes of :func:`hlcreep.solver.default_grid`, whose cells do not
+#: nest (a segment's count jumps by whole cells and its widths are rescaled to fill it),
+#: gave 2.5e-3, 4.0e-4, 3.8e-5 and fell irregularly (X_1 2.3-14x per halving).  The
+#: constant: X_1 ~ C scale^4 with C 1.1e-5 (point h) - 1.8e-4 (point e), 0.23 at c
+NESTED_MESH_ORDER = 4.0
+NESTED_MESH_CONSTANT = 5.0e-4
+#: the first guess's mesh scale at most (the range of the measurements above)
+NESTED_MAX_SCALE = 0.4
+#: a point whose single run estimated err / tol x the typical error has a fourth-order
+#: constant (err / tol)^1.5 x the typical one: near sigma_y^S (case c) 2,000 x with a
+#: single run 142 x off at tol 1e-3 (measured; with 1, c took three attempts at tol 1e-2
+#: and 1e-3, 79-158 ms, with 1.5 two, 71-80 ms)
+NESTED_HARDNESS_EXPONENT = 1.5
+#: the finest mesh's segments hold multiples of this many cells (three levels)
+NEST_FACTOR = int(LEVEL_RATIO ** 2)
+RODAS4 = ExtrapolationScheme("rodas4", RUNS[:4], RODAS4_TIME_ORDER,
+                             TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0, float("nan"),
+                             RODAS4_TIME_CONSTANT, nested=True, mesh_order=NESTED_MESH_ORDER,
+                             mesh_constant=NESTED_MESH_CONSTANT,
+                             hardness_exponent=NESTED_HARDNESS_EXPONENT)
 
 
-def time_scheme(rate_stages):
-    """The :class:`TimeScheme` of an extrapolated program: Rodas4 for programs of imposed
-    stress only, Rosenbrock23 when a stage imposes the rate (its limited faces have no
-    exact Jacobian, which Rodas4's order needs: :mod:`hlcreep.kernels.rodas`)."""
+def scheme_for(rate_stages):
+    """The :class:`ExtrapolationScheme` of an extrapolated program: Rodas4 on nested meshes
+    for programs of imposed stress only; Rosenbrock23 on the mesh policy's family when a
+    stage imposes the rate (its limited faces have no exact Jacobian, which Rodas4's order
+    needs: :mod:`hlcreep.kernels.rodas`, and their error is not smooth in the mesh:
+    :attr:`hlcreep.runner._Solve.nests`)."""
     return ROS23 if rate_stages else RODAS4
 
 
@@ -156,7 +196,7 @@ COLUMNS = ("gdot", "gamma", "Gamma", "sigma", "s2", "K", "dlngdot_dlnt")
 
 
 def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False,
-            time_divisor=TIME_DIVISOR):
+            time_divisor=TIME_DIVISOR, mesh_divisor=MESH_DIVISOR):
     """(X, X - divisor e, X - divisor e_time) from the values of the five runs (arrays or
     floats, NaN where a run has no value; module docstring): the result, the comparison
     value whose difference from it is ``divisor`` x its estimated error e_mesh + e_time,
@@ -166,14 +206,14 @@ def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False,
     kept and estimated by e_t; without y4 or y4', X = y1 with the estimate
     (y2 - y1) / 3; without y2 there is no estimate (NaN).  ``sizes``: also return
     |e_mesh| + |e_time|, the size of the estimated error.  ``time_divisor``: the
-    :class:`TimeScheme`'s (D above)."""
+    :class:`ExtrapolationScheme`'s (D and 7 above)."""
     y1, y2, y4, y4t, y4tt = (np.asarray(v, dtype=float) for v in (y1, y2, y4, y4t, y4tt))
     with np.errstate(invalid="ignore"):
         e_t = (y4t - y4) / time_divisor
         residual = ((y4t - (y4tt - y4t) / time_divisor) - (y4 - e_t)) / RESIDUAL_DIVISOR
         corrected = np.isfinite(residual)
         x = y1 + (y1 - y2) / _P
-        e_mesh = (y2 + (y2 - y4) / _P - x) / MESH_DIVISOR
+        e_mesh = (y2 + (y2 - y4) / _P - x) / mesh_divisor
         x = np.where(corrected, x - e_t, x)
         e_time = np.where(corrected, residual, e_t)
         # both shares are estimates of the error with its sign: the comparison then has the
@@ -227,7 +267,7 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS
     None: a creep run's step-located extrema, a start-up's overshoot), combined the same
     way and cached on the three results under ``cache``, as
     :func:`hlcreep.runner._extrema_of` and ``_overshoot_of`` keep them.  ``scheme``: the
-    :class:`TimeScheme` the runs were made with."""
+    :class:`ExtrapolationScheme` the runs were made with."""
     from .kernels import program as kp
 
     fine = levels[0]
@@ -238,7 +278,8 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS
     sizes = {}
     for name, c in zip(COLUMNS, cols):
         *values, sizes[name] = combine(*(di[:, c] for di in d), divisor, sizes=True,
-                                       time_divisor=scheme.time_divisor)
+                                       time_divisor=scheme.time_divisor,
+                                       mesh_divisor=scheme.mesh_divisor)
         for o, v in zip(out, values):
             o[:, c] = v
     no_snaps = np.empty((0, fine.snaps.shape[1] if fine.snaps.ndim == 2 else 0))
@@ -259,7 +300,8 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS
             for k in extrema[0]:
                 vals = [_same_extremum(extrema[0][k], e[k]) for e in (extrema[1], *ex4)]
                 for dct, v in zip(ex, combine(extrema[0][k], *vals, divisor, signed=False,
-                                              time_divisor=scheme.time_divisor)):
+                                              time_divisor=scheme.time_divisor,
+                                              mesh_divisor=scheme.mesh_divisor)):
                     dct[k] = float(v)
         for r, e in zip((result, comparison, timed), ex):
             setattr(r, cache, e)

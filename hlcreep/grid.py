@@ -7,7 +7,7 @@ cells have equal widths and the re-injection is stress-neutral.
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -199,6 +199,74 @@ class Grid:
         return cls(faces=f, L=L, h_min=float(h.min()), ratio=float(np.max(np.maximum(ratios, 1 / ratios))),
                    h_in=float(h[np.abs(0.5 * (f[1:] + f[:-1])) < 1.0].max(initial=h.min())),
                    h_out=float(h.max()), h_zero=float("nan"), near=L - 1.0, h_far=float(h.max()))
+
+    def _half(self):
+        """Widths of the segments (0, 1) and (1, L) of a mirror-symmetric mesh."""
+        f = self.faces
+        n = f.size - 1
+        if n % 2 or not np.allclose(f, -f[::-1], rtol=0.0, atol=1e-12 * self.L):
+            raise ValueError("only a mirror-symmetric mesh (faces -L .. L) can be nested")
+        pos = f[n // 2:]
+        k = int(np.searchsorted(pos, 1.0))
+        if not (0 < k < pos.size - 1 and pos[k] == 1.0):
+            raise ValueError("the mesh has no face at sigma_c = 1")
+        h = np.diff(pos)
+        return h[:k], h[k:]
+
+    def _from_half(self, inner, outer, **params):
+        pos = np.concatenate([[0.0], np.cumsum(inner)])
+        pos[-1] = 1.0
+        pos = np.concatenate([pos, 1.0 + np.cumsum(outer)])
+        pos[-1] = self.L
+        return replace(self, faces=np.concatenate([-pos[:0:-1], pos]), **params)
+
+    def nestable(self, factor):
+        """This mesh with the cells of each of its segments (between the faces -L, -1, 0,
+        1, L) a multiple of ``factor``, so that :meth:`coarsened` can merge them.
+
+        Inside |s| < 1 the longest run of equal widths (the cap h_in) takes the few cells
+        more, evenly spaced; beyond |s| = 1 the outermost cells, where the density is
+        negligible, are halved.  The widths elsewhere are unchanged."""
+        factor = int(factor)
+        inner, outer = self._half()
+
+        def more(w, d, longest):
+            if d == 0:
+                return w
+            if longest:
+                breaks = np.flatnonzero(np.abs(np.diff(w)) > 1e-9 * w[1:])
+                starts = np.concatenate([[0], breaks + 1])
+                ends = np.concatenate([breaks + 1, [w.size]])
+                k = int(np.argmax(ends - starts))
+                a, b = starts[k], ends[k]
+                if b - a >= 8 * factor:
+                    return np.concatenate([w[:a], np.full(b - a + d, w[a:b].sum() / (b - a + d)),
+                                           w[b:]])
+            return np.concatenate([w[:w.size - d], np.repeat(w[w.size - d:] / 2.0, 2)])
+
+        inner = more(inner, -inner.size % factor, True)
+        outer = more(outer, -outer.size % factor, False)
+        return self._from_half(inner, outer)
+
+    def coarsened(self, factor):
+        """The mesh whose cells are ``factor`` consecutive cells of this one within each
+        segment (every face of it is a face of this mesh): the coarse levels of a
+        Richardson extrapolation, whose error expansion in the mesh scale then has the
+        same coefficients on every level.  The segments' cell counts must be multiples of
+        ``factor`` (:meth:`nestable`)."""
+        factor = int(factor)
+        if factor == 1:
+            return self
+        inner, outer = self._half()
+        if inner.size % factor or outer.size % factor:
+            raise ValueError(f"the segments' {inner.size} and {outer.size} cells are not "
+                             f"multiples of {factor}: make the mesh nestable first")
+        inner = inner.reshape(-1, factor).sum(axis=1)
+        outer = outer.reshape(-1, factor).sum(axis=1)
+        return self._from_half(inner, outer, h_min=float(min(inner.min(), outer.min())),
+                               ratio=float(self.ratio ** factor), h_in=factor * self.h_in,
+                               h_out=factor * self.h_out, h_zero=factor * self.h_zero,
+                               h_far=factor * self.h_far)
 
     def cell_average(self, density):
         """Cell averages of a density given as a callable P(s) (Gauss-Legendre, 4 points per cell)."""

@@ -216,8 +216,23 @@ class _Solve:
         #: discarded attempt
         self.layer_width = None
 
-    def grid_maker(self, rtol, coarsen=1.0, scale=None):
-        """(make_grid(mesh), base mesh options) of a solve at ``rtol``."""
+    @property
+    def nests(self):
+        """Whether the extrapolated runs' coarser meshes can be the finest mesh's cells
+        merged (:meth:`hlcreep.grid.Grid.coarsened`): programs of imposed stress on the
+        mesh policy's meshes.  A stage of imposed rate keeps the mesh family of
+        :func:`hlcreep.solver.default_grid` (its limited faces' error is not smooth in the
+        mesh: on nested meshes start-up case d's extrapolated error still fell as the
+        square of the mesh scale, measured), and so does a state tied to its own mesh."""
+        return not (self.rate_stages or self.mesh_opts or self.init.fixed_mesh
+                    or self.init.grid is not None)
+
+    def grid_maker(self, rtol, coarsen=1.0, scale=None, nested=False):
+        """(make_grid(mesh), base mesh options) of a solve at ``rtol``.  ``nested`` (with
+        :attr:`nests`): the mesh is that of ``coarsen`` 1 made :meth:`nestable
+        <hlcreep.grid.Grid.nestable>` by :data:`hlcreep.extrapolation.NEST_FACTOR` and :meth:`coarsened
+        <hlcreep.grid.Grid.coarsened>` by ``coarsen``, its options (h_min) those of the
+        finest mesh."""
         m = self.model
         if self.hints is None:  # the same for every tolerance
             self.hints = mesh_hints(m, self.init, self.kstages_at(rtol))
@@ -226,13 +241,23 @@ class _Solve:
         if self.rate_stages:
             base_mesh = {"h_in": RATE_H_IN * scale,
                          "ratio": 1.0 + min(0.3, RATE_RATIO_M1 * scale)} | base_mesh
+        from . import extrapolation as ex
+
+        nested = nested and self.nests
         stored = self.init.grid if (coarsen == 1.0 and not self.mesh_opts
-                                    and scale == self.scale) else None
+                                    and scale == self.scale and not nested) else None
         fixed = set(self.mesh_opts)
 
         def make_grid(mesh, count_only=False):
             if stored is not None and mesh == base_mesh:
                 return stored.n_cells if count_only else stored
+            if nested:
+                fine = _solver.default_grid(m.alpha_reduced, rtol, scale=scale,
+                                            max_cells=self.budget.max_cells, fixed=fixed,
+                                            count_only=count_only, **self.hints, **mesh)
+                if count_only:
+                    return int(math.ceil(fine / coarsen))
+                return fine.nestable(ex.NEST_FACTOR).coarsened(int(coarsen))
             return _solver.default_grid(m.alpha_reduced, rtol, scale=scale, coarsen=coarsen,
                                         max_cells=self.budget.max_cells, fixed=fixed,
                                         count_only=count_only, rate_shape=self.rate_stages,
@@ -241,13 +266,14 @@ class _Solve:
         return make_grid, base_mesh
 
     def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None,
-                 pinned=None, layer_width=_KNOWN, on_layer=None, method=None):
+                 pinned=None, layer_width=_KNOWN, on_layer=None, method=None, nested=False):
         """One solve.  ``layer_width``: the absorbing layer's width to start from (default:
         the thinnest found so far, and this solve's own is kept for later solves; given,
         nothing is kept: the caller keeps the solves it uses, :meth:`keep_layer`).
         ``on_layer``: :func:`hlcreep.solver.solve`'s; ``method``: the time integrator
         (:data:`hlcreep.solver.METHODS`; default the expert's ``integrator`` option, else
-        Rosenbrock23)."""
+        Rosenbrock23); ``nested``: :meth:`grid_maker`'s (a coarser mesh of a nested family is
+        the finest mesh's cells merged, as it is: it is not refined again)."""
         m = self.model
         known = layer_width is _KNOWN
         if known:
@@ -256,17 +282,19 @@ class _Solve:
         if pinned:  # stages ended by an event in another run: its durations, no event
             kstages = [replace(ks, duration=pinned[k], until=frozenset()) if k in pinned else ks
                        for k, ks in enumerate(kstages)]
-        make_grid, base_mesh = self.grid_maker(rtol, coarsen, scale)
+        make_grid, base_mesh = self.grid_maker(rtol, coarsen, scale, nested)
+        merged = nested and self.nests and coarsen != 1.0
         outputs, flags = self.outputs
         if not snapshots:
             outputs = [_solver.StageOutputs(o.times, o.snapshot & False) for o in outputs]
         raw = _solver.solve(
             make_grid, lambda grid: self.init.cell_averages(grid, m.sigma_c), m.alpha_reduced,
-            kstages, outputs, mesh_opts=base_mesh, refine=not self.init.fixed_mesh,
+            kstages, outputs, mesh_opts=base_mesh, refine=not (self.init.fixed_mesh or merged),
             keep_negative=keep_negative, budget=self.budget, layer_width=layer_width,
             gamma0=self.init.gamma0 / m.strain_unit, t0=self.init.t0 / m.tau,
             reinject=self.reinject, rtol=rtol, is_output=flags,
-            mesh_scale=coarsen * (self.scale if scale is None else scale), on_layer=on_layer,
+            mesh_scale=(1.0 if merged else coarsen) * (self.scale if scale is None else scale),
+            on_layer=on_layer,
             method=self.integrator if method is None else method, **self.kernel_opts)
         if known:
             self.keep_layer(raw)
@@ -617,7 +645,7 @@ def _solve_once(plan, rtol, scale, estimate_error):
 
 def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     """The Richardson-extrapolated result of the runs of the program's time scheme
-    (:func:`hlcreep.extrapolation.time_scheme`: three meshes, from mesh scale ``scale``, at
+    (:func:`hlcreep.extrapolation.scheme_for`: three meshes, from mesh scale ``scale``, at
     ``rtol``, and the coarsest at 10 and, with Rosenbrock23, 100 x rtol;
     :mod:`hlcreep.extrapolation`), with its estimate; the comparison takes the companion's
     place (``raw.companion``) and the time comparison is kept as ``raw.time_comparison``
@@ -626,7 +654,7 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     extrapolate without it.)"""
     from . import extrapolation as ex
 
-    scheme = ex.time_scheme(plan.solve.rate_stages)
+    scheme = ex.scheme_for(plan.solve.rate_stages)
 
     def level(coarsen, factor, pinned):
         r = factor * rtol
@@ -637,7 +665,7 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
             try:
                 return plan.solve(r, coarsen=coarsen, snapshots=False, keep_negative=True,
                                   scale=scale, pinned=pinned, layer_width=width,
-                                  method=scheme.method)
+                                  method=scheme.method, nested=scheme.nested)
             except RuntimeError:
                 if factor < ex.TIME_FACTOR ** 2:
                     raise
@@ -647,7 +675,8 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
 
     fine, rest = with_comparisons(
         plan, lambda width, on_layer: plan.solve(rtol, scale=scale, layer_width=width,
-                                                 on_layer=on_layer, method=scheme.method),
+                                                 on_layer=on_layer, method=scheme.method,
+                                                 nested=scheme.nested),
         lambda pinned: [level(c, f, pinned) for c, f in scheme.runs[1:]])
     # one entry per run of extrapolation.RUNS, None for those the scheme does not make
     levels = ([fine] + list(rest) + [None] * len(ex.RUNS))[:len(ex.RUNS)]
@@ -670,6 +699,7 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     # the order in rtol of the time share: what is left after removing the time error,
     # or the time error itself
     raw.time_order = scheme.residual_order if levels[4] is not None else scheme.time_order
+    raw.mesh_order = scheme.mesh_order
     raw.levels = ran
     raw.companion_time = sum(r.kernel_time for r in ran[1:])
     raw.discarded_time = sum(r.discarded_time for r in ran)
@@ -690,7 +720,7 @@ def _describe_extrapolation(attrs, levels, scheme):
         attrs[key] = (
             f"max over t of the estimated relative error of {var}, Richardson-extrapolated from "
             f"three meshes and {len(scheme.runs) - 2} step tolerances (|X_2 - X_1| / "
-            f"{ex.MESH_DIVISOR:g}: mesh; "
+            f"{scheme.mesh_divisor:g}: mesh; "
             + ("the time error left after its removal" if scheme.corrects_time else
                f"the time error (y_4' - y_4) / {scheme.time_divisor:g}")
             + f": time; hlcreep.extrapolation), {_est.relative_to(var)}")
@@ -703,13 +733,17 @@ def _describe_extrapolation(attrs, levels, scheme):
                  extrapolation_n_steps=np.array([r.n_steps for r in ran], dtype=np.int64),
                  extrapolation_time_corrected=int(levels[4] is not None),
                  extrapolation_method=scheme.method,
+                 extrapolation_nested=int(scheme.nested),
                  extrapolation_description=(
                      "the result is Richardson-extrapolated (hlcreep.extrapolation): "
                      "extrapolation_n_cells, _rtol, _n_steps of its runs on the meshes of scale "
                      f"s, {q:g} s, {q * q:g} s at rtol and on the coarsest at "
                      f"{ex.TIME_FACTOR:g} (Rosenbrock23: and {ex.TIME_FACTOR ** 2:g}) x rtol; "
                      "extrapolation_method: their time integrator (rodas4 for programs of "
-                     "imposed stress, ros23 otherwise); "
+                     "imposed stress, ros23 otherwise); extrapolation_nested: 1 if the coarser "
+                     f"meshes are the finest mesh's cells merged {q:g} and {q * q:g} at a time "
+                     "(programs of imposed stress), 0 if they are the mesh policy's at the "
+                     "coarser scales; "
                      "extrapolation_time_corrected: 1 if the time error was removed (0: Rodas4, "
                      f"whose time error is kept and estimated, or the run at "
                      f"{ex.TIME_FACTOR ** 2:g} x rtol failed); <v>_companion and "
@@ -733,7 +767,7 @@ def _has_stress(program):
 
 def _has_rate(program):
     """Whether a stage of the program imposes the rate (its extrapolated runs take
-    Rosenbrock23: :func:`hlcreep.extrapolation.time_scheme`)."""
+    Rosenbrock23: :func:`hlcreep.extrapolation.scheme_for`)."""
     return any(program.imposes_rate(k) for k in range(len(program)))
 
 
@@ -924,7 +958,7 @@ def _refinement(plan, raw, rtol, scale, err, extrapolated):
         e_time = max(accuracy.SERIES_MARGIN * _est.error_norm(_estimate(plan, raw, raw_t)[1]),
                      accuracy.OBSERVABLE_MARGIN * observable_error(plan, raw, raw_t))
     r_next, s_next = accuracy.refine(rtol, scale, plan.tol, err, e_time,
-                                     **(dict(mesh_order=3, time_order=raw.time_order,
+                                     **(dict(mesh_order=raw.mesh_order, time_order=raw.time_order,
                                              shares=ex.SHARES) if extrapolated else {}))
     return r_next, s_next, spent
 
@@ -966,8 +1000,12 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 # the point needs the accuracy of an extrapolated run: refine by one, at the
                 # first guess of a tol as much tighter as this point is harder
                 extrapolated, solve_once = True, _extrapolated_once
-                r_next, s_next = accuracy.first_guess(harder, _has_stress(plan.program),
-                                                      rate_stages=plan.solve.rate_stages)
+                stress = _has_stress(plan.program)
+                r_next = accuracy.first_guess(harder, stress,
+                                              rate_stages=plan.solve.rate_stages)[0]
+                exponent = ex.scheme_for(plan.solve.rate_stages).hardness_exponent
+                s_next = accuracy.first_guess(accuracy.switch_tol(plan.tol, err, exponent),
+                                              stress, rate_stages=plan.solve.rate_stages)[1]
                 cost_factor = ex.COST_PER_SINGLE_ATTEMPT  # of the next attempt, per cell-step
             else:
                 r_next, s_next, spent = _refinement(plan, raw, rtol, scale, err, extrapolated)

@@ -123,12 +123,13 @@ def test_contradicting_or_bad_tolerances_are_refused(kwargs, match):
 
 def test_a_tol_beyond_the_budget_is_flagged_not_silent():
     """Near sigma_y^S the default tol needs an extrapolated refinement whose finest mesh
-    has ~3,800 cells (a single run: ~25,000; measured)."""
-    with pytest.warns(RuntimeWarning, match="tol = 0.001 not met.*max_cells = 2000"):
-        ds = h.creep(0.4, 0.26, dsigma=0.2, t_end=800.0, stop_on_steady=False, max_cells=2000)
+    has ~2,000 cells (on nested meshes; ~3,800 on the mesh policy's own coarser meshes, a
+    single run ~25,000; measured), after a single run of 1,444 cells."""
+    with pytest.warns(RuntimeWarning, match="tol = 0.001 not met.*max_cells = 1500"):
+        ds = h.creep(0.4, 0.26, dsigma=0.2, t_end=800.0, stop_on_steady=False, max_cells=1500)
     assert ds.attrs["tol_met"] == 0 and ds.attrs["tol_stopped_by"] == "max_cells"
     assert ds.attrs["err_est_total"] > 1e-3 / 1.5
-    assert ds.attrs["n_cells"] <= 2000
+    assert ds.attrs["n_cells"] <= 1500
 
 
 @pytest.mark.parametrize("tol", [1e-3, 1e-5])

@@ -155,6 +155,8 @@ def test_a_hard_point_at_a_loose_tol_is_refined_by_an_extrapolated_run():
     assert "extrapolation_n_cells" in run.attrs
     scales = run.attrs["attempt_mesh_scales"]
     assert scales[0] == pytest.approx(accuracy.first_guess(1e-2)[1])
+    # its mesh is that of a point as much harder to the power 1.5 (nested meshes)
+    assert scales[1] < accuracy.first_guess(1e-2 / 100)[1]
     ref = h.creep(0.4, 0.26, tol=1e-4, times=run.t.values, **kw)
     true = _rel(run.gdot.values, ref.gdot.values)
     assert true <= 1e-2 and 0.1 <= true / run.attrs["err_est_total"] <= 3.0, true
@@ -167,6 +169,7 @@ def test_switch_tol_is_the_tol_as_many_times_tighter_as_the_point_is_harder():
     assert not accuracy.extrapolated(accuracy.switch_tol(1e-3, 2e-3))  # a near miss
     assert accuracy.switch_tol(1e-3, 0.0) == 1e-3
     assert accuracy.switch_tol(1e-3, float("inf")) == 1e-3  # says nothing of the point
+    assert accuracy.switch_tol(1e-3, 0.1, exponent=1.5) == pytest.approx(1e-6)
 
 
 def _layer_h_min(monkeypatch):
@@ -178,7 +181,11 @@ def _layer_h_min(monkeypatch):
     def spy(self, rtol, coarsen=1.0, **kw):
         raw = call(self, rtol, coarsen=coarsen, **kw)
         seen.append((coarsen, float(raw.grid.h.min())))
+        grids.append((coarsen, raw.grid))
         return raw
+
+    grids = []
+    spy.grids = grids
 
     monkeypatch.setattr(runner._Solve, "__call__", spy)
     return seen
@@ -192,17 +199,24 @@ IN_ORDER = dict(threads=1)
 def test_a_thinning_layer_is_resolved_by_every_mesh_of_the_family(monkeypatch):
     """Sub-threshold creep: Gamma collapses and the absorbing layer thins below the
     family's h_min, so h_min is refined for it.  The meshes of an extrapolated run keep
-    their ratios there too (coarsening 1 : 2 : 4); with one shared h_min the layer's
-    error was neither removed nor seen (this run was 2e-4 off in its late rate,
-    estimated 2.2e-5)."""
+    their ratios there too (the coarser ones are the finest one's cells merged); with one
+    shared h_min the layer's error was neither removed nor seen (this run was 2e-4 off in
+    its late rate, estimated 2.2e-5)."""
     seen = _layer_h_min(monkeypatch)
+    from hlcreep import runner
+
+    grids = runner._Solve.__call__.grids
     run = h.creep(0.26, 0.234, tol=1e-4, **SUB_THRESHOLD, **IN_ORDER)
     assert run.attrs["tol_met"] == 1
     fine = [hm for c, hm in seen if c == 1.0]
     assert fine and fine[-1] < 1e-6  # the layer was refined for (the family's h_min ~ 9e-5)
-    by_coarsening = {c: hm for c, hm in seen}
+    # the coarser meshes are the refined finest mesh's cells merged (nested): its layer's
+    # cells are theirs too, two and four at a time
+    finest = [g for c, g in grids if c == 1.0][-1]
     for c in (2.0, 4.0):
-        assert by_coarsening[c] == pytest.approx(c * fine[-1], rel=0.05), (c, seen)
+        coarse = [g for k, g in grids if k == c][-1]
+        assert coarse.n_cells * c == finest.n_cells and np.isin(coarse.faces, finest.faces).all()
+        assert c * fine[-1] <= coarse.h.min() <= c * fine[-1] * finest.ratio ** c, (c, seen)
     monkeypatch.undo()
     ref = h.creep(0.26, 0.234, tol=1e-5, times=run.t.values, **SUB_THRESHOLD)
     assert ref.attrs["tol_met"] == 1
