@@ -92,8 +92,8 @@ def switch_tol(tol, err, exponent=1.0):
     first guess (:func:`hlcreep.runner.finish`): a single run would need ~(err / tol)^(1/2)
     times finer meshes, and more attempts.  The mesh of that first guess takes the
     scheme's ``hardness_exponent`` (:class:`hlcreep.extrapolation.ExtrapolationScheme`):
-    on nested meshes the fourth-order error of a hard point is harder still than its
-    second-order one (case c: its constant 2,000 x case a's against 142 x)."""
+    on nested meshes the Romberg error of a hard point is harder still than its
+    second-order one (case c: its constant ~(142)^2 x case a's at tol 1e-3)."""
     # an infinite estimate (an observable found by one run and not the other) says
     # nothing of how much harder the point is
     return tol * (tol / err) ** exponent if 0.0 < err < math.inf else tol
@@ -104,8 +104,8 @@ def first_guess(tol, stress=True, extrapolate=True, rate_stages=None):
     stress-controlled stage (a creep response, its extrema controlled too), else the
     first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT).  A run that is
     extrapolated (``extrapolate`` and :func:`extrapolated`) takes the mesh scale of its
-    extrapolated error instead: on nested meshes (programs of imposed stress) fourth
-    order, (tol / extrapolation.NESTED_MESH_CONSTANT)^(1/4) and at most
+    extrapolated error instead: on nested meshes (programs of imposed stress, a Romberg
+    result) fifth order, (tol / extrapolation.ROMBERG_MESH_CONSTANT)^(1/5) and at most
     extrapolation.NESTED_MAX_SCALE, else third order, (tol /
     extrapolation.MESH_CONSTANT)^(1/3); and the step tolerance of its time error (~ the
     scheme's time_constant x rtol, or what is left of it:
@@ -119,7 +119,7 @@ def first_guess(tol, stress=True, extrapolate=True, rate_stages=None):
     if extrapolate and extrapolated(tol):
         scheme = extrapolation.scheme_for(not stress if rate_stages is None else rate_stages)
         if scheme.nested:
-            scale = min(extrapolation.NESTED_MAX_SCALE,
+            scale = min(scheme.max_scale,
                         (tol / scheme.mesh_constant) ** (1.0 / scheme.mesh_order))
         else:
             scale = (tol / (extrapolation.MESH_CONSTANT if stress

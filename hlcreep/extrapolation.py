@@ -28,22 +28,36 @@ and the residual estimate 0.5-1.6x the residual time error).  Without y_4'' (a r
 at 100 r that failed its own checks) the time error is not removed and e_t is its
 estimate.  That is the scheme of Rosenbrock23 (:data:`ROS23`), which programs with a
 stage of imposed rate keep.  Programs of imposed stress step by Rodas4
-(:data:`RODAS4`, :func:`time_scheme`), whose time error is ~ rtol itself: they make
-the first four runs only, with D = 10 - 1 = 9, keep the time error (X = X_1) and take
-e_t as its estimate, at a step tolerance that puts it well inside tol.  Both shares
-are estimates of the error with its sign, so their sum is the estimate.  The result carries a comparison series ``X - COMPANION_DIVISOR e``
-in the place of the companion run (``<v>_companion``, ``<name>_steps_companion``),
-so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
+(:data:`RODAS4`, :func:`scheme_for`), whose time error is ~ rtol itself: they make
+the first four runs with D = 10 - 1 = 9, keep the time error and take e_t as its
+estimate, at a step tolerance that puts it well inside tol.  Their coarser meshes are
+the finest mesh's cells merged two, four and eight at a time
+(:meth:`hlcreep.grid.Grid.coarsened`; the mesh policy's own coarser meshes do not nest,
+and their X_1 kept an irregular third-order error): the expansion of the mesh error
+then has the same coefficients on every level, X_1 is fourth order, and a fourth mesh
+y_8 (scale 8 s, at r) removes that term too:
+
+    R_1 = X_1 + (X_1 - X_2) / 15,  R_2 = X_2 + (X_2 - X_3) / 15,  X_3 = y_4 + (y_4 - y_8) / 3
+    X   = R_1                                                    the result
+    e_mesh = (R_2 - R_1) / 31                                    mesh error, if fifth order
+
+(measured: R_1 fell 30-62x per halving of the scale, and |R_2 - R_1| / 31 was
+1.0-2.3x its true error: :data:`ROMBERG_ORDER`).  Both shares are estimates of the
+error with its sign, so their sum is the estimate.  The result carries a comparison
+series ``X - COMPANION_DIVISOR e`` in the place of the companion run (``<v>_companion``,
+``<name>_steps_companion``), so every estimate downstream, |X - X_companion| / COMPANION_DIVISOR, is
 |e_mesh + e_time|, and the comparison has the shape of the error, which the
 position of an extremum needs (:mod:`hlcreep.error_estimate`).  The series' own
 estimates (``<v>_err_est``, tol's control) take |e_mesh| + |e_time|, which cannot
 cancel.  A creep run's step-located observables (tau_m, tau_f, ...) and a start-up's
-sigma_o and gamma_o are combined the same way from the runs' values, with
-|e_mesh| + |e_time| too; the coarser runs look for the finest run's extrema.  tol's
-control splits the two shares (:func:`hlcreep.accuracy.refine` with ``mesh_order``
-3).  Where the coarser meshes have no value (a row they did not reach, an extremum
-they do not have), the finest mesh's value is kept with its second-order estimate
-(y_2 - y_1) / 3.  The snapshots P(s) are the finest mesh's.
+sigma_o and gamma_o are combined the same way from the runs' values (X_1, not R_1: a
+step-located value carries its locator's error, which (R_2 - R_1) / 31 divides away),
+with |e_mesh| + |e_time| too; the coarser runs look for the finest run's extrema.  tol's
+control splits the two shares (:func:`hlcreep.accuracy.refine` with the scheme's
+``refine_order``).  Where the coarser meshes have no value (a row they did not reach,
+an extremum they do not have), the finest mesh's value is kept with its second-order
+estimate (y_2 - y_1) / 3; where only y_8 has none, X_1 with (X_2 - X_1) / 15.  The
+snapshots P(s) are the finest mesh's.
 """
 
 from dataclasses import dataclass, replace
@@ -86,8 +100,8 @@ RATE_TIME_CONSTANT = 1.5
 SHARES = (0.4, 0.5)
 #: kernel time of an extrapolated attempt per cell-step of a run and its companion on
 #: its finest mesh: the five runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/3) + 1/4 100^(-1/3) =
-#: 1.9 runs, the companion (10 x rtol, a mesh coarser by sqrt 10) 0.15.  Rodas4's four
-#: runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/4) = 1.9 of its runs, and one of them about what
+#: 1.9 runs, the companion (10 x rtol, a mesh coarser by sqrt 10) 0.15.  Rodas4's five
+#: runs cost 1 + 1/2 + 1/4 + 1/4 10^(-1/4) + 1/8 = 2.0 of its runs, and one of them about what
 #: a Rosenbrock23 run costs at the same rtol (2.3x the cost per step, 0.36-0.5x the
 #: steps: case c on 1,206-3,590 cells), so the one constant serves both
 COST_PER_SINGLE_ATTEMPT = 1.9 / 1.15
@@ -100,7 +114,12 @@ RESIDUAL_DIVISOR = TIME_FACTOR ** RESIDUAL_ORDER - 1.0
 #: the runs of an extrapolated result: (mesh coarsening, rtol factor)
 RUNS = ((1.0, 1.0), (LEVEL_RATIO, 1.0), (LEVEL_RATIO ** 2, 1.0),
         (LEVEL_RATIO ** 2, TIME_FACTOR), (LEVEL_RATIO ** 2, TIME_FACTOR ** 2))
+#: the fourth mesh of a Romberg result (nested meshes): y_8, scale 8 s at rtol
+ROMBERG_RUN = (LEVEL_RATIO ** 3, 1.0)
+#: every run an extrapolated result may have, in the order :func:`extrapolate` takes them
+ALL_RUNS = RUNS + (ROMBERG_RUN,)
 _P = LEVEL_RATIO ** 2 - 1.0  # 3: the second-order extrapolation's divisor
+_Q = LEVEL_RATIO ** 4 - 1.0  # 15: the fourth-order one's (nested meshes)
 
 
 @dataclass(frozen=True)
@@ -113,8 +132,10 @@ class ExtrapolationScheme:
     whether the coarser meshes are the finest mesh's cells merged (``nested``), the order
     of the extrapolated mesh error in the mesh scale (``mesh_order``) and the first
     guess's ``mesh_constant`` (that error ~ constant x scale^mesh_order, with the
-    control's margins) and the ``hardness_exponent`` of the mesh of a point refined from a
-    single run (:func:`hlcreep.accuracy.switch_tol`)."""
+    control's margins), at most ``max_scale``; the ``hardness_exponent`` of the mesh of a
+    point refined from a single run (:func:`hlcreep.accuracy.switch_tol`), and the order a
+    refinement takes the mesh error to fall with (``refine_order``:
+    :func:`hlcreep.accuracy.refine`)."""
 
     method: str
     runs: tuple
@@ -126,16 +147,24 @@ class ExtrapolationScheme:
     mesh_order: float = 3.0
     mesh_constant: float = MESH_CONSTANT
     hardness_exponent: float = 1.0
+    max_scale: float = 3.0
+    refine_order: float = 3.0
 
     @property
     def corrects_time(self):
         """Whether the run at 100 x rtol removes the time error (else e_t is the estimate)."""
-        return len(self.runs) == len(RUNS)
+        return RUNS[4] in self.runs
+
+    @property
+    def romberg(self):
+        """Whether the result is the Romberg R_1 of four nested meshes (else X_1)."""
+        return ROMBERG_RUN in self.runs
 
     @property
     def mesh_divisor(self):
-        """LEVEL_RATIO^mesh_order - 1: the divisor of e_mesh = (X_2 - X_1) / divisor."""
-        return LEVEL_RATIO ** self.mesh_order - 1.0
+        """The divisor of X's mesh estimate (X_2 - X_1) / divisor: 2^4 - 1 on nested meshes
+        (fourth order), 2^3 - 1 otherwise."""
+        return _Q if self.nested else MESH_DIVISOR
 
 
 #: Rosenbrock23 (second order): its time error is removed and what is left estimated
@@ -156,29 +185,45 @@ RODAS4_TIME_CONSTANT = 0.5
 #: the extrapolated mesh error on nested meshes is fourth order: the second-order
 #: error's expansion has the same coefficients on every level, and its third-order term
 #: vanishes.  Measured on the creep of cases a, b, c and points e-h at rtol 1e-9 against
-#: the references, mesh scales 0.4 / 0.2 / 0.1 (the coarsest of the levels 3.2): X_1 fell
-#: 15-17x from 0.4 to 0.2 at a, b, e-h, and |X_2 - X_1| / 15 was 0.64-1.03 x its true
-#: error at 0.2; at case c (near sigma_y^S) X_1 was 4.7e-4, 2.9e-5, 1.5e-6 at 0.2, 0.1,
-#: 0.05, where the meshes of :func:`hlcreep.solver.default_grid`, whose cells do not
-#: nest (a segment's count jumps by whole cells and its widths are rescaled to fill it),
-#: gave 2.5e-3, 4.0e-4, 3.8e-5 and fell irregularly (X_1 2.3-14x per halving).  The
-#: constant: X_1 ~ C scale^4 with C 1.1e-5 (point h) - 1.8e-4 (point e), 0.23 at c
-NESTED_MESH_ORDER = 4.0
-NESTED_MESH_CONSTANT = 5.0e-4
-#: the first guess's mesh scale at most (the range of the measurements above)
+#: the references, mesh scales 0.4 / 0.2 / 0.1: X_1 fell 15-17x from 0.4 to 0.2 at a, b,
+#: e-h, and |X_2 - X_1| / 15 was 0.64-1.03 x its true error at 0.2; at case c (near
+#: sigma_y^S) X_1 was 4.7e-4, 2.9e-5, 1.5e-6 at 0.2, 0.1, 0.05, where the meshes of
+#: :func:`hlcreep.solver.default_grid`, whose cells do not nest (a segment's count jumps
+#: by whole cells and its widths are rescaled to fill it), gave 2.5e-3, 4.0e-4, 3.8e-5
+#: and fell irregularly (X_1 2.3-14x per halving).  So a fourth mesh (8 s) removes that
+#: error too: R_1 = X_1 + (X_1 - X_2) / 15 fell 30-62x per halving (orders 5-6), and
+#: R_2 - R_1 (R_2 the same one level coarser) estimates it.  Measured (same runs): R_1 at
+#: scale 0.4 was 1.6e-8 (a), 5.4e-7 (b), 7.7e-8 (e), 1.9e-8 (h) off, against X_1's
+#: 1.4e-6 - 4.7e-6, and |R_2 - R_1| / 31 (fifth order) 1.0-1.9 x that; at c, 5.4e-5 and
+#: 8.7e-7 at 0.2 and 0.1 (X_1: 5.8e-4, 2.9e-5), estimated 2.3x and 1.5x high
+ROMBERG_ORDER = 5.0
+ROMBERG_DIVISOR = LEVEL_RATIO ** ROMBERG_ORDER - 1.0
+#: a refinement takes it to fall with the sixth power of the scale, the upper end of the
+#: orders measured: case c at tol 1e-5 estimated 1.8e-2 at scale 0.4 (far above R's
+#: asymptotic range there), and the fifth power took it to 0.078 (4,640 cells, 2.7e-6
+#: with its margins), the sixth to 0.10 (3,536 cells, 4.4e-6, 0.12 against 0.16 s); a
+#: point where the order is 5 may take one attempt more
+ROMBERG_REFINE_ORDER = 6.0
+#: the first guess: |R_2 - R_1| / 31 with the control's margins ~ C scale^5, C 2.5e-4 at
+#: the points above (case b's 5.4e-7 at 0.4 is 5.3e-5 scale^5, the others 1.6e-6 -
+#: 7.5e-6), and at most NESTED_MAX_SCALE (the range measured: the coarsest mesh 8 x 0.4)
+ROMBERG_MESH_CONSTANT = 2.5e-4
 NESTED_MAX_SCALE = 0.4
-#: a point whose single run estimated err / tol x the typical error has a fourth-order
-#: constant (err / tol)^1.5 x the typical one: near sigma_y^S (case c) 2,000 x with a
-#: single run 142 x off at tol 1e-3 (measured; with 1, c took three attempts at tol 1e-2
-#: and 1e-3, 79-158 ms, with 1.5 two, 71-80 ms)
-NESTED_HARDNESS_EXPONENT = 1.5
-#: the finest mesh's segments hold multiples of this many cells (three levels)
-NEST_FACTOR = int(LEVEL_RATIO ** 2)
-RODAS4 = ExtrapolationScheme("rodas4", RUNS[:4], RODAS4_TIME_ORDER,
+#: a point whose single run estimated err / tol x the typical error is taken to have a
+#: Romberg constant (err / tol)^2 x the typical one.  Near sigma_y^S (case c), whose single
+#: run is 142 x off at tol 1e-3 and whose R_1 leaves its asymptotic range above scale
+#: ~0.2, exponents 1.5 / 1.75 / 2 took 3 / 3 / 2 attempts at tol 1e-3 (0.13-0.17 /
+#: 0.22-0.23 / 0.082-0.086 s) and 2 / 2 / 2 at tol 1e-2 (0.056-0.069 / 0.094-0.12 /
+#: 0.091-0.095 s), measured; the default tol decides
+NESTED_HARDNESS_EXPONENT = 2.0
+#: the finest mesh's segments hold multiples of this many cells (four levels)
+NEST_FACTOR = int(LEVEL_RATIO ** 3)
+RODAS4 = ExtrapolationScheme("rodas4", RUNS[:4] + (ROMBERG_RUN,), RODAS4_TIME_ORDER,
                              TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0, float("nan"),
-                             RODAS4_TIME_CONSTANT, nested=True, mesh_order=NESTED_MESH_ORDER,
-                             mesh_constant=NESTED_MESH_CONSTANT,
-                             hardness_exponent=NESTED_HARDNESS_EXPONENT)
+                             RODAS4_TIME_CONSTANT, nested=True, mesh_order=ROMBERG_ORDER,
+                             mesh_constant=ROMBERG_MESH_CONSTANT,
+                             hardness_exponent=NESTED_HARDNESS_EXPONENT,
+                             max_scale=NESTED_MAX_SCALE, refine_order=ROMBERG_REFINE_ORDER)
 
 
 def scheme_for(rate_stages):
@@ -196,7 +241,7 @@ COLUMNS = ("gdot", "gamma", "Gamma", "sigma", "s2", "K", "dlngdot_dlnt")
 
 
 def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False,
-            time_divisor=TIME_DIVISOR, mesh_divisor=MESH_DIVISOR):
+            time_divisor=TIME_DIVISOR, mesh_divisor=MESH_DIVISOR, y8=np.nan):
     """(X, X - divisor e, X - divisor e_time) from the values of the five runs (arrays or
     floats, NaN where a run has no value; module docstring): the result, the comparison
     value whose difference from it is ``divisor`` x its estimated error e_mesh + e_time,
@@ -205,15 +250,25 @@ def combine(y1, y2, y4, y4t, y4tt, divisor, signed=True, sizes=False,
     and no shape is needed: the step-located observables).  Without y4'' the time error is
     kept and estimated by e_t; without y4 or y4', X = y1 with the estimate
     (y2 - y1) / 3; without y2 there is no estimate (NaN).  ``sizes``: also return
-    |e_mesh| + |e_time|, the size of the estimated error.  ``time_divisor``: the
-    :class:`ExtrapolationScheme`'s (D and 7 above)."""
-    y1, y2, y4, y4t, y4tt = (np.asarray(v, dtype=float) for v in (y1, y2, y4, y4t, y4tt))
+    |e_mesh| + |e_time|, the size of the estimated error.  ``time_divisor``,
+    ``mesh_divisor``: the :class:`ExtrapolationScheme`'s (D and 7 above).  ``y8``: the
+    fourth mesh's value (nested meshes): X is then R_1 = X_1 + (X_1 - X_2) / 15 and
+    e_mesh = (R_2 - R_1) / 31 (:data:`ROMBERG_DIVISOR`), R_2 the same from y2, y4, y8;
+    where it is NaN, X_1 with (X_2 - X_1) / ``mesh_divisor``."""
+    y1, y2, y4, y4t, y4tt, y8 = (np.asarray(v, dtype=float)
+                                 for v in (y1, y2, y4, y4t, y4tt, y8))
     with np.errstate(invalid="ignore"):
         e_t = (y4t - y4) / time_divisor
         residual = ((y4t - (y4tt - y4t) / time_divisor) - (y4 - e_t)) / RESIDUAL_DIVISOR
         corrected = np.isfinite(residual)
         x = y1 + (y1 - y2) / _P
-        e_mesh = (y2 + (y2 - y4) / _P - x) / mesh_divisor
+        x2 = y2 + (y2 - y4) / _P
+        e_mesh = (x2 - x) / mesh_divisor
+        r1 = x + (x - x2) / _Q
+        r2 = x2 + (x2 - (y4 + (y4 - y8) / _P)) / _Q
+        romberg = np.isfinite(r2) & np.isfinite(r1)
+        x = np.where(romberg, r1, x)
+        e_mesh = np.where(romberg, (r2 - r1) / ROMBERG_DIVISOR, e_mesh)
         x = np.where(corrected, x - e_t, x)
         e_time = np.where(corrected, residual, e_t)
         # both shares are estimates of the error with its sign: the comparison then has the
@@ -261,7 +316,8 @@ def _rows(raw, other):
 
 def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS23):
     """(result, comparison, time comparison) RawSolutions from the runs ``levels`` (one per
-    :data:`RUNS`, their outputs projected; None for a run that failed): the result has the
+    :data:`ALL_RUNS`, their outputs projected; None for a run that failed or that the scheme
+    does not make; missing trailing ones are None): the result has the
     finest run's rows with the :data:`COLUMNS` combined, the comparisons those of
     :func:`combine` (no snapshots).  ``extrema``: the observables of each run (dicts, or
     None: a creep run's step-located extrema, a start-up's overshoot), combined the same
@@ -270,6 +326,7 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS
     :class:`ExtrapolationScheme` the runs were made with."""
     from .kernels import program as kp
 
+    levels = (list(levels) + [None] * len(ALL_RUNS))[:len(ALL_RUNS)]
     fine = levels[0]
     cols = [kp.DIAG_FIELDS.index(c) for c in COLUMNS]
     d = [fine.diag] + [_rows(fine, r) if r is not None else np.full(fine.diag.shape, np.nan)
@@ -277,9 +334,10 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS
     out = [fine.diag.copy() for _ in range(3)]
     sizes = {}
     for name, c in zip(COLUMNS, cols):
-        *values, sizes[name] = combine(*(di[:, c] for di in d), divisor, sizes=True,
+        *y, y8 = (di[:, c] for di in d)
+        *values, sizes[name] = combine(*y, divisor, sizes=True,
                                        time_divisor=scheme.time_divisor,
-                                       mesh_divisor=scheme.mesh_divisor)
+                                       mesh_divisor=scheme.mesh_divisor, y8=y8)
         for o, v in zip(out, values):
             o[:, c] = v
     no_snaps = np.empty((0, fine.snaps.shape[1] if fine.snaps.ndim == 2 else 0))
@@ -295,7 +353,11 @@ def extrapolate(levels, divisor, extrema=None, cache="_step_extrema", scheme=ROS
             ex = (extrema[0], None, None)
         else:
             nan = {k: np.nan for k in extrema[0]}
-            ex4 = [e if e is not None else nan for e in extrema[2:]]  # the coarsest mesh's
+            # X_1 and its estimate, not the Romberg R_1 of the fourth mesh: a step-located
+            # value carries the locator's error (its steps differ from mesh to mesh), which
+            # (R_2 - R_1) / 31 divides away (tau_m of case a at tol 1e-5: 1.1e-7 off,
+            # estimated 2.9e-8 with R_1; 1.9e-7 with X_1, measured)
+            ex4 = [e if e is not None else nan for e in extrema[2:5]]  # the coarsest mesh's
             ex = tuple({} for _ in range(3))
             for k in extrema[0]:
                 vals = [_same_extremum(extrema[0][k], e[k]) for e in (extrema[1], *ex4)]

@@ -678,8 +678,10 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
                                                  on_layer=on_layer, method=scheme.method,
                                                  nested=scheme.nested),
         lambda pinned: [level(c, f, pinned) for c, f in scheme.runs[1:]])
-    # one entry per run of extrapolation.RUNS, None for those the scheme does not make
-    levels = ([fine] + list(rest) + [None] * len(ex.RUNS))[:len(ex.RUNS)]
+    # one entry per run of extrapolation.ALL_RUNS, None for those the scheme does not make
+    levels = [None] * len(ex.ALL_RUNS)
+    for run, r in zip(scheme.runs, [fine] + list(rest)):
+        levels[ex.ALL_RUNS.index(run)] = r
     ran = [r for r in levels if r is not None]
     for r in ran:
         _project_outputs(r, plan.solve.kstages_at(r.rtol), plan.solve.reinject)
@@ -699,7 +701,7 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     # the order in rtol of the time share: what is left after removing the time error,
     # or the time error itself
     raw.time_order = scheme.residual_order if levels[4] is not None else scheme.time_order
-    raw.mesh_order = scheme.mesh_order
+    raw.mesh_order = scheme.refine_order
     raw.levels = ran
     raw.companion_time = sum(r.kernel_time for r in ran[1:])
     raw.discarded_time = sum(r.discarded_time for r in ran)
@@ -719,8 +721,10 @@ def _describe_extrapolation(attrs, levels, scheme):
         var = key[len("err_est_"):-len("_description")]
         attrs[key] = (
             f"max over t of the estimated relative error of {var}, Richardson-extrapolated from "
-            f"three meshes and {len(scheme.runs) - 2} step tolerances (|X_2 - X_1| / "
-            f"{scheme.mesh_divisor:g}: mesh; "
+            + (f"four nested meshes and two step tolerances (|R_2 - R_1| / "
+               f"{ex.ROMBERG_DIVISOR:g}: mesh; " if scheme.romberg else
+               f"three meshes and {len(scheme.runs) - 2} step tolerances (|X_2 - X_1| / "
+               f"{scheme.mesh_divisor:g}: mesh; ")
             + ("the time error left after its removal" if scheme.corrects_time else
                f"the time error (y_4' - y_4) / {scheme.time_divisor:g}")
             + f": time; hlcreep.extrapolation), {_est.relative_to(var)}")
@@ -737,13 +741,15 @@ def _describe_extrapolation(attrs, levels, scheme):
                  extrapolation_description=(
                      "the result is Richardson-extrapolated (hlcreep.extrapolation): "
                      "extrapolation_n_cells, _rtol, _n_steps of its runs on the meshes of scale "
-                     f"s, {q:g} s, {q * q:g} s at rtol and on the coarsest at "
+                     f"s, {q:g} s, {q * q:g} s (and {q ** 3:g} s, nested meshes) at rtol and "
+                     f"on the mesh of {q * q:g} s at "
                      f"{ex.TIME_FACTOR:g} (Rosenbrock23: and {ex.TIME_FACTOR ** 2:g}) x rtol; "
                      "extrapolation_method: their time integrator (rodas4 for programs of "
                      "imposed stress, ros23 otherwise); extrapolation_nested: 1 if the coarser "
-                     f"meshes are the finest mesh's cells merged {q:g} and {q * q:g} at a time "
-                     "(programs of imposed stress), 0 if they are the mesh policy's at the "
-                     "coarser scales; "
+                     f"meshes are the finest mesh's cells merged {q:g}, {q * q:g} and "
+                     f"{q ** 3:g} at a time and the result is the Romberg combination of the "
+                     "four (programs of imposed stress), 0 if they are the mesh policy's at "
+                     "the coarser scales; "
                      "extrapolation_time_corrected: 1 if the time error was removed (0: Rodas4, "
                      f"whose time error is kept and estimated, or the run at "
                      f"{ex.TIME_FACTOR ** 2:g} x rtol failed); <v>_companion and "

@@ -76,16 +76,18 @@ def test_extrema_of_different_features_are_not_combined():
 def test_an_extrapolated_creep_run_meets_tight_tol_with_an_honest_estimate():
     """Benchmark case a at tol 1e-5 against the same run extrapolated at tol 1e-7: a
     program of imposed stress steps by Rodas4, whose time error is estimated from one run
-    at 10 x rtol and kept."""
+    at 10 x rtol and kept, on four nested meshes."""
     kw = dict(dsigma=0.2, t_end=25.0, stop_on_steady=False)
     run = h.creep(0.3, 0.28, tol=1e-5, **kw)
     ref = h.creep(0.3, 0.28, tol=1e-7, times=run.t.values, **kw)
     assert accuracy.extrapolated(1e-5)
     assert run.attrs["tol_met"] == 1 and ref.attrs["tol_met"] == 1
     cells = run.attrs["extrapolation_n_cells"]
-    assert cells.size == 4 and cells[0] > cells[1] > cells[2] == cells[3]
-    assert run.attrs["extrapolation_rtol"][3:] == pytest.approx(
-        [ex.TIME_FACTOR * run.attrs["rtol"]])
+    # four nested meshes at rtol (the Romberg combination) and the time check on the third
+    assert cells.size == 5 and list(cells) == [cells[0], cells[0] // 2, cells[0] // 4,
+                                               cells[0] // 4, cells[0] // 8]
+    assert run.attrs["extrapolation_rtol"] == pytest.approx(
+        run.attrs["rtol"] * np.array([1.0, 1.0, 1.0, ex.TIME_FACTOR, 1.0]))
     assert run.attrs["extrapolation_method"] == "rodas4" and "Rodas4" in run.attrs["method"]
     assert run.attrs["extrapolation_time_corrected"] == 0
     assert "Richardson" in run.attrs["extrapolation_description"]
@@ -155,7 +157,7 @@ def test_a_hard_point_at_a_loose_tol_is_refined_by_an_extrapolated_run():
     assert "extrapolation_n_cells" in run.attrs
     scales = run.attrs["attempt_mesh_scales"]
     assert scales[0] == pytest.approx(accuracy.first_guess(1e-2)[1])
-    # its mesh is that of a point as much harder to the power 1.5 (nested meshes)
+    # its mesh is that of a point as much harder squared (nested meshes)
     assert scales[1] < accuracy.first_guess(1e-2 / 100)[1]
     ref = h.creep(0.4, 0.26, tol=1e-4, times=run.t.values, **kw)
     true = _rel(run.gdot.values, ref.gdot.values)
@@ -169,7 +171,7 @@ def test_switch_tol_is_the_tol_as_many_times_tighter_as_the_point_is_harder():
     assert not accuracy.extrapolated(accuracy.switch_tol(1e-3, 2e-3))  # a near miss
     assert accuracy.switch_tol(1e-3, 0.0) == 1e-3
     assert accuracy.switch_tol(1e-3, float("inf")) == 1e-3  # says nothing of the point
-    assert accuracy.switch_tol(1e-3, 0.1, exponent=1.5) == pytest.approx(1e-6)
+    assert accuracy.switch_tol(1e-3, 0.1, exponent=2.0) == pytest.approx(1e-7)
 
 
 def _layer_h_min(monkeypatch):

@@ -61,7 +61,7 @@ def test_an_extrapolated_creep_run_is_nested_and_a_startup_is_not():
     run = h.creep(0.3, 0.28, dsigma=0.2, t_end=5.0, tol=1e-5)
     cells = run.attrs["extrapolation_n_cells"]
     assert run.attrs["extrapolation_nested"] == 1
-    assert cells[0] == 2 * cells[1] == 4 * cells[2] and cells[2] == cells[3]
+    assert cells[0] == 2 * cells[1] == 4 * cells[2] == 8 * cells[4] and cells[2] == cells[3]
     start = h.startup(0.3, 0.3, 0.1, strain_end=0.5, tol=1e-5)
     assert start.attrs["extrapolation_nested"] == 0
 
