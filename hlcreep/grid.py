@@ -201,7 +201,8 @@ class Grid:
                    h_out=float(h.max()), h_zero=float("nan"), near=L - 1.0, h_far=float(h.max()))
 
     def _half(self):
-        """Widths of the segments (0, 1) and (1, L) of a mirror-symmetric mesh."""
+        """Widths of the segments (0, 1) and (1, L) of a mirror-symmetric mesh, the latter
+        split at the first face at or beyond 1 + ``near``: (inner, near field, far field)."""
         f = self.faces
         n = f.size - 1
         if n % 2 or not np.allclose(f, -f[::-1], rtol=0.0, atol=1e-12 * self.L):
@@ -210,25 +211,27 @@ class Grid:
         k = int(np.searchsorted(pos, 1.0))
         if not (0 < k < pos.size - 1 and pos[k] == 1.0):
             raise ValueError("the mesh has no face at sigma_c = 1")
+        j = max(k + 1, min(int(np.searchsorted(pos, 1.0 + self.near - 1e-12 * self.L)),
+                           pos.size - 1))
         h = np.diff(pos)
-        return h[:k], h[k:]
+        return h[:k], h[k:j], h[j:]
 
-    def _from_half(self, inner, outer, **params):
+    def _from_half(self, inner, near_field, far_field, **params):
         pos = np.concatenate([[0.0], np.cumsum(inner)])
         pos[-1] = 1.0
-        pos = np.concatenate([pos, 1.0 + np.cumsum(outer)])
+        pos = np.concatenate([pos, 1.0 + np.cumsum(np.concatenate([near_field, far_field]))])
         pos[-1] = self.L
         return replace(self, faces=np.concatenate([-pos[:0:-1], pos]), **params)
 
     def nestable(self, factor):
-        """This mesh with the cells of each of its segments (between the faces -L, -1, 0,
-        1, L) a multiple of ``factor``, so that :meth:`coarsened` can merge them.
+        """This mesh with the cells of (0, 1) and of the near field (1, 1 + near) a
+        multiple of ``factor`` on each side, so that :meth:`coarsened` can merge them.
 
         Inside |s| < 1 the longest run of equal widths (the cap h_in) takes the few cells
-        more, evenly spaced; beyond |s| = 1 the outermost cells, where the density is
+        more, evenly spaced; in the near field its outermost cells, where the density is
         negligible, are halved.  The widths elsewhere are unchanged."""
         factor = int(factor)
-        inner, outer = self._half()
+        inner, near, far = self._half()
 
         def more(w, d, longest):
             if d == 0:
@@ -245,28 +248,32 @@ class Grid:
             return np.concatenate([w[:w.size - d], np.repeat(w[w.size - d:] / 2.0, 2)])
 
         inner = more(inner, -inner.size % factor, True)
-        outer = more(outer, -outer.size % factor, False)
-        return self._from_half(inner, outer)
+        near = more(near, -near.size % factor, False)
+        # near names the face the near field ends at, which halved cells may have moved
+        return self._from_half(inner, near, far, near=float(near.sum()))
 
     def coarsened(self, factor):
-        """The mesh whose cells are ``factor`` consecutive cells of this one within each
-        segment (every face of it is a face of this mesh): the coarse levels of a
-        Richardson extrapolation, whose error expansion in the mesh scale then has the
-        same coefficients on every level.  The segments' cell counts must be multiples of
-        ``factor`` (:meth:`nestable`)."""
+        """The mesh whose cells are ``factor`` consecutive cells of this one in (0, 1) and in
+        the near field (1, 1 + near), on each side (every face of it is a face of this
+        mesh): the coarse levels of a Richardson extrapolation, whose error expansion in the
+        mesh scale then has the same coefficients on every level.  The far field beyond
+        keeps its cells: the density there is negligible (near spans 12 decay lengths of
+        the steady tail), and its cells merged eight at a time were 4 sigma_c wide, under
+        which a steady flow to t = 1e4 (alpha 0.29, s_d 0.22, dsigma 0.29, mesh scale 0.33)
+        reached the domain wall.  The merged cell counts must be multiples of ``factor``
+        (:meth:`nestable`)."""
         factor = int(factor)
         if factor == 1:
             return self
-        inner, outer = self._half()
-        if inner.size % factor or outer.size % factor:
-            raise ValueError(f"the segments' {inner.size} and {outer.size} cells are not "
+        inner, near, far = self._half()
+        if inner.size % factor or near.size % factor:
+            raise ValueError(f"the segments' {inner.size} and {near.size} cells are not "
                              f"multiples of {factor}: make the mesh nestable first")
         inner = inner.reshape(-1, factor).sum(axis=1)
-        outer = outer.reshape(-1, factor).sum(axis=1)
-        return self._from_half(inner, outer, h_min=float(min(inner.min(), outer.min())),
+        near = near.reshape(-1, factor).sum(axis=1)
+        return self._from_half(inner, near, far, h_min=float(min(inner.min(), near.min())),
                                ratio=float(self.ratio ** factor), h_in=factor * self.h_in,
-                               h_out=factor * self.h_out, h_zero=factor * self.h_zero,
-                               h_far=factor * self.h_far)
+                               h_out=factor * self.h_out, h_zero=factor * self.h_zero)
 
     def cell_average(self, density):
         """Cell averages of a density given as a callable P(s) (Gauss-Legendre, 4 points per cell)."""

@@ -667,9 +667,11 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
                                   scale=scale, pinned=pinned, layer_width=width,
                                   method=scheme.method, nested=scheme.nested)
             except RuntimeError:
-                if factor < ex.TIME_FACTOR ** 2:
+                if factor < ex.TIME_FACTOR ** 2 and (coarsen, factor) != ex.ROMBERG_RUN:
                     raise
-                return None  # 100 x rtol failed its own checks: the time error is kept
+                # 100 x rtol failed its own checks: the time error is kept; the fourth
+                # nested mesh did: the result is X_1 with its own estimate
+                return None
 
         return call
 

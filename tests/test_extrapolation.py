@@ -84,8 +84,8 @@ def test_an_extrapolated_creep_run_meets_tight_tol_with_an_honest_estimate():
     assert run.attrs["tol_met"] == 1 and ref.attrs["tol_met"] == 1
     cells = run.attrs["extrapolation_n_cells"]
     # four nested meshes at rtol (the Romberg combination) and the time check on the third
-    assert cells.size == 5 and list(cells) == [cells[0], cells[0] // 2, cells[0] // 4,
-                                               cells[0] // 4, cells[0] // 8]
+    assert cells.size == 5 and cells[2] == cells[3]
+    assert cells[0] - cells[1] == 2 * (cells[1] - cells[2]) == 4 * (cells[2] - cells[4]) > 0
     assert run.attrs["extrapolation_rtol"] == pytest.approx(
         run.attrs["rtol"] * np.array([1.0, 1.0, 1.0, ex.TIME_FACTOR, 1.0]))
     assert run.attrs["extrapolation_method"] == "rodas4" and "Rodas4" in run.attrs["method"]
@@ -217,7 +217,7 @@ def test_a_thinning_layer_is_resolved_by_every_mesh_of_the_family(monkeypatch):
     finest = [g for c, g in grids if c == 1.0][-1]
     for c in (2.0, 4.0):
         coarse = [g for k, g in grids if k == c][-1]
-        assert coarse.n_cells * c == finest.n_cells and np.isin(coarse.faces, finest.faces).all()
+        assert coarse.n_cells < finest.n_cells and np.isin(coarse.faces, finest.faces).all()
         assert c * fine[-1] <= coarse.h.min() <= c * fine[-1] * finest.ratio ** c, (c, seen)
     monkeypatch.undo()
     ref = h.creep(0.26, 0.234, tol=1e-5, times=run.t.values, **SUB_THRESHOLD)

@@ -13,10 +13,11 @@ from hlcreep.program import Stress
 
 
 def _segments(g):
-    """Cell counts of (0, 1) and (1, L)."""
+    """Cell counts of (0, 1), of the near field (1, 1 + near) and of the far field."""
     pos = g.faces[g.faces >= 0.0]
     k = int(np.flatnonzero(pos == 1.0)[0])
-    return k, pos.size - 1 - k
+    j = max(k + 1, min(int(np.searchsorted(pos, 1.0 + g.near - 1e-12 * g.L)), pos.size - 1))
+    return k, j - k, pos.size - 1 - j
 
 
 @pytest.mark.parametrize("h_zero", [None, 2e-3])
@@ -24,8 +25,14 @@ def test_a_nestable_mesh_holds_multiples_and_changes_only_its_longest_run(h_zero
     g = Grid.graded(L=15.0, h_min=1e-4, ratio=1.05, h_in=5e-3, h_out=2e-2, h_zero=h_zero,
                     near=4.0, h_far=0.3)
     n = g.nestable(4)
-    assert all(c % 4 == 0 for c in _segments(n))
+    assert all(c % 4 == 0 for c in _segments(n)[:2])
     assert all(0 <= cn - c < 4 for cn, c in zip(_segments(n), _segments(g)))
+    # the far field keeps its cells, on the nestable mesh and on every coarser one
+    far = lambda m: np.diff(m.faces[m.faces >= 1.0 + g.near - 1e-12])  # noqa: E731
+    assert _segments(n)[2] > 0
+    for k in (1, 2, 4):
+        assert np.allclose(far(n.coarsened(k))[-_segments(n)[2]:], far(g)[-_segments(g)[2]:],
+                           rtol=1e-12, atol=0.0)
     assert np.array_equal(n.faces, -n.faces[::-1])
     for s in (-15.0, -1.0, 0.0, 1.0, 15.0):
         assert s in n.faces
@@ -61,7 +68,9 @@ def test_an_extrapolated_creep_run_is_nested_and_a_startup_is_not():
     run = h.creep(0.3, 0.28, dsigma=0.2, t_end=5.0, tol=1e-5)
     cells = run.attrs["extrapolation_n_cells"]
     assert run.attrs["extrapolation_nested"] == 1
-    assert cells[0] == 2 * cells[1] == 4 * cells[2] == 8 * cells[4] and cells[2] == cells[3]
+    # merged cells halve from level to level; the far field's are on every level
+    assert cells[0] - cells[1] == 2 * (cells[1] - cells[2]) == 4 * (cells[2] - cells[4]) > 0
+    assert cells[2] == cells[3]
     start = h.startup(0.3, 0.3, 0.1, strain_end=0.5, tol=1e-5)
     assert start.attrs["extrapolation_nested"] == 0
 
