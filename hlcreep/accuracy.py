@@ -99,7 +99,7 @@ def switch_tol(tol, err, exponent=1.0):
     return tol * (tol / err) ** exponent if 0.0 < err < math.inf else tol
 
 
-def first_guess(tol, stress=True, extrapolate=True, rate_stages=None):
+def first_guess(tol, stress=True, extrapolate=True, rate_stages=None, creep=True):
     """(rtol, mesh scale) of the first attempt at ``tol``; ``stress``: the program has a
     stress-controlled stage (a creep response, its extrema controlled too), else the
     first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT).  A run that is
@@ -110,14 +110,15 @@ def first_guess(tol, stress=True, extrapolate=True, rate_stages=None):
     extrapolation.MESH_CONSTANT)^(1/3); and the step tolerance of its time error (~ the
     scheme's time_constant x rtol, or what is left of it:
     :func:`hlcreep.extrapolation.scheme_for`; ``rate_stages``, whether a stage imposes the
-    rate, default not ``stress``)."""
+    rate, default not ``stress``; ``creep``, whether it is one constant-stress stage)."""
     from . import extrapolation
 
     per_tol, constant = (RTOL_PER_TOL, MESH_CONSTANT) if stress else \
         (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT)
     rtol = per_tol * tol
     if extrapolate and extrapolated(tol):
-        scheme = extrapolation.scheme_for(not stress if rate_stages is None else rate_stages)
+        scheme = extrapolation.scheme_for(not stress if rate_stages is None else rate_stages,
+                                          creep)
         if scheme.nested:
             scale = min(scheme.max_scale,
                         (tol / scheme.mesh_constant) ** (1.0 / scheme.mesh_order))

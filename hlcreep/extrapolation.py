@@ -226,13 +226,27 @@ RODAS4 = ExtrapolationScheme("rodas4", RUNS[:4] + (ROMBERG_RUN,), RODAS4_TIME_OR
                              max_scale=NESTED_MAX_SCALE, refine_order=ROMBERG_REFINE_ORDER)
 
 
-def scheme_for(rate_stages):
+#: other programs of imposed stress (recovery, stress steps, oscillating stress) keep
+#: Rodas4 on the mesh policy's meshes and X_1 of three (the scheme before the meshes
+#: nested).  On nested meshes a recovery (alpha 0.3, s_d 0.28, sigma 0.62 for 20 tau,
+#: then 0 for 50) was 9.2e-6 off in its decaying recoil at tol 1e-5 with R_1, estimated
+#: 3.1x low (X_1 fell 8-9x per level there, not 16x), and 1.1e-5 with X_1 of three,
+#: estimated 1.9x low; on the policy's meshes 3.0e-6, estimated 3.5e-6 (each against the
+#: same scheme at tol / 30, measured)
+RODAS4_POLICY_MESHES = ExtrapolationScheme("rodas4", RUNS[:4], RODAS4_TIME_ORDER,
+                                           TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0,
+                                           float("nan"), RODAS4_TIME_CONSTANT)
+
+
+def scheme_for(rate_stages, creep=True):
     """The :class:`ExtrapolationScheme` of an extrapolated program: Rodas4 on nested meshes
-    for programs of imposed stress only; Rosenbrock23 on the mesh policy's family when a
-    stage imposes the rate (its limited faces have no exact Jacobian, which Rodas4's order
-    needs: :mod:`hlcreep.kernels.rodas`, and their error is not smooth in the mesh:
+    and their Romberg result for a creep run (one constant-stress stage, ``creep``:
+    :data:`RODAS4`), Rodas4 on the mesh policy's meshes for other programs of imposed
+    stress only (:data:`RODAS4_POLICY_MESHES`); Rosenbrock23 on them when a stage imposes
+    the rate (its limited faces have no exact Jacobian, which Rodas4's order needs:
+    :mod:`hlcreep.kernels.rodas`, and their error is not smooth in the mesh:
     :attr:`hlcreep.runner._Solve.nests`)."""
-    return ROS23 if rate_stages else RODAS4
+    return ROS23 if rate_stages else RODAS4 if creep else RODAS4_POLICY_MESHES
 
 
 #: output columns that are extrapolated (the rest are the finest mesh's: the time and

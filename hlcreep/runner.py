@@ -211,6 +211,8 @@ class _Solve:
         self.budget = budget
         self.hints = None
         self.rate_stages = _has_rate(program)
+        #: one constant-stress stage: its extrapolation is the Romberg result
+        self.creep = _is_creep(program)
         #: the thinnest layer width a solve refined its h_min for: later solves start
         #: from it (solver.solve's ``layer_width``) instead of rediscovering it on a
         #: discarded attempt
@@ -219,7 +221,8 @@ class _Solve:
     @property
     def nests(self):
         """Whether the extrapolated runs' coarser meshes can be the finest mesh's cells
-        merged (:meth:`hlcreep.grid.Grid.coarsened`): programs of imposed stress on the
+        merged (:meth:`hlcreep.grid.Grid.coarsened`; the scheme decides whether they are:
+        :func:`hlcreep.extrapolation.scheme_for`): programs of imposed stress on the
         mesh policy's meshes.  A stage of imposed rate keeps the mesh family of
         :func:`hlcreep.solver.default_grid` (its limited faces' error is not smooth in the
         mesh: on nested meshes start-up case d's extrapolated error still fell as the
@@ -266,14 +269,17 @@ class _Solve:
         return make_grid, base_mesh
 
     def __call__(self, rtol, coarsen=1.0, snapshots=True, keep_negative=False, scale=None,
-                 pinned=None, layer_width=_KNOWN, on_layer=None, method=None, nested=False):
+                 pinned=None, layer_width=_KNOWN, on_layer=None, method=None, nested=False,
+                 fine_grid=None):
         """One solve.  ``layer_width``: the absorbing layer's width to start from (default:
         the thinnest found so far, and this solve's own is kept for later solves; given,
         nothing is kept: the caller keeps the solves it uses, :meth:`keep_layer`).
         ``on_layer``: :func:`hlcreep.solver.solve`'s; ``method``: the time integrator
         (:data:`hlcreep.solver.METHODS`; default the expert's ``integrator`` option, else
         Rosenbrock23); ``nested``: :meth:`grid_maker`'s (a coarser mesh of a nested family is
-        the finest mesh's cells merged, as it is: it is not refined again)."""
+        the finest mesh's cells merged, as it is: it is not refined again); ``fine_grid``:
+        that finest mesh, as its run ended (after a refinement for negativity its options
+        alone do not rebuild it)."""
         m = self.model
         known = layer_width is _KNOWN
         if known:
@@ -284,6 +290,11 @@ class _Solve:
                        for k, ks in enumerate(kstages)]
         make_grid, base_mesh = self.grid_maker(rtol, coarsen, scale, nested)
         merged = nested and self.nests and coarsen != 1.0
+        if merged and fine_grid is not None:
+            coarse = fine_grid.coarsened(int(coarsen))
+
+            def make_grid(mesh, count_only=False):
+                return coarse.n_cells if count_only else coarse
         outputs, flags = self.outputs
         if not snapshots:
             outputs = [_solver.StageOutputs(o.times, o.snapshot & False) for o in outputs]
@@ -329,7 +340,7 @@ class Plan:
     estimate: dict = None
 
 
-def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True, rate_stages=None):
+def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True, rate_stages=None, creep=True):
     """(tol, rtol, mesh scale): ``tol`` (default 1e-3 when nothing is given) sets both
     the step tolerance and the mesh (:func:`hlcreep.accuracy.first_guess`; ``stress``:
     the program has a stress-controlled stage, ``rate_stages``: one that imposes the
@@ -348,7 +359,7 @@ def numerics(tol, rtol, mesh_scale, mesh_opts, stress=True, rate_stages=None):
         r = _solver.check_rtol(rtol)
         return None, r, check_mesh_scale(mesh_scale, r)
     tol = accuracy.check_tol(accuracy.DEFAULT_TOL if tol is None else tol)
-    r, scale = accuracy.first_guess(tol, stress, rate_stages=rate_stages)
+    r, scale = accuracy.first_guess(tol, stress, rate_stages=rate_stages, creep=creep)
     return tol, r, scale
 
 
@@ -402,7 +413,7 @@ def prepare(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshot
     expert_opts = mesh_opts | ({"integrator": kernel_opts["integrator"]}
                                if "integrator" in kernel_opts else {})
     tol, rtol, scale = numerics(tol, rtol, mesh_scale, expert_opts, stress=_has_stress(program),
-                                rate_stages=_has_rate(program))
+                                rate_stages=_has_rate(program), creep=_is_creep(program))
     per_decade = check_count("per_decade", per_decade)
     n_out = check_count("n_out", n_out)
     from .program import POINTS_PER_CYCLE
@@ -567,14 +578,15 @@ def _ends_at_events(plan):
 def with_comparisons(plan, main, comparisons):
     """(main result, comparison results) of an extrapolated attempt.  ``main(layer_width,
     on_layer)`` is the finest mesh's run; ``comparisons(pinned)`` gives the other runs,
-    each a callable of the layer width to start from, taking the stage durations
-    ``pinned`` (:func:`pinned_ends` of the main run, its last stage included).  They
-    depend on the main run through these two only, and must start from the layer width
-    the main run leaves.  When no stage can end at an event and the run has threads,
-    they run beside the main run, each from the thinnest layer the main run is known to
-    need when it starts (the width known before, or the one the main run refined for,
-    ``on_layer``); those that started from another width than the main run's final one
-    are redone.  Otherwise they run side by side after the main run.  Either way the
+    each a callable of the layer width to start from and of the main run's final mesh
+    (nested meshes merge its cells; None: the mesh it starts from), taking the stage
+    durations ``pinned`` (:func:`pinned_ends` of the main run, its last stage included).
+    They depend on the main run through these only.  When no stage can end at an event
+    and the run has threads, they run beside the main run, each from the thinnest layer
+    the main run is known to need when it starts (the width known before, or the one the
+    main run refined for, ``on_layer``); those that started from another width than the
+    main run's final one, or from a mesh it left (it refined for negativity), are
+    redone.  Otherwise they run side by side after the main run.  Either way the
     results are those of the main run first and then the comparisons, bit for bit,
     whatever the threads (a layer a comparison found is kept for later solves only from
     the runs that are used)."""
@@ -599,21 +611,23 @@ def with_comparisons(plan, main, comparisons):
                             + [ahead(k) for k in range(len(calls))])
         raw = futures[0].result()
         width = thinner(width0, raw.layer_width)
-        rest = [f.result() if start == width else None  # what it would have run after
+        # every width halved for negativity: the mesh is not the one its width gives
+        halved = raw.mesh.get("refine", 1.0) != 1.0
+        rest = [f.result() if start == width and not halved else None  # as it would run after
                 for start, f in zip(starts, futures[1:])]
-        stale = [k for k, start in enumerate(starts) if start != width]
+        stale = [k for k, start in enumerate(starts) if start != width or halved]
         for k in stale:
             r = futures[k + 1].result() if futures[k + 1].exception() is None else None
             spent = r.kernel_time + r.discarded_time if r is not None else 0.0
             raw.speculative_time += spent
             plan.budget.refund(spent)  # one thread would not have run it at all
-        for k, r in zip(stale, side_by_side(plan, [lambda k=k: calls[k](width)
+        for k, r in zip(stale, side_by_side(plan, [lambda k=k: calls[k](width, raw.grid)
                                                    for k in stale])):
             rest[k] = r
     else:
         raw = main(width0, None)
         width = thinner(width0, raw.layer_width)
-        rest = side_by_side(plan, [lambda c=c: c(width)
+        rest = side_by_side(plan, [lambda c=c: c(width, raw.grid)
                                    for c in comparisons(pinned_ends(raw, last=True))])
     solve.keep_layer(raw)
     for r in rest:
@@ -654,18 +668,19 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     extrapolate without it.)"""
     from . import extrapolation as ex
 
-    scheme = ex.scheme_for(plan.solve.rate_stages)
+    scheme = ex.scheme_for(plan.solve.rate_stages, plan.solve.creep)
 
     def level(coarsen, factor, pinned):
         r = factor * rtol
         if r > 0.1:
-            return lambda width: None
+            return lambda width, fine_grid=None: None
 
-        def call(width):
+        def call(width, fine_grid=None):
             try:
                 return plan.solve(r, coarsen=coarsen, snapshots=False, keep_negative=True,
                                   scale=scale, pinned=pinned, layer_width=width,
-                                  method=scheme.method, nested=scheme.nested)
+                                  method=scheme.method, nested=scheme.nested,
+                                  fine_grid=fine_grid)
             except RuntimeError:
                 if factor < ex.TIME_FACTOR ** 2 and (coarsen, factor) != ex.ROMBERG_RUN:
                     raise
@@ -779,11 +794,16 @@ def _has_rate(program):
     return any(program.imposes_rate(k) for k in range(len(program)))
 
 
-def _creep_program(plan):
-    """Whether the program is one constant-stress stage (a creep run)."""
+def _is_creep(program):
+    """Whether a program is one constant-stress stage (a creep run)."""
     from .program import Stress
 
-    return len(plan.program.stages) == 1 and isinstance(plan.program.stages[0], Stress)
+    return len(program.stages) == 1 and isinstance(program.stages[0], Stress)
+
+
+def _creep_program(plan):
+    """Whether the plan's program is one constant-stress stage (a creep run)."""
+    return _is_creep(plan.program)
 
 
 def _startup_program(plan):
@@ -1009,11 +1029,12 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 # first guess of a tol as much tighter as this point is harder
                 extrapolated, solve_once = True, _extrapolated_once
                 stress = _has_stress(plan.program)
-                r_next = accuracy.first_guess(harder, stress,
-                                              rate_stages=plan.solve.rate_stages)[0]
-                exponent = ex.scheme_for(plan.solve.rate_stages).hardness_exponent
+                r_next = accuracy.first_guess(harder, stress, rate_stages=plan.solve.rate_stages,
+                                              creep=plan.solve.creep)[0]
+                exponent = ex.scheme_for(plan.solve.rate_stages, plan.solve.creep).hardness_exponent
                 s_next = accuracy.first_guess(accuracy.switch_tol(plan.tol, err, exponent),
-                                              stress, rate_stages=plan.solve.rate_stages)[1]
+                                              stress, rate_stages=plan.solve.rate_stages,
+                                              creep=plan.solve.creep)[1]
                 cost_factor = ex.COST_PER_SINGLE_ATTEMPT  # of the next attempt, per cell-step
             else:
                 r_next, s_next, spent = _refinement(plan, raw, rtol, scale, err, extrapolated)

@@ -64,7 +64,7 @@ def test_a_coarsened_mesh_merges_the_cells_of_each_segment():
         Grid.from_faces(np.array([-3.0, -1.0, 0.0, 1.0, 2.0, 3.0])).coarsened(2)
 
 
-def test_an_extrapolated_creep_run_is_nested_and_a_startup_is_not():
+def test_an_extrapolated_creep_run_is_nested_and_other_programs_are_not():
     run = h.creep(0.3, 0.28, dsigma=0.2, t_end=5.0, tol=1e-5)
     cells = run.attrs["extrapolation_n_cells"]
     assert run.attrs["extrapolation_nested"] == 1
@@ -73,6 +73,10 @@ def test_an_extrapolated_creep_run_is_nested_and_a_startup_is_not():
     assert cells[2] == cells[3]
     start = h.startup(0.3, 0.3, 0.1, strain_end=0.5, tol=1e-5)
     assert start.attrs["extrapolation_nested"] == 0
+    # other programs of imposed stress keep the mesh policy's meshes (a recovery's decaying
+    # recoil was estimated 3x low on nested ones)
+    rec = h.recovery(0.3, 0.28, 0.62, 2.0, 5.0, tol=1e-5)
+    assert rec.attrs["extrapolation_nested"] == 0 and rec.attrs["extrapolation_n_cells"].size == 4
 
 
 def _creep_levels(scales, nested, rtol=1e-10):
