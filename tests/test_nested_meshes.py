@@ -120,3 +120,42 @@ def test_on_nested_meshes_the_extrapolated_mesh_error_is_fourth_order():
     assert 0.5 < estimate / e2 < 2.0, (estimate, e2)
     family = _creep_levels([(0.2, 1.0), (0.2, 2.0)], nested=False)
     assert err(_extrapolated(family, 0.2)) > 10.0 * e2
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_after_a_refinement_for_negativity_the_coarser_meshes_merge_the_refined_one(
+        monkeypatch, threads):
+    """The finest run halves every width when its density goes negative; its width alone
+    rebuilt the unhalved mesh, and the combination mixed meshes that did not nest (an
+    oscillating stress at tol 1e-5: 3.4e-2 off, estimated 6.3e-6).  Forced here on the
+    finest run's first attempt: on one thread or two, every coarser mesh merges the
+    halved one's cells."""
+    from hlcreep import solver
+
+    calls, negativity = [0], solver.negativity
+
+    def first_negative(raw):
+        calls[0] += 1
+        return -1.0 if calls[0] == 1 else negativity(raw)
+
+    monkeypatch.setattr(solver, "negativity", first_negative)
+    grids, call = [], runner._Solve.__call__
+
+    def spy(self, rtol, coarsen=1.0, **kw):
+        raw = call(self, rtol, coarsen=coarsen, **kw)
+        grids.append((coarsen, raw.grid))
+        return raw
+
+    monkeypatch.setattr(runner._Solve, "__call__", spy)
+    run = h.creep(0.3, 0.28, dsigma=0.2, t_end=5.0, tol=1e-5, threads=threads)
+    assert run.attrs["extrapolation_nested"] == 1
+    # one attempt, the halved one (unnested, the combination missed tol and a second
+    # attempt on an unhalved mesh followed)
+    assert run.attrs["tol_attempts"] == 1 and run.attrs["mesh_refinements"] == 1
+    cells = run.attrs["extrapolation_n_cells"]
+    assert cells[0] - cells[1] == 2 * (cells[1] - cells[2]) == 4 * (cells[2] - cells[4])
+    fine = [g for c, g in grids if c == 1.0][-1]
+    for c in (2.0, 4.0, 8.0):
+        coarse = [g for k, g in grids if k == c][-1]
+        assert np.isin(coarse.faces, fine.faces).all(), c
+        assert np.array_equal(coarse.faces, fine.coarsened(int(c)).faces), c
