@@ -104,8 +104,8 @@ def first_guess(tol, stress=True, extrapolate=True, rate_stages=None, creep=True
     stress-controlled stage (a creep response, its extrema controlled too), else the
     first guess of imposed rates (RATE_RTOL_PER_TOL, RATE_MESH_CONSTANT).  A run that is
     extrapolated (``extrapolate`` and :func:`extrapolated`) takes the mesh scale of its
-    extrapolated error instead: on nested meshes (programs of imposed stress, a Romberg
-    result) fifth order, (tol / extrapolation.ROMBERG_MESH_CONSTANT)^(1/5) and at most
+    extrapolated error instead: on nested meshes (a creep run of imposed stress alone, a
+    Romberg result) fifth order, (tol / extrapolation.ROMBERG_MESH_CONSTANT)^(1/5) and at most
     extrapolation.NESTED_MAX_SCALE, else third order, (tol /
     extrapolation.MESH_CONSTANT)^(1/3); and the step tolerance of its time error (~ the
     scheme's time_constant x rtol, or what is left of it:

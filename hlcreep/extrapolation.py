@@ -30,7 +30,8 @@ estimate.  That is the scheme of Rosenbrock23 (:data:`ROS23`), which programs wi
 stage of imposed rate keep.  Programs of imposed stress step by Rodas4
 (:data:`RODAS4`, :func:`scheme_for`), whose time error is ~ rtol itself: they make
 the first four runs with D = 10 - 1 = 9, keep the time error and take e_t as its
-estimate, at a step tolerance that puts it well inside tol.  Their coarser meshes are
+estimate, at a step tolerance that puts it well inside tol.  The coarser meshes of a creep
+run (one constant-stress stage; other programs keep the mesh policy's) are
 the finest mesh's cells merged two, four and eight at a time
 (:meth:`hlcreep.grid.Grid.coarsened`; the mesh policy's own coarser meshes do not nest,
 and their X_1 kept an irregular third-order error): the expansion of the mesh error
