@@ -99,6 +99,20 @@ def switch_tol(tol, err, exponent=1.0):
     return tol * (tol / err) ** exponent if 0.0 < err < math.inf else tol
 
 
+def switch_guess(tol, err, stress, rate_stages, creep):
+    """(rtol, mesh scale) of the extrapolated run that refines a single run at ``tol``
+    whose control error was ``err`` (:func:`switch_tol`): the step tolerance of the first
+    guess at tol^2 / err, the mesh of the first guess at tol (tol / err)^exponent, the
+    exponent the scheme's ``hardness_exponent``."""
+    from . import extrapolation
+
+    exponent = extrapolation.scheme_for(rate_stages, creep).hardness_exponent
+    rtol = first_guess(switch_tol(tol, err), stress, rate_stages=rate_stages, creep=creep)[0]
+    scale = first_guess(switch_tol(tol, err, exponent), stress, rate_stages=rate_stages,
+                        creep=creep)[1]
+    return rtol, scale
+
+
 def first_guess(tol, stress=True, extrapolate=True, rate_stages=None, creep=True):
     """(rtol, mesh scale) of the first attempt at ``tol``; ``stress``: the program has a
     stress-controlled stage (a creep response, its extrema controlled too), else the

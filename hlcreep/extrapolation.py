@@ -219,14 +219,6 @@ NESTED_MAX_SCALE = 0.4
 NESTED_HARDNESS_EXPONENT = 2.0
 #: the finest mesh's segments hold multiples of this many cells (four levels)
 NEST_FACTOR = int(LEVEL_RATIO ** 3)
-RODAS4 = ExtrapolationScheme("rodas4", RUNS[:4] + (ROMBERG_RUN,), RODAS4_TIME_ORDER,
-                             TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0, float("nan"),
-                             RODAS4_TIME_CONSTANT, nested=True, mesh_order=ROMBERG_ORDER,
-                             mesh_constant=ROMBERG_MESH_CONSTANT,
-                             hardness_exponent=NESTED_HARDNESS_EXPONENT,
-                             max_scale=NESTED_MAX_SCALE, refine_order=ROMBERG_REFINE_ORDER)
-
-
 #: other programs of imposed stress (recovery, stress steps, oscillating stress) keep
 #: Rodas4 on the mesh policy's meshes and X_1 of three (the scheme before the meshes
 #: nested).  On nested meshes a recovery (alpha 0.3, s_d 0.28, sigma 0.62 for 20 tau,
@@ -237,6 +229,11 @@ RODAS4 = ExtrapolationScheme("rodas4", RUNS[:4] + (ROMBERG_RUN,), RODAS4_TIME_OR
 RODAS4_POLICY_MESHES = ExtrapolationScheme("rodas4", RUNS[:4], RODAS4_TIME_ORDER,
                                            TIME_FACTOR ** RODAS4_TIME_ORDER - 1.0,
                                            float("nan"), RODAS4_TIME_CONSTANT)
+#: creep runs: nested meshes and their Romberg result (the measurements above)
+RODAS4 = replace(RODAS4_POLICY_MESHES, runs=RUNS[:4] + (ROMBERG_RUN,), nested=True,
+                 mesh_order=ROMBERG_ORDER, mesh_constant=ROMBERG_MESH_CONSTANT,
+                 hardness_exponent=NESTED_HARDNESS_EXPONENT, max_scale=NESTED_MAX_SCALE,
+                 refine_order=ROMBERG_REFINE_ORDER)
 
 
 def scheme_for(rate_stages, creep=True):

@@ -235,7 +235,7 @@ class _Solve:
         :attr:`nests`): the mesh is that of ``coarsen`` 1 made :meth:`nestable
         <hlcreep.grid.Grid.nestable>` by :data:`hlcreep.extrapolation.NEST_FACTOR` and :meth:`coarsened
         <hlcreep.grid.Grid.coarsened>` by ``coarsen``, its options (h_min) those of the
-        finest mesh."""
+        finest mesh (the caller checks :attr:`nests`)."""
         m = self.model
         if self.hints is None:  # the same for every tolerance
             self.hints = mesh_hints(m, self.init, self.kstages_at(rtol))
@@ -246,7 +246,6 @@ class _Solve:
                          "ratio": 1.0 + min(0.3, RATE_RATIO_M1 * scale)} | base_mesh
         from . import extrapolation as ex
 
-        nested = nested and self.nests
         stored = self.init.grid if (coarsen == 1.0 and not self.mesh_opts
                                     and scale == self.scale and not nested) else None
         fixed = set(self.mesh_opts)
@@ -288,8 +287,9 @@ class _Solve:
         if pinned:  # stages ended by an event in another run: its durations, no event
             kstages = [replace(ks, duration=pinned[k], until=frozenset()) if k in pinned else ks
                        for k, ks in enumerate(kstages)]
+        nested = nested and self.nests
         make_grid, base_mesh = self.grid_maker(rtol, coarsen, scale, nested)
-        merged = nested and self.nests and coarsen != 1.0
+        merged = nested and coarsen != 1.0
         if merged and fine_grid is not None:
             coarse = fine_grid.coarsened(int(coarsen))
 
@@ -706,10 +706,11 @@ def _extrapolated_once(plan, rtol, scale, estimate_error=True):
     if _creep_program(plan):
         g_steady = _steady_rate(plan)
         first = _extrema_of(fine, g_steady)
+        # the runs of extrapolation.RUNS only: the step-located values combine as X_1
         extrema = [first] + [_extrema_of(r, g_steady, near=first) if r is not None else None
-                             for r in levels[1:]]
+                             for r in levels[1:len(ex.RUNS)]]
     elif _startup_program(plan):
-        extrema = [_overshoot_of(r) if r is not None else None for r in levels]
+        extrema = [_overshoot_of(r) if r is not None else None for r in levels[:len(ex.RUNS)]]
         cache = "_overshoot"
     raw, comparison, timed = ex.extrapolate(levels, _est.COMPANION_DIVISOR, extrema, cache,
                                             scheme)
@@ -1028,13 +1029,8 @@ def finish(plan, *, estimate_error, wall0, attrs=None, protocol="run", drop=()):
                 # the point needs the accuracy of an extrapolated run: refine by one, at the
                 # first guess of a tol as much tighter as this point is harder
                 extrapolated, solve_once = True, _extrapolated_once
-                stress = _has_stress(plan.program)
-                r_next = accuracy.first_guess(harder, stress, rate_stages=plan.solve.rate_stages,
-                                              creep=plan.solve.creep)[0]
-                exponent = ex.scheme_for(plan.solve.rate_stages, plan.solve.creep).hardness_exponent
-                s_next = accuracy.first_guess(accuracy.switch_tol(plan.tol, err, exponent),
-                                              stress, rate_stages=plan.solve.rate_stages,
-                                              creep=plan.solve.creep)[1]
+                r_next, s_next = accuracy.switch_guess(plan.tol, err, _has_stress(plan.program),
+                                                       plan.solve.rate_stages, plan.solve.creep)
                 cost_factor = ex.COST_PER_SINGLE_ATTEMPT  # of the next attempt, per cell-step
             else:
                 r_next, s_next, spent = _refinement(plan, raw, rtol, scale, err, extrapolated)
