@@ -163,7 +163,11 @@ def measure_all(args):
     if args.cases:
         cases = {k: cases[k] for k in args.cases.split(",")}
     ref = references()
-    run(CASES["a"], tol=1e-2)  # compile / load the cache
+    # compile, or load from the cache, every time loop the runs take (imposed stress by
+    # Rosenbrock23 and by Rodas4, imposed rate), so that no run's time holds compilation
+    run(CASES["a"], tol=1e-2)
+    run(CASES["a"], tol=1e-5)
+    run(CASES["d"], tol=1e-2)
     rows = []
     for name, case in cases.items():
         ref_obs = reference_observables(ref, name, case)

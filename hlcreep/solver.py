@@ -754,6 +754,8 @@ def _failure_text(status, rs, grid, max_steps, stage_stats):
         kp.STATUS_STEP_UNREPRESENTABLE: (
             f"the stress step at the start of stage {k} cannot be represented on this mesh: "
             "the density is narrower than the cells it moves into; refine h_in / h_out"),
+        kp.STATUS_NOT_COMPILED: (f"stage {k} takes a path that the compiled loop it ran on "
+                                 "does not hold (an internal error: please report it)"),
     }
     return reasons.get(status, f"kernel failed with status {status}")
 

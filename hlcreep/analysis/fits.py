@@ -38,8 +38,6 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from scipy.optimize import minimize_scalar
-from scipy.stats import f as f_dist
 
 from ._cube import assemble, flag_attrs, lift, m
 
@@ -174,6 +172,8 @@ def _profile_min(rss, lo, hi, n_scan=161):
     a, b = grid[max(j - 1, 0)], grid[min(j + 1, n_scan - 1)]
     if a == b:
         return grid[j], vals[j], j in (0, n_scan - 1)
+    from scipy.optimize import minimize_scalar  # scipy.optimize: heavy, off the run path
+
     r = minimize_scalar(rss, bounds=(a, b), method="bounded",
                         options={"xatol": 1e-10 * max(1.0, abs(hi - lo))})
     best, fbest = (r.x, r.fun) if r.fun <= vals[j] else (grid[j], vals[j])
@@ -183,7 +183,8 @@ def _profile_min(rss, lo, hi, n_scan=161):
 
 def _profile_interval(rss, best, fmin, lo, hi, n, p):
     """Profile-likelihood 68% interval of the profiled parameter (NaN if open)."""
-    from scipy.optimize import brentq
+    from scipy.optimize import brentq  # scipy: heavy, off the run path
+    from scipy.stats import f as f_dist
 
     dof = n - p
     if dof < 1 or not np.isfinite(fmin):

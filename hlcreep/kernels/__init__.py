@@ -39,3 +39,6 @@ def _drop_stale_cache(here=_HERE):
 
 
 _drop_stale_cache()
+
+# announce first compilations on stderr (registers a numba event listener)
+from . import notice  # noqa: E402,F401

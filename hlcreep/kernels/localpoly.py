@@ -19,25 +19,68 @@ _TINY = np.finfo(np.float64).tiny
 @njit(cache=True)
 def fit(x, f, lo, hi, deg, xc, h):
     """Coefficients of the least-squares polynomial of degree ``deg`` (interpolating
-    when deg + 1 = hi - lo) through the samples lo:hi, in u = (x - xc) / h; least
-    squares also when the interpolating system is singular (coincident abscissae)."""
+    when deg + 1 = hi - lo) through the samples lo:hi, in u = (x - xc) / h.
+
+    Householder QR of the Vandermonde matrix V (V_ij = u_i^j), then R c = Q^T f: the
+    least-squares solution, exact (to round-off) when V is square and regular.  Where
+    a column is dependent on the previous ones (|R_jj| <= 1e-13 of the largest |R_kk|,
+    coincident abscissae) the degree is lowered to the columns before it.  Written out
+    because numba's ``np.linalg.solve`` and ``lstsq`` (LAPACK wrappers) took ~6 s to
+    compile for the 7 x 7 systems here (measured, cold cache).
+    """
     n = hi - lo
     deg = min(deg, n - 1)
-    V = np.empty((n, deg + 1))
+    m = deg + 1
+    A = np.empty((n, m))
     b = np.empty(n)
     for i in range(n):
         u = (x[lo + i] - xc) / h
         v = 1.0
-        for j in range(deg + 1):
-            V[i, j] = v
+        for j in range(m):
+            A[i, j] = v
             v *= u
         b[i] = f[lo + i]
-    if deg + 1 == n:
-        try:
-            return np.linalg.solve(V, b)
-        except Exception:  # noqa: BLE001 (numba catches no specific class)
-            pass
-    return np.linalg.lstsq(V, b)[0]
+    rank = m
+    rmax = 0.0
+    for j in range(m):
+        # the reflector that zeroes A[j+1:, j]
+        norm = 0.0
+        for i in range(j, n):
+            norm += A[i, j] * A[i, j]
+        norm = np.sqrt(norm)
+        if norm <= 1e-13 * rmax or norm == 0.0:
+            rank = j
+            break
+        alpha = -norm if A[j, j] >= 0.0 else norm
+        v0 = A[j, j] - alpha
+        A[j, j] = alpha
+        vnorm2 = v0 * v0
+        for i in range(j + 1, n):
+            vnorm2 += A[i, j] * A[i, j]
+        if vnorm2 > 0.0:
+            for k in range(j + 1, m):
+                s = v0 * A[j, k]
+                for i in range(j + 1, n):
+                    s += A[i, j] * A[i, k]
+                s *= 2.0 / vnorm2
+                A[j, k] -= s * v0
+                for i in range(j + 1, n):
+                    A[i, k] -= s * A[i, j]
+            s = v0 * b[j]
+            for i in range(j + 1, n):
+                s += A[i, j] * b[i]
+            s *= 2.0 / vnorm2
+            b[j] -= s * v0
+            for i in range(j + 1, n):
+                b[i] -= s * A[i, j]
+        rmax = max(rmax, norm)
+    c = np.zeros(max(rank, 1))
+    for j in range(rank - 1, -1, -1):
+        s = b[j]
+        for k in range(j + 1, rank):
+            s -= A[j, k] * c[k]
+        c[j] = s / A[j, j]
+    return c
 
 
 @njit(cache=True)

@@ -24,7 +24,8 @@ the Jacobian is tridiagonal plus rank 2: ``J = T0 + u1 b^T + u2 c^T`` with
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 # Floating-point contraction, reassociation and reciprocal approximation let LLVM
 # vectorise the reductions and divisions; "nnan"/"ninf" stay off (fastmath=True
@@ -327,14 +328,34 @@ def rhs(P, g, Gam, alpha, d_extra, geo, limiter, out, am):
     ``d_extra`` is a constant diffusion added to alpha Gamma (0 for the HL model;
     with theta = 0 and g = 0 it gives the pure diffusion equation of the tests)."""
     if limiter == LIMITER_NONE:
-        _rhs_central(P, g, Gam, alpha, d_extra, geo, out)
+        rhs_central(P, g, Gam, alpha, d_extra, geo, out)
     else:
         face_weights(P, g, alpha * Gam + d_extra, geo, limiter, am)
         _rhs_weighted(P, g, Gam, alpha, d_extra, geo, am, out)
 
 
+def rhs_of(limiter, P, g, Gam, alpha, d_extra, geo, out, am):
+    """:func:`rhs` (same arguments, the limiter first), compiled for central faces only
+    where ``limiter`` is the constant LIMITER_NONE in the calling compiled code (a
+    stress-controlled step): its limited faces (:func:`face_weights`, three limiters)
+    are not compiled for runs that never use them.  Callable from compiled code only."""
+    raise TypeError("rhs_of is for compiled code; call rhs")
+
+
+@overload(rhs_of, prefer_literal=True)
+def _rhs_of(limiter, P, g, Gam, alpha, d_extra, geo, out, am):
+    if isinstance(limiter, types.IntegerLiteral) and limiter.literal_value == LIMITER_NONE:
+        def central(limiter, P, g, Gam, alpha, d_extra, geo, out, am):
+            rhs_central(P, g, Gam, alpha, d_extra, geo, out)
+        return central
+
+    def any_faces(limiter, P, g, Gam, alpha, d_extra, geo, out, am):
+        rhs(P, g, Gam, alpha, d_extra, geo, limiter, out, am)
+    return any_faces
+
+
 @njit(cache=True, fastmath=FM)
-def _rhs_central(P, g, Gam, alpha, d_extra, geo, out):
+def rhs_central(P, g, Gam, alpha, d_extra, geo, out):
     n = P.shape[0]
     D = alpha * Gam + d_extra
     theta, idx, ih, wm, wp = geo.theta, geo.idx, geo.ih, geo.wm, geo.wp
@@ -352,7 +373,7 @@ def _rhs_central(P, g, Gam, alpha, d_extra, geo, out):
 
 @njit(cache=True, fastmath=FM)
 def _rhs_weighted(P, g, Gam, alpha, d_extra, geo, am, out):
-    """:func:`_rhs_central` with the face weights (am, 1 - am)."""
+    """:func:`rhs_central` with the face weights (am, 1 - am)."""
     n = P.shape[0]
     D = alpha * Gam + d_extra
     theta, idx, ih = geo.theta, geo.idx, geo.ih

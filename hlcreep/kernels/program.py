@@ -26,7 +26,7 @@ are skipped.
 """
 
 import numpy as np
-from numba import njit
+from numba import literally, njit, typeof, types
 
 from .fpenv import ACTIVE as FTZ_ACTIVE
 from .fpenv import FTZ_DAZ, get_fpmode, set_fpmode
@@ -43,13 +43,12 @@ from .operators import (
     W_MASS,
     W_MEAN,
     W_S2,
-    rhs,
 )
 from .operators import make_geometry
 from .remap import elastic_step, subcell_shift
 from .rodas import CT as RODAS_CT
 from .rodas import ORDER as RODAS_ORDER
-from .rodas import make_rodas_work, rodas_dense, rodas_step, rodas_strain
+from .rodas import make_rodas_work, rodas_dense, rodas_strain
 from .rosenbrock import (
     dense_weights,
     goes_negative,
@@ -57,7 +56,16 @@ from .rosenbrock import (
     make_work,
     pi_factor,
     reject_factor,
-    step,
+)
+from . import notice
+from .variants import (
+    ENTRY_TEXT,
+    entry_kind,
+    kind_of,
+    loop_rhs,
+    rodas4_step,
+    ros23_step,
+    stage_path,
 )
 
 #: time integrators (KernelOptions.method)
@@ -80,6 +88,7 @@ STATUS_NONFINITE = 6
 STATUS_NEGATIVE = 7  # steps kept going negative down to the step-size floor
 STATUS_STEP_OUT = 8  # an elastic step moved mass out of the domain
 STATUS_STEP_UNREPRESENTABLE = 9  # the mesh cannot carry the stepped mean
+STATUS_NOT_COMPILED = 10  # a stage's path is not in the kind the loop was compiled for
 
 #: state values below this are set to zero after every step where the flush-to-zero mode
 #: of :mod:`hlcreep.kernels.fpenv` is not available.  The cells beyond a thin absorbing
@@ -130,7 +139,7 @@ STAGE_STATS = np.dtype([("t_start", np.float64), ("t_end", np.float64), ("n_step
                         ("t_steady", np.float64)])
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def forcing(prog, k, tr):
     """(value, d value/dt', d^2 value/dt'^2) of stage k at stage time tr."""
     amp = prog.amplitude[k]
@@ -142,7 +151,7 @@ def forcing(prog, k, tr):
     return prog.offset[k] + amp * s, amp * w * np.cos(ph), -amp * w * w * s
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def explicit_rate(prog, k, tr):
     """(g_e, dg_e/dt) at stage time tr: sigma' and sigma'' under stress control,
     the imposed rate and its derivative under rate control."""
@@ -178,7 +187,7 @@ def write_row(o, gam, pmin, g, dge, stress, alpha, d_extra, t, tr, stage, row):
     row[DIAG_DLNG] = dlng
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def record_trace(trace, n_tr, t, stage, g, dlng, gam):
     """Append a row to the step trace (``TRACE_FIELDS``) unless it is full; the new count."""
     if n_tr >= trace.shape[0]:
@@ -218,7 +227,7 @@ def apply_weights3(W, v1, v2, v3, o1, o2, o3):
         o3[k] = a3
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def steady_now(y, y_steady, rate_of_y, tr, opts):
     """The steady-flow test: y within steady_tol of its exact stationary value and
     |d ln y / d ln t'| below steady_slope."""
@@ -241,8 +250,8 @@ def min_and_finite(P):
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, diag, snaps,
-                      trace, run_stats, stage_stats):
+def integrate_program(P, gam, t, xc, hc, theta, faces, reinject, alpha, prog, outs, opts, diag,
+                      snaps, trace, run_stats, stage_stats, fpmode, kind):
     """Integrate the HL equation through every stage of ``prog`` from time t.
 
     P : (N,) cell averages, overwritten with the final state; gam : initial strain.
@@ -257,9 +266,16 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
         stages with central faces by Rodas4 (``rk``: its work arrays,
         :mod:`hlcreep.kernels.rodas`), the others by Rosenbrock23.
     run_stats, stage_stats : records of ``RUN_STATS`` / ``STAGE_STATS``.
+    kind : the stage paths compiled (:mod:`hlcreep.kernels.variants`), a compile-time
+        constant; a stage outside it fails the run with STATUS_NOT_COMPILED.
 
     Returns the status code (STATUS_*).
     """
+    literally(kind)
+    geo = make_geometry(xc, hc, theta, reinject, alpha)
+    wk = make_work(P.shape[0])
+    rk = make_rodas_work(P.shape[0] if opts.method == METHOD_RODAS4 else 1)
+    set_fpmode(fpmode | FTZ_DAZ)
     n = P.shape[0]
     x, h, b, c = geo.x, geo.h, geo.b, geo.c
     W = geo.W
@@ -292,6 +308,11 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
         closure = 1 if stress else 0
         lim = prog.limiter[k]
         rodas = opts.method == METHOD_RODAS4 and lim == LIMITER_NONE
+        if stage_path(stress, rodas) & kind == 0:
+            status = STATUS_NOT_COMPILED
+            stage_stats[k].end = END_FAILED
+            run_stats[0].failed_stage = k
+            break
         duration = prog.duration[k]
         t_start = t
         t_stop = t_start + duration
@@ -330,7 +351,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
         ge, dge = explicit_rate(prog, k, 0.0)
         Gam = dot(b, Ps)
         g = (ge + dot(c, Ps)) / (dot(h, Ps) if mass_invariant else 1.0) if stress else ge
-        rhs(Ps, g, Gam, alpha, d_extra, geo, lim, F0, amP)
+        loop_rhs(kind, Ps, g, Gam, alpha, d_extra, geo, lim, F0, amP)
         F0g = g
         if stress:
             n_tr = record_trace(trace, n_tr, t, k, g, 0.0, gam)
@@ -383,13 +404,14 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
                     ges[q] = v_q
                 ges[6] = ge_new
                 err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = \
-                    rodas_step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, norm, ges,
-                               dge, opts.rtol, opts.atol, gamma_atol, g_atol, wk, rk)
+                    rodas4_step(kind, P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, norm,
+                                ges, dge, opts.rtol, opts.atol, gamma_atol, g_atol, wk, rk)
             else:
                 ge_half, _ = explicit_rate(prog, k, tr + 0.5 * dt)
-                err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = step(
-                    P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure, norm, ge_half,
-                    ge_new, dge, opts.rtol, opts.atol, gamma_atol, g_atol, wk)
+                err, Gamn, gn, gamn, k1g, k2g, mass_n, mean_n, pmin_new, pmax_new, y_min = \
+                    ros23_step(kind, P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, lim, closure,
+                               norm, ge_half, ge_new, dge, opts.rtol, opts.atol, gamma_atol,
+                               g_atol, wk)
             neg_step = False
             if pos_tol > 0.0 and err <= 1.0:
                 if rodas:  # the step's end only (no parabola to scan)
@@ -501,7 +523,7 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
                 g = (ge_new + dot(c, P)) / (dot(h, P) if mass_invariant else 1.0) \
                     if stress else ge_new
                 F0g = g
-                rhs(P, g, Gam, alpha, d_extra, geo, lim, F0, amP)
+                loop_rhs(kind, P, g, Gam, alpha, d_extra, geo, lim, F0, amP)
             ge, dge = explicit_rate(prog, k, t - t_start)
             n_steps += 1
             tr = t - t_start
@@ -585,20 +607,14 @@ def integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, di
             if np.isfinite(diag[q, DIAG_T]):
                 written += 1
     run_stats[0].n_out = written
-    return status
-
-
-@njit(cache=True, nogil=True)
-def _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, trace,
-         run_stats, stage_stats, fpmode):
-    geo = make_geometry(x, h, theta, reinject, alpha)
-    wk = make_work(P.shape[0])
-    rk = make_rodas_work(P.shape[0] if opts.method == METHOD_RODAS4 else 1)
-    set_fpmode(fpmode | FTZ_DAZ)
-    status = integrate_program(P, gam, t, geo, faces, alpha, prog, outs, opts, wk, rk, diag,
-                               snaps, trace, run_stats, stage_stats)
     set_fpmode(fpmode)
     return status
+
+
+def program_kind(prog, method):
+    """The kind (:mod:`hlcreep.kernels.variants`) of a KernelProgram run by ``method``
+    (METHOD_ROS23 or METHOD_RODAS4)."""
+    return kind_of(prog.mode, prog.limiter, method == METHOD_RODAS4, MODE_STRESS, LIMITER_NONE)
 
 
 @njit(cache=True)
@@ -613,14 +629,36 @@ def _restore_fpmode(mode):
 
 def run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, trace,
         run_stats, stage_stats):
-    """Entry point from Python: builds the geometry and the work arrays in compiled
-    code (boxing their namedtuples into Python objects cost ~0.1 ms a run) and runs
-    :func:`integrate_program` with subnormals flushed to zero
-    (:mod:`hlcreep.kernels.fpenv`); the caller's floating-point mode is restored
-    on every exit, an exception from the compiled code included."""
+    """Entry point from Python: runs :func:`integrate_program` compiled for the smallest
+    entry kind (:data:`hlcreep.kernels.variants.ENTRY_KINDS`) that holds the program's
+    stage paths, with subnormals flushed to zero (:mod:`hlcreep.kernels.fpenv`); the
+    caller's floating-point mode is restored on every exit, an exception from the
+    compiled code included.  The geometry and the work arrays are built in compiled
+    code (boxing their namedtuples into Python objects cost ~0.1 ms a run)."""
     mode = _fpmode()
+    args = (P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps, trace,
+            run_stats, stage_stats, mode)
     try:
-        return _run(P, gam, t, x, h, theta, faces, reinject, alpha, prog, outs, opts, diag, snaps,
-                    trace, run_stats, stage_stats, mode)
+        kind = entry_kind(program_kind(prog, opts.method))
+        with notice.part(*ENTRY_TEXT[kind]):
+            loop = compiled_loop(kind, args)
+        return loop(*args, kind)
     finally:
         _restore_fpmode(mode)
+
+
+def compiled_loop(kind, args):
+    """The machine code of :func:`integrate_program` for ``args`` (without the kind) and
+    the constant ``kind``, compiled or loaded from the cache on first use; it takes
+    ``*args, kind``.
+
+    Called straight, not through the dispatcher: the kind is a literal argument, which
+    the dispatcher would re-derive on every call (``numba.literally``: ~30 ms a call,
+    measured), and a compiled wrapper per kind linked the whole loop a second time
+    (its LLVM optimisation took 9 of the 60 s of a cold first creep, measured)."""
+    sig = tuple(typeof(a) for a in args) + (types.literal(kind),)
+    cres = integrate_program.overloads.get(sig)
+    if cres is None:
+        integrate_program.compile(sig)
+        cres = integrate_program.overloads[sig]
+    return cres.entry_point

@@ -34,7 +34,7 @@ from numba import njit
 
 from .linalg import capacitance, dot, factor_tridiag, solve_tridiag, solve_tridiag2, woodbury, \
     woodbury1
-from .operators import FM, LIMITER_NONE, build_M, rhs, woodbury_columns
+from .operators import FM, LIMITER_NONE, rhs_central, build_M, woodbury_columns
 from .rosenbrock import closure_gradient, error_norm
 
 #: the order of the error estimate's local error, O(dt^ORDER): the step controller's
@@ -79,11 +79,28 @@ def make_rodas_work(n):
 @njit(cache=True, fastmath=FM, error_model="numpy")
 def rodas_step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges, dge, rtol,
                atol, gamma_atol, g_atol, wk, rk):
-    """One Rodas4 attempt (see :func:`_rodas`), specialised by control mode (central faces
-    only) for the vectoriser, as :func:`hlcreep.kernels.rosenbrock.step` is."""
+    """One Rodas4 attempt (see :func:`_rodas`) under either control mode (central faces
+    only): :func:`rodas_stress` or :func:`rodas_rate`."""
     if closure:
-        return _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, 1, mass_norm, ges, dge, rtol,
-                      atol, gamma_atol, g_atol, wk, rk)
+        return rodas_stress(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm,
+                            ges, dge, rtol, atol, gamma_atol, g_atol, wk, rk)
+    return rodas_rate(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges, dge,
+                      rtol, atol, gamma_atol, g_atol, wk, rk)
+
+
+@njit(cache=True, fastmath=FM, error_model="numpy")
+def rodas_stress(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges, dge,
+                 rtol, atol, gamma_atol, g_atol, wk, rk):
+    """:func:`rodas_step` under stress control (``closure`` is ignored), specialised for
+    the vectoriser as :func:`hlcreep.kernels.rosenbrock.step_stress` is."""
+    return _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, 1, mass_norm, ges, dge, rtol,
+                  atol, gamma_atol, g_atol, wk, rk)
+
+
+@njit(cache=True, fastmath=FM, error_model="numpy")
+def rodas_rate(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges, dge,
+               rtol, atol, gamma_atol, g_atol, wk, rk):
+    """:func:`rodas_step` under an imposed rate (``closure``, ``mass_norm`` ignored)."""
     return _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, 0, 0, ges, dge, rtol, atol,
                   gamma_atol, g_atol, wk, rk)
 
@@ -151,7 +168,7 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
                 mY += h[i] * v
             ge = ges[s]
             gY = (ge + cY) / (mY if mass_norm else 1.0) if closure else ge
-            rhs(Y, gY, GamY, alpha, d_extra, geo, LIMITER_NONE, F1, wk.amS)
+            rhs_central(Y, gY, GamY, alpha, d_extra, geo, F1)
             for i in range(n):
                 r[i] = hd * (F1[i] + r[i])
         ks = K[s]
@@ -204,12 +221,12 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
     for j in range(N_STAGES - 1):
         gamn += A[5, j] * kg[j]
     gamn += kg[5]
-    rhs(Pn, gn, Gamn, alpha, d_extra, geo, LIMITER_NONE, F2, wk.amN)
+    rhs_central(Pn, gn, Gamn, alpha, d_extra, geo, F2)
     err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol)
     return err, Gamn, gn, gamn, 0.0, 0.0, mn, sn, pn_min, pn_max, np.inf
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def rodas_dense(th):
     """(w_D, w_1, w_2) of the continuous extension y(t + th dt) = y + w_D D + w_1 H1 + w_2 H2
     (D = y_new - y)."""

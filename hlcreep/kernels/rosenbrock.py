@@ -32,7 +32,7 @@ from numba import njit
 
 from .linalg import (capacitance, dot, factor_tridiag, solve_tridiag2, solve_tridiag3, solve_W,
                      solve_W1, woodbury, woodbury1)
-from .operators import FM, LIMITER_NONE, N_W, W_MEAN, build_M, rhs, woodbury_columns
+from .operators import FM, LIMITER_NONE, N_W, W_MEAN, build_M, rhs_of, woodbury_columns
 
 D_ROS = 1.0 / (2.0 + np.sqrt(2.0))
 E32 = 6.0 + np.sqrt(2.0)
@@ -52,7 +52,7 @@ def make_work(n):
                 e(N_W), e(N_W), e(N_W), e(N_W), e(n), e(n), e(n))
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def closure_gradient(P, g, h, c, mass_norm, cj):
     """cj = dg/dP of the rate closure g = (g_e + c.P) / h.P: (c - g h) / h.P (with
     ``mass_norm``; else c).  Its h part is what keeps the mean an exact invariant of a
@@ -70,7 +70,7 @@ def closure_gradient(P, g, h, c, mass_norm, cj):
         cj[i] = (c[i] - gh * h[i]) / mP
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def error_norm(eP, hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol):
     """The error norm of a step in units of the tolerance, from the sum eP of h (e / sc)^2
     over the cells and the errors bE = b.e of Gamma and cE = cj.e of the rate: the largest
@@ -91,15 +91,36 @@ def error_norm(eP, hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_
 @njit(cache=True, fastmath=FM, error_model="numpy")
 def step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm, ge_half,
          ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
-    """One Rosenbrock23 attempt (see :func:`_step`), specialised by control mode and
-    face type: with the mode and the limiter as run-time values inside the cell
-    loops LLVM vectorised none of them (measured: 12x slower steps).  IEEE division
-    (error_model "numpy"): Python's zero-division check is a branch in every loop
-    that divides, which kept the error loop scalar; the one divisor here that can
-    be zero, the parabola vertex of the positivity test, is masked where it is."""
+    """One Rosenbrock23 attempt (see :func:`_step`) under either control mode: the
+    stress-controlled step (:func:`step_stress`) or the imposed-rate one
+    (:func:`step_rate`)."""
     if closure:
-        return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 1, mass_norm,
+        return step_stress(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure,
+                           mass_norm, ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
+    return step_rate(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm,
                      ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
+
+
+@njit(cache=True, fastmath=FM, error_model="numpy")
+def step_stress(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm,
+                ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
+    """:func:`step` under stress control (central faces, the rate closure; ``limiter``
+    and ``closure`` are ignored), specialised for the vectoriser: with the mode and the
+    limiter as run-time values inside the cell loops LLVM vectorised none of them
+    (measured: 12x slower steps).  IEEE division (error_model "numpy"): Python's
+    zero-division check is a branch in every loop that divides, which kept the error
+    loop scalar; the one divisor here that can be zero, the parabola vertex of the
+    positivity test, is masked where it is.  A function of its own so that a program
+    of imposed stress compiles neither the limited faces nor the imposed-rate step."""
+    return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 1, mass_norm,
+                 ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
+
+
+@njit(cache=True, fastmath=FM, error_model="numpy")
+def step_rate(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_norm,
+              ge_half, ge_new, dge, rtol, atol, gamma_atol, g_atol, wk):
+    """:func:`step` under an imposed rate (``closure`` and ``mass_norm`` are ignored),
+    specialised by face type as :func:`step_stress` is by mode."""
     if limiter == LIMITER_NONE:
         return _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, LIMITER_NONE, 0, 0, ge_half,
                      ge_new, dge, rtol, atol, gamma_atol, g_atol, wk)
@@ -172,7 +193,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
         if closure:
             mY += h[i] * Y[i]
     gY = (ge_half + gY) / (mY if mass_norm else 1.0) if closure else ge_half
-    rhs(Y, gY, GamY, alpha, d_extra, geo, limiter, F1, wk.amS)
+    rhs_of(limiter, Y, gY, GamY, alpha, d_extra, geo, F1, wk.amS)
     F1g = gY
     for i in range(n):
         r[i] = F1[i] - k1[i]
@@ -203,7 +224,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
         pn_max = max(pn_max, v)
     gn = (ge_new + gn) / (mn if mass_norm else 1.0) if closure else ge_new
     gamn = gam + dt * k2g
-    rhs(Pn, gn, Gamn, alpha, d_extra, geo, limiter, F2, wk.amN)
+    rhs_of(limiter, Pn, gn, Gamn, alpha, d_extra, geo, F2, wk.amN)
 
     # stage 3 (error estimate only)
     for i in range(n):
@@ -283,7 +304,7 @@ def goes_negative(P, Pn, k1, k2, dt, pos_tol):
     return False
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def dense_weights(th):
     """(w1, w2) of the continuous extension y(t + th dt) = y + dt (w1 k1 + w2 k2)."""
     w1 = th * (1.0 - th) / (1.0 - 2.0 * D_ROS)
@@ -291,7 +312,7 @@ def dense_weights(th):
     return w1, w2
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def pi_factor(err, err_prev, order=3.0):
     """Step growth after an accepted step: PI controller (Gustafsson) for a local error
     estimate O(dt^order) (Rosenbrock23's: 3)."""
@@ -299,7 +320,7 @@ def pi_factor(err, err_prev, order=3.0):
     return min(5.0, max(0.2, fac))
 
 
-@njit(cache=True, fastmath=FM, inline="always")
+@njit(cache=True, fastmath=FM)
 def reject_factor(err, order=3.0):
     """Step reduction after a rejected step (local error O(dt^order))."""
     return max(0.1, 0.9 * err ** (-1.0 / order))
