@@ -97,8 +97,9 @@ def run_paper(alpha, s_d, dsigma, N, step_cells=None):
     t0 = time.perf_counter()
     status = "t_end"
     try:
+        # the long explicit runs are what this benchmark measures: no wall budget
         ds = hlcreep.creep(alpha, s_d, dsigma=dsigma, t_end=t_end, times=times, scheme="paper",
-                           N=N, dt=dt, L=L_PAPER, **extra)
+                           N=N, dt=dt, L=L_PAPER, max_wall=1e9, **extra)
     except PaperSchemeError as err:  # keep what was computed before the guard stopped it
         import xarray as xr
 

@@ -49,6 +49,7 @@ import numpy as np
 
 from .kernels import paper as _k
 from .model import check_finite
+from .solver import DEFAULT_MAX_WALL, BudgetError, check_count
 
 __all__ = ["run_paper_scheme", "paper_stability_limit", "paper_grid", "PaperSchemeError"]
 
@@ -99,7 +100,7 @@ def _pos_finite(name, x):
 
 def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
                      N=8192, dt=1e-5, L=5.0, xi1=None, xi2=None, sigma_c=1.0,
-                     G0=1.0, tau=1.0, reinject=True):
+                     G0=1.0, tau=1.0, reinject=True, max_wall=None, max_steps=None):
     """Run the paper's explicit Euler scheme (see the module docstring).
 
     Parameters
@@ -125,6 +126,13 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
     sigma_c, G0, tau : threshold, modulus, yield time.
     reinject : bool
         False: first-activation variant (Eq. 4), no source.
+    max_wall : float, optional
+        Kernel seconds the run may take (default
+        :data:`hlcreep.solver.DEFAULT_MAX_WALL`).  The cost of a step is measured on
+        a short probe first, and a run whose ``n_steps`` times that exceeds
+        ``max_wall`` is refused before it starts.
+    max_steps : int, optional
+        At most this many steps (default: no limit but ``max_wall``).
 
     Returns
     -------
@@ -137,6 +145,9 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
     ------
     ValueError
         Invalid input, or ``dt > ds**2/(2 alpha Gamma(P0))`` (stability).
+    hlcreep.solver.BudgetError
+        The run needs more than ``max_steps`` steps, or more than ``max_wall``
+        seconds at the measured cost of a step.
     PaperSchemeError (a RuntimeError)
         Stability violated during the run, or blow-up.
     """
@@ -216,6 +227,12 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
     if n_steps * dt < t_end * (1.0 - 1e-12):
         n_steps = int(math.ceil(t_end / dt))
     n_steps = max(n_steps, 1)
+    max_wall = DEFAULT_MAX_WALL if max_wall is None else check_finite("max_wall", max_wall,
+                                                                      positive=True)
+    if max_steps is not None and n_steps > check_count("max_steps", max_steps):
+        raise BudgetError(f"the paper scheme needs {n_steps} steps of dt = {dt:.3g} to t_end = "
+                          f"{t_end:.4g}, more than max_steps = {max_steps}: raise max_steps, "
+                          "or shorten t_end or take a larger dt", "max_steps")
 
     K = t_out.size
     outs = [np.full(K, np.nan) for _ in range(6)]
@@ -224,6 +241,20 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
         _k.run_explicit(P.copy(), s, theta, stheta, delta, ds, dt, 0, t_out[:0],
                         alpha, tau, G0, is_creep, gdot_imp, int(bool(reinject)),
                         *[o[:0] for o in outs])
+    # the cost of a step, measured on a probe of ~1e6 cell-steps (a few ms), before a
+    # run of up to 1e9 steps commits to hours
+    probe = min(n_steps, max(16, 1_000_000 // N))
+    w0 = time.perf_counter()
+    _k.run_explicit(P.copy(), s, theta, stheta, delta, ds, dt, probe, t_out[:0], alpha, tau,
+                    G0, is_creep, gdot_imp, int(bool(reinject)), *[o[:0] for o in outs])
+    per_step = (time.perf_counter() - w0) / probe
+    predicted = per_step * n_steps
+    if predicted > max_wall:
+        raise BudgetError(
+            f"the paper scheme needs {n_steps:.3g} steps of dt = {dt:.3g} on N = {N} cells to "
+            f"t_end = {t_end:.4g}: about {predicted:.3g} s at the measured "
+            f"{per_step * 1e6:.3g} us a step, over max_wall = {max_wall:g} s; raise max_wall, "
+            "or shorten t_end, take a larger dt or a smaller N", "max_wall")
     w0 = time.perf_counter()
     status, n_done, t_reached = _k.run_explicit(
         P, s, theta, stheta, delta, ds, dt, n_steps, t_out, alpha, tau, G0,
@@ -238,7 +269,7 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
         scheme="paper", protocol=protocol, alpha=alpha,
         gdot_imposed=(gdot_imp if not is_creep else None), sigma_c=sigma_c,
         G0=G0, tau=tau, reinject=bool(reinject), t_end=t_end,
-        dt_stability_limit0=dt_lim,
+        dt_stability_limit0=dt_lim, predicted_wall=predicted, max_wall=max_wall,
     )
     if status == _k.STATUS_UNSTABLE:
         D_now = alpha * (ds * _k.functionals(P, theta, stheta, s)[0] * (1.0 / tau))
@@ -256,7 +287,7 @@ def run_paper_scheme(alpha, P0, *, protocol="creep", gdot=None, t_end, times,
     return res
 
 
-PAPER_OPTIONS = ("N", "dt", "L", "xi1", "xi2")
+PAPER_OPTIONS = ("N", "dt", "L", "xi1", "xi2", "max_wall", "max_steps")
 
 PAPER_METHOD = ("explicit Euler, uniform periodic grid, central differences, tanh theta, "
                 "normalised Gaussian delta (paper supplement)")
@@ -297,5 +328,6 @@ def paper_dataset(model, density, protocol, *, gdot=None, shift=0.0, t_end, time
         N=int(r["N"]), dt=float(r["dt"]) * m.tau, L=float(r["L"]) * m.sigma_c,
         xi1=float(r["xi1"]) * m.sigma_c, xi2=float(r["xi2"]) / m.sigma_c,
         n_steps=int(r["n_steps"]), stop_reason="t_end", t_stop=t_end,
+        max_wall=float(r["max_wall"]), predicted_kernel_time=float(r["predicted_wall"]),
         kernel_time=float(r["wall_time"]), wall_time=time.perf_counter() - wall0)
     return annotate(ds)

@@ -62,6 +62,19 @@ def unit_factors(model):
     }
 
 
+def unique_time_rows(t, is_output):
+    """The output rows of a run with one row per time: where two stages both have an
+    output at their common boundary (the end of one, t' = 0 of the next: an oscillation
+    or a zero-duration step after any stage), the boundary belongs to the later stage,
+    as a requested time on a boundary does (:meth:`hlcreep.program.Program.outputs`);
+    an elastic step there is in the attributes (``stage_elastic_steps``)."""
+    sel = np.array(is_output, dtype=bool, copy=True)
+    rows = np.flatnonzero(sel)
+    tr = np.asarray(t)[rows]
+    sel[rows[:-1][tr[1:] == tr[:-1]]] = False
+    return sel
+
+
 def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protocol="run",
                 drop=(), warn_negative=True):
     """Dataset of a run (see the module docstring).
@@ -78,7 +91,7 @@ def run_dataset(raw, model, *, attrs, estimate=None, wall_time=math.nan, protoco
             f"{protocol} run: the density went negative (min P / max P = {neg:.2e}); "
             "a front is under-resolved; refine the mesh (smaller rtol or h_in/h_min)",
             RuntimeWarning, stacklevel=3)
-    sel = raw.is_output
+    sel = unique_time_rows(raw.t, raw.is_output)
     data = {name: ("t", raw.column(name)[sel] * u[name]) for name in _COLUMNS}
     data["D"] = ("t", raw.column("Gamma")[sel] * model.alpha_reduced * u["D"])
     data["stage"] = ("t", raw.stage[sel].astype(np.int32))
