@@ -60,12 +60,14 @@ def gaussian_cell_averages(faces, mu, sd):
     return P / mass
 
 
-def _normalised(P, grid):
-    """P checked (finite, >= 0, positive mass) and scaled to unit mass on the grid."""
+def _normalised(P, grid, negative_tol=0.0):
+    """P checked (finite, >= -negative_tol max P, positive mass) and scaled to unit mass
+    on the grid."""
     if not np.all(np.isfinite(P)):
         raise ValueError("initial density contains NaN or inf")
-    if np.any(P < 0):
-        raise ValueError(f"initial density is negative somewhere (min {P.min():.3g})")
+    if np.any(P < -negative_tol * max(float(P.max()), 0.0)):
+        raise ValueError(f"initial density is negative somewhere (min {P.min():.3g}"
+                         + (f", below -{negative_tol:g} max P" if negative_tol else "") + ")")
     mass = float(np.sum(P * grid.h))
     if not mass > 0:
         raise ValueError("initial density has zero mass on the domain")
@@ -241,7 +243,15 @@ class Density(InitialState):
         shift = self.shift / sigma_c
         s = np.linspace(min(-1.0, shift) - 5.2, max(1.0, shift) + 5.2, 8001)
         p = np.asarray(self.func((s - shift) * sigma_c), dtype=np.float64)
+        if p.shape != s.shape:
+            raise ValueError(f"initial: the density P0(s) must return one value per s "
+                             f"(an array of shape {s.shape} for s of that shape), got shape "
+                             f"{p.shape}")
         p = np.where(np.isfinite(p), p, 0.0)
+        if np.any(p < 0.0):
+            k = int(np.argmin(p))
+            raise ValueError(f"initial density is negative somewhere (P0 = {p[k]:.3g} at "
+                             f"s = {(s[k] - shift) * sigma_c:.4g})")
         out = np.abs(s) > 1.0
         mass = np.trapezoid(p, s)
         width = 0.3 if self.width is None else self.width / sigma_c
@@ -407,15 +417,23 @@ class FinalState(InitialState):
         return out
 
     def cell_averages(self, grid, sigma_c=1.0):
+        # A run's own solution may dip below zero by round-off where the density has
+        # decayed to nothing: Rosenbrock23's stability function R(z) is negative for
+        # z < -2.41, so a sink cell far out in a tail, stepped with dt > 2.4 tau,
+        # overshoots its own ~1e-50 by its own size (14 of 27 default creep runs ended
+        # with minima of -1e-255 ... -1e-50).  The solver accepts its states down to
+        # -NEGATIVITY_TOL max P, and a continuation takes them as they are.
+        from .solver import NEGATIVITY_TOL
+
         src = self.faces / sigma_c
         P = self.P * sigma_c
         if src.shape == grid.faces.shape and np.array_equal(src, grid.faces):
-            return _normalised(P.copy(), grid)
+            return _normalised(P.copy(), grid, NEGATIVITY_TOL)
         from .kernels.remap import remap
 
         out = np.empty(grid.n_cells)
         remap(src, P, grid.faces, out)
-        return _normalised(out, grid)
+        return _normalised(out, grid, NEGATIVITY_TOL)
 
     def hints(self, sigma_c=1.0):
         f = self.faces / sigma_c
