@@ -858,6 +858,18 @@ CONTROLLED = ("tau_m", "tau_f", "gdot_min")
 CONTROLLED_STARTUP = ("sigma_o", "gamma_o")
 
 
+def rate_is_roundoff(raw):
+    """Whether a run's rate is round-off at every output: |gdot| at most the floor that
+    the step control takes for it (:func:`hlcreep.kernels.rosenbrock.rate_roundoff`,
+    with sum |c_i P_i| <= L Gamma), as under zero stress on a symmetric state."""
+    from .kernels.rosenbrock import RATE_ROUNDOFF
+
+    g = np.abs(raw.column("gdot"))
+    floor = RATE_ROUNDOFF * raw.grid.L * np.abs(raw.column("Gamma"))
+    ok = np.isfinite(g)
+    return bool(np.all(g[ok] <= floor[ok]))
+
+
 def observable_error(plan, raw, other=None):
     """The largest estimated relative error of tau_m, tau_f and gdot_min of a creep run,
     located on the step traces, or of sigma_o and gamma_o of a start-up:
@@ -868,6 +880,8 @@ def observable_error(plan, raw, other=None):
     if other is None:
         return 0.0
     if _creep_program(plan):
+        if rate_is_roundoff(raw) and rate_is_roundoff(other):
+            return 0.0  # zero by symmetry: no extrema to locate, nothing to control
         g_steady = _steady_rate(plan)
         main = _extrema_of(raw, g_steady)
         comp = _extrema_of(other, g_steady, near=main)

@@ -35,7 +35,7 @@ from numba import njit
 from .linalg import capacitance, dot, factor_tridiag, solve_tridiag, solve_tridiag2, woodbury, \
     woodbury1
 from .operators import FM, LIMITER_NONE, rhs_central, build_M, woodbury_columns
-from .rosenbrock import closure_gradient, error_norm
+from .rosenbrock import closure_gradient, error_norm, rate_roundoff
 
 #: the order of the error estimate's local error, O(dt^ORDER): the step controller's
 #: (:func:`hlcreep.kernels.rosenbrock.pi_factor`, ``reject_factor``)
@@ -216,13 +216,15 @@ def _rodas(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, closure, mass_norm, ges
             a2 += H[1, j] * kji
         H1[i] = a1
         H2[i] = a2
+    g_floor = g_atol + rate_roundoff(c, Pn, gn, Gamn, mn if mass_norm else 1.0) if closure \
+        else g_atol
     gn = (ges[6] + gn) / (mn if mass_norm else 1.0) if closure else ges[6]
     gamn = gam
     for j in range(N_STAGES - 1):
         gamn += A[5, j] * kg[j]
     gamn += kg[5]
     rhs_central(Pn, gn, Gamn, alpha, d_extra, geo, F2)
-    err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol)
+    err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_floor)
     return err, Gamn, gn, gamn, 0.0, 0.0, mn, sn, pn_min, pn_max, np.inf
 
 

@@ -70,6 +70,34 @@ def closure_gradient(P, g, h, c, mass_norm, cj):
         cj[i] = (c[i] - gh * h[i]) / mP
 
 
+#: the round-off of the plastic rate c.P relative to the part of sum |c_i P_i| that
+#: cancels in it (a few hundred cells summed in double precision, with margin)
+RATE_ROUNDOFF = 64.0 * np.finfo(np.float64).eps
+
+
+#: below this |c.P| / Gamma the plastic rate may be cancellation: its round-off is sought
+CANCELLATION = 1.0e-8
+
+
+@njit(cache=True, fastmath=FM)
+def rate_roundoff(c, P, gc, Gam, mass):
+    """The absolute floor of the rate's error control that its own round-off sets:
+    RATE_ROUNDOFF (sum |c_i P_i| - |gc|) / mass, gc = c.P the plastic rate.
+
+    Where the plastic flow on the two sides of the threshold cancels (zero stress on a
+    symmetric state: the rate is zero by symmetry) c.P is round-off, 1e-21 against
+    |c|.|P| ~ 1e-4, and an error control relative to it alone shrank the step without
+    end (837,026 steps to t = 10).  The sum is taken, in a pass of its own, only where
+    |gc| < CANCELLATION Gamma: a flowing or decaying creep, whose rate is of the order
+    of its activity, keeps its relative control and its arithmetic unchanged."""
+    if abs(gc) >= CANCELLATION * Gam:
+        return 0.0
+    ga = 0.0
+    for i in range(P.shape[0]):
+        ga += abs(c[i] * P[i])
+    return RATE_ROUNDOFF * max(ga - abs(gc), 0.0) / mass
+
+
 @njit(cache=True, fastmath=FM)
 def error_norm(eP, hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol):
     """The error norm of a step in units of the tolerance, from the sum eP of h (e / sc)^2
@@ -222,6 +250,8 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
         sn += hx[i] * v
         pn_min = min(pn_min, v)
         pn_max = max(pn_max, v)
+    g_floor = g_atol + rate_roundoff(c, Pn, gn, Gamn, mn if mass_norm else 1.0) if closure \
+        else g_atol
     gn = (ge_new + gn) / (mn if mass_norm else 1.0) if closure else ge_new
     gamn = gam + dt * k2g
     rhs_of(limiter, Pn, gn, Gamn, alpha, d_extra, geo, F2, wk.amN)
@@ -258,7 +288,7 @@ def _step(P, gam, Gam, g, F0g, dt, alpha, d_extra, geo, limiter, closure, mass_n
             inside = qa > 0.0 and qb < 0.0 and -qb < 2.0 * qa
             yv = P[i] + cc * th * (qb + qa * th)
             y_min = min(y_min, yv if inside else Pn[i], Pn[i])
-    err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_atol)
+    err = error_norm(eP, geo.hsum, bE, cE, Gam, Gamn, g, gn, closure, rtol, gamma_atol, g_floor)
     return err, Gamn, gn, gamn, k1g, k2g, mn, sn, pn_min, pn_max, y_min
 
 
