@@ -110,7 +110,8 @@ def test_startup_two_parameter_fit_recovers_them():
     rates = [0.005, 0.02]  # G0 gdot tau / sigma_c = 0.1 and 0.4
     data = synthetic_startup(TRUTH, rates, [np.linspace(0.05, 2.0, 30) / g for g in rates])
     ds = hlcreep.fit_startup(data, free=("alpha", "s_d"), fixed=SCALES,
-                             x0={"alpha": 0.25, "s_d": 20.0}, noise=0.5, n_starts=1)
+                             x0={"alpha": 0.25, "s_d": 20.0}, noise=0.5, noise_model="absolute",
+                             n_starts=1)
     assert ds.attrs["success"] == 1
     assert abs(float(ds.alpha) - 0.3) < 1e-3 and abs(float(ds.s_d) / 28.0 - 1) < 2e-3
     assert not _within(ds, TRUTH, 0.2)

@@ -7,6 +7,7 @@ import os
 from ..curves import curves_from_dataset, read_curves
 from . import start as _start
 from .evaluate import Evaluator
+from .noise import resolve as resolve_noise
 from .parameters import KIND_PARAMS, resolve
 from .problems import CreepProblem, FlowCurveProblem, StartupProblem
 from .result import build
@@ -46,26 +47,30 @@ def _check_points(problem, free):
                          f"parameters ({', '.join(free)}); fix some parameters or add data")
 
 
-def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_nfev, **kw):
+def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_nfev,
+         noise_model=None, **kw):
     import time
 
     t0 = time.perf_counter()
     data = _load(data, kind)
     obs = _observables(data, kind, observable)
     free, fixed, x0 = resolve(kind, free, fixed, x0)
+    specs = resolve_noise(kind, obs, noise_model, noise)
+    log_space = {o: sp.log_space for o, sp in specs.items()}
     if tol is not None:
         tol = float(tol)
         if not 1e-10 <= tol <= 1e-2:
             raise ValueError(f"tol must lie in [1e-10, 1e-2], got {tol!r}")
     ev = Evaluator()
     if kind == "creep":
-        pb = CreepProblem(data, obs, free, fixed, elastic_step=kw.get("elastic_step", True), evaluator=ev)
+        pb = CreepProblem(data, obs, free, fixed, elastic_step=kw.get("elastic_step", True), evaluator=ev,
+                          log_space=log_space)
         cands = _start.creep_candidates
     elif kind == "startup":
-        pb = StartupProblem(data, obs, free, fixed, evaluator=ev)
+        pb = StartupProblem(data, obs, free, fixed, evaluator=ev, log_space=log_space)
         cands = _start.startup_candidates
     else:
-        pb = FlowCurveProblem(data, obs, free, fixed, evaluator=ev)
+        pb = FlowCurveProblem(data, obs, free, fixed, evaluator=ev, log_space=log_space)
         cands = _start.flow_curve_candidates
     _check_points(pb, free)
     starts = cands(pb, fixed, x0, ev, n_best=n_starts)
@@ -81,7 +86,7 @@ def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_n
         raise ValueError("no starting values could be read off the data; give x0=")
     # the bounds of the scales: four decades either side of the first start
     scales = {n: starts[0][n] for n in free if n != "alpha"}
-    fitter = Fitter(pb, noise=noise, tol=tol, scales=scales, max_nfev=max_nfev)
+    fitter = Fitter(pb, noise=specs, tol=tol, scales=scales, max_nfev=max_nfev)
     fitter.run(starts)
     fitter.wall_time = time.perf_counter() - t0
     stats = fitter.statistics()
@@ -95,7 +100,7 @@ def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_n
 
 
 def fit_creep(data, *, free=KIND_PARAMS["creep"], fixed=None, x0=None, observable="gdot",
-              tol=None, noise=None, elastic_step=True, n_starts=3, max_nfev=None):
+              tol=None, noise=None, noise_model=None, elastic_step=True, n_starts=3, max_nfev=None):
     """Fit HL creep curves: gdot(t) and/or gamma(t) measured at imposed stresses.
 
     Parameters
@@ -111,8 +116,12 @@ def fit_creep(data, *, free=KIND_PARAMS["creep"], fixed=None, x0=None, observabl
     tol : requested relative accuracy of the model runs; None (default) picks it
         so that the numerical error shifts no parameter by more than 0.1
         standard errors (:mod:`hlcreep.fitting.solve`)
-    noise : relative noise of the observable(s) (float or {obs: float}); None:
-        estimated from the residuals and the covariance scaled to it
+    noise_model : ``"relative"`` (default), ``"absolute"``, ``"mixed"`` or
+        {obs: model} (:mod:`hlcreep.fitting.noise` gives the residual of each)
+    noise : noise level(s): a number (s_rel for a relative model, s_abs in data
+        units for an absolute one), ``(s_rel, s_abs)`` for a mixed one, or
+        {obs: level}; None: estimated from the residuals and the covariance
+        scaled to them
     elastic_step : whether measured gamma includes the elastic step sigma_ext/G0
         at t = 0+ (the model's shift of P0 by sigma_ext)
     n_starts : number of restarts (best candidate starts)
@@ -128,30 +137,39 @@ def fit_creep(data, *, free=KIND_PARAMS["creep"], fixed=None, x0=None, observabl
     ``n_evaluations`` (solver runs), ``wall_time``, ``solver_tolerance``, ...
     """
     return _fit("creep", data, free=free, fixed=fixed, x0=x0, observable=observable, tol=tol,
-                noise=noise, n_starts=n_starts, max_nfev=max_nfev, elastic_step=elastic_step)
+                noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev,
+                elastic_step=elastic_step)
 
 
 def fit_startup(data, *, free=KIND_PARAMS["startup"], fixed=None, x0=None, observable="sigma",
-                tol=None, noise=None, n_starts=3, max_nfev=None):
+                tol=None, noise=None, noise_model=None, n_starts=3, max_nfev=None):
     """Fit HL start-up curves: sigma(t) measured at imposed shear rates.
 
-    Same conventions as :func:`fit_creep`; the noise is absolute, in stress units
-    (``noise_sigma``; residual = data - fit).  The model starts from the Gaussian
-    of width s_d centred at zero stress (no pre-stress)."""
+    Same conventions as :func:`fit_creep`.  The default noise model of the stress
+    is ``"mixed"`` (a relative part and an absolute floor, both estimated unless
+    ``noise=(s_rel, s_abs)``): a start-up's stress rises from zero, where a
+    purely relative model would weigh the first points without limit.  The model
+    starts from the Gaussian of width s_d centred at zero stress (no pre-stress)."""
     return _fit("startup", data, free=free, fixed=fixed, x0=x0, observable=observable, tol=tol,
-                noise=noise, n_starts=n_starts, max_nfev=max_nfev)
+                noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev)
 
 
 def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,
-                   observable="sigma", tol=None, noise=None, n_starts=3, max_nfev=None):
+                   observable="sigma", tol=None, noise=None, noise_model=None, n_starts=3,
+                   max_nfev=None):
     """Fit the exact HL flow curve sigma(gdot) to steady stresses.
+
+    The default noise model of the stress is ``"relative"`` (residual
+    ln(sigma_data/sigma_fit)): over decades of rate a rheometer's stress errors
+    are a fraction of the stress, and absolute residuals let the high stresses
+    decide the fit (the yield stress, at the low rates, then comes out low).
 
     A flow curve determines alpha, sigma_c and the product ``G0_tau`` only: the
     steady state does not depend on s_d, and G0 and tau enter only as G0 tau
     gdot / sigma_c.  Fix G0 (or tau) to have the other reported from G0_tau.
     ``tol`` is accepted for symmetry and unused (the stationary solution is exact)."""
     return _fit("flow_curve", data, free=free, fixed=fixed, x0=x0, observable=observable,
-                tol=tol, noise=noise, n_starts=n_starts, max_nfev=max_nfev)
+                tol=tol, noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev)
 
 
 __all__ = ["fit_creep", "fit_startup", "fit_flow_curve"]

@@ -2,9 +2,11 @@
 
 Each problem maps the internal parameters theta (alpha, and the logarithms of
 the positive scales; :mod:`hlcreep.fitting.parameters`) to predictions ``Y`` of
-the data in *fit space*: ``ln y`` for observables with relative errors (gdot,
-gamma), ``y`` itself for those with absolute errors (sigma).  The residual of
-point k is ``(Y_data_k - Y_model_k) / noise_k``.
+the data in *fit space*: ``ln y`` for observables whose noise model is relative,
+``y`` itself for absolute and mixed noise (:mod:`hlcreep.fitting.noise`).  The
+residual of point k is ``(Y_data_k - Y_model_k) / sd_k``.  Each problem computes
+its predictions and Jacobian in its *native* space (creep: ln y, from the
+scaling; start-up and flow curve: y) and converts (d y = y d ln y).
 
 Jacobians use the model's scaling.  With the scale-free solution f (units
 sigma_c = G0 = tau = 1):
@@ -28,10 +30,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .evaluate import Evaluator, fd_step
+from .evaluate import Evaluator, ModelError, fd_step
 from .parameters import KIND_PARAMS, from_theta, to_theta
 
-#: observables with relative errors (fit space ln y); the others have absolute errors
+#: observables whose predictions are computed in ln y (creep: the scaling is multiplicative)
 RELATIVE = ("gdot", "gamma")
 
 
@@ -49,7 +51,7 @@ class Problem:
 
     kind = None
 
-    def __init__(self, data, observables, free, fixed, evaluator=None):
+    def __init__(self, data, observables, free, fixed, evaluator=None, log_space=None):
         self.names = KIND_PARAMS[self.kind]
         self.free = tuple(free)
         self.fixed = dict(fixed)
@@ -57,16 +59,71 @@ class Problem:
         self.ev = evaluator or Evaluator()
         self.data = data
         self.curves = self._curves(data)
+        # fit space per observable: ln y (relative noise) or y; default: the native space
+        log_space = dict(log_space or {})
+        self.log = {o: bool(log_space.get(o, o in RELATIVE)) for o in self.observables}
         Y, groups = [], []
         for c in self.curves:
             for obs in self.observables:
                 if obs in c.obs:
                     y = c.obs[obs][1]
-                    Y.append(np.log(y) if obs in RELATIVE else y)
+                    if self.log[obs] and not np.all(y > 0):
+                        k = int(np.nonzero(~(y > 0))[0][0])
+                        where = (f" of the curve at {self.imposed} = {c.level:g}"
+                                 if np.isfinite(c.level) else "")
+                        raise ValueError(
+                            f"{obs} = {y[k]:g} <= 0 (point {k + 1}{where}): a relative noise model needs "
+                            f"positive data; use noise_model='mixed' or 'absolute' for {obs}")
+                    Y.append(y)
                     groups.append(np.full(y.size, self.observables.index(obs)))
-        self.Y = np.concatenate(Y)
+        self.y = np.concatenate(Y)
         self.group = np.concatenate(groups)
+        native = np.array([o in RELATIVE for o in self.observables])[self.group]
+        want = np.array([self.log[o] for o in self.observables])[self.group]
+        # +1: native ln y, fitted in y; -1: native y, fitted in ln y
+        self._conv = native.astype(int) - want.astype(int)
+        self.Y = np.where(want, np.log(np.where(want, self.y, 1.0)), self.y)
         self.n_points = {o: int(np.sum(self.group == i)) for i, o in enumerate(self.observables)}
+        self.group_names = list(self.observables)
+        self.exact = self.kind == "flow_curve"
+
+    # ---------------------------------------------------------------- fit space
+    def predictions(self, theta, tol=None):
+        """Y_model (fit space) in the order of ``self.Y``."""
+        return self._to_fit_space(self._predict(theta, tol))[0]
+
+    def model_values(self, theta, tol=None):
+        """The model's values y_model (user units) in the order of ``self.Y``."""
+        P = self._predict(theta, tol)
+        is_log = np.array([o in RELATIVE for o in self.observables])[self.group]
+        return np.where(is_log, np.exp(np.where(is_log, P, 0.0)), P)
+
+    def jacobian(self, theta, tol=None):
+        """dY_model/dtheta in fit space (rows: data points; columns: free parameters)."""
+        J = self._jac(theta, tol)
+        if not self._conv.any():
+            return J
+        _, factor = self._to_fit_space(self._predict(theta, tol))
+        return J * factor[:, None]
+
+    def _to_fit_space(self, P):
+        """Native predictions -> fit space, and the factor d(fit space)/d(native)."""
+        conv = self._conv
+        if not conv.any():
+            return P, np.ones(P.size)
+        out = P.copy()
+        factor = np.ones(P.size)
+        up = conv == 1
+        if up.any():
+            out[up] = np.exp(P[up])
+            factor[up] = out[up]
+        down = conv == -1
+        if down.any():
+            if not np.all(P[down] > 0):
+                raise ModelError("a model value <= 0 where the noise model is relative")
+            out[down] = np.log(P[down])
+            factor[down] = 1.0 / P[down]
+        return out, factor
 
     # ---------------------------------------------------------------- parameters
     def params(self, theta):
@@ -103,8 +160,8 @@ class Problem:
                 out.append(c)
         return out
 
-    def predictions(self, theta, tol):
-        """Y_model (fit space) in the order of ``self.Y``."""
+    def _predict(self, theta, tol):
+        """Predictions in the native space (ln y for gdot and gamma, y for sigma)."""
         raise NotImplementedError
 
     def curves_out(self, theta, tol):
@@ -119,6 +176,21 @@ class Problem:
                 if obs in c.obs:
                     out.append(vals[obs][c.obs[obs][0]])
         return np.concatenate(out)
+
+    def scatter(self, flat):
+        """Values in the order of ``self.Y`` -> {obs: array on the data grid (NaN elsewhere)}."""
+        out = {o: np.full(self.data[o].shape, np.nan) for o in self.observables}
+        t_all = self.data["t"].values
+        levels = self.data[self.imposed].values
+        k = 0
+        for c in self.curves:
+            i = int(np.nonzero(levels == c.level)[0][0])
+            for obs in self.observables:
+                if obs in c.obs:
+                    idx = c.obs[obs][0]
+                    out[obs][i, np.searchsorted(t_all, c.t[idx])] = flat[k:k + idx.size]
+                    k += idx.size
+        return out
 
     def _grid(self, per_curve_full, obs):
         """Per-curve model values (at each curve's times) -> array on the data grid."""
@@ -135,9 +207,10 @@ class CreepProblem(Problem):
     kind = "creep"
     imposed = "sigma_ext"
 
-    def __init__(self, data, observables, free, fixed, elastic_step=True, evaluator=None):
+    def __init__(self, data, observables, free, fixed, elastic_step=True, evaluator=None,
+                 log_space=None):
         self.elastic = 1.0 if elastic_step else 0.0
-        super().__init__(data, observables, free, fixed, evaluator)
+        super().__init__(data, observables, free, fixed, evaluator, log_space)
 
     def _nd(self, p):
         return p["alpha"], p["s_d"] / p["sigma_c"]
@@ -154,7 +227,7 @@ class CreepProblem(Problem):
             out["gamma"] = np.log(o["gamma"] + self.elastic * x) + np.log(p["sigma_c"] / p["G0"])
         return out
 
-    def predictions(self, theta, tol):
+    def _predict(self, theta, tol):
         p = self.params(theta)
         a, r = self._nd(p)
         per = []
@@ -174,8 +247,8 @@ class CreepProblem(Problem):
                         "gamma": (o["gamma"] + self.elastic * x) * p["sigma_c"] / p["G0"]})
         return {obs: self._grid(per, obs) for obs in self.observables}
 
-    def jacobian(self, theta, tol):
-        """dY_model/dtheta (rows: data points; columns: free parameters)."""
+    def _jac(self, theta, tol):
+        """d(ln y_model)/dtheta (rows: data points; columns: free parameters)."""
         p = self.params(theta)
         a, r = self._nd(p)
         h = fd_step(tol)
@@ -228,7 +301,7 @@ class StartupProblem(Problem):
     def _g(self, p, level):
         return p["G0"] * level * p["tau"] / p["sigma_c"]
 
-    def predictions(self, theta, tol):
+    def _predict(self, theta, tol):
         p = self.params(theta)
         a, r = p["alpha"], p["s_d"] / p["sigma_c"]
         per = []
@@ -243,7 +316,7 @@ class StartupProblem(Problem):
                for c in self.curves]
         return {"sigma": self._grid(per, "sigma")}
 
-    def jacobian(self, theta, tol):
+    def _jac(self, theta, tol):
         p = self.params(theta)
         sc = p["sigma_c"]
         a, r = p["alpha"], p["s_d"] / sc
@@ -287,16 +360,21 @@ class FlowCurveProblem(Problem):
     def _g(self, p):
         return p["G0_tau"] * self.curves[0].t / p["sigma_c"]
 
-    def predictions(self, theta, tol=None):
+    def scatter(self, flat):
+        arr = np.full(self.data["sigma"].shape, np.nan)
+        arr[self._ok] = flat
+        return {"sigma": arr}
+
+    def _predict(self, theta, tol=None):
         p = self.params(theta)
         return p["sigma_c"] * self.ev.flow_curve(p["alpha"], self._g(p))["sigma"]
 
     def curves_out(self, theta, tol=None):
         arr = np.full(self.data["sigma"].shape, np.nan)
-        arr[self._ok] = self.predictions(theta)
+        arr[self._ok] = self._predict(theta)
         return {"sigma": arr}
 
-    def jacobian(self, theta, tol=None):
+    def _jac(self, theta, tol=None):
         p = self.params(theta)
         sc, a = p["sigma_c"], p["alpha"]
         g = self._g(p)

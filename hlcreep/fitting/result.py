@@ -11,14 +11,10 @@ from .._version import __version__
 from ..results import netcdf_safe
 from .evaluate import fd_step
 from .parameters import PARAMS, units_of
-from .problems import RELATIVE
 from .solve import BIAS_LIMIT, CORR_LIMIT
 
-NOISE_MODEL = {
-    "gdot": "relative: ln gdot_data = ln gdot_model + e, e ~ N(0, noise^2) (relative errors)",
-    "gamma": "relative: ln gamma_data = ln gamma_model + e, e ~ N(0, noise^2) (relative errors)",
-    "sigma": "absolute: sigma_data = sigma_model + e, e ~ N(0, noise^2) (stress units)",
-}
+CHI2_RED = ("reduced chi^2 = sum_k r_k^2 / (N - p), r_k the residual of point k normalised by its "
+            "noise model's standard deviation, N points, p free parameters")
 
 IDENTIFIABILITY = (
     f"identifiable = 0 when the standard error exceeds the value, when the correlation with "
@@ -72,24 +68,14 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
     # data, model and residuals on the data's coordinates
     curves = pb.curves_out(sol.x, fitter.tol if kind != "flow_curve" else None)
     dims = data[observables[0]].dims
+    normalised = pb.scatter(fitter.final_residuals)
     for o in observables:
-        u = data[o].attrs.get("units", "")
-        dv[o] = (dims, data[o].values, dict(data[o].attrs, long_name=data[o].attrs.get(
-            "long_name", o) + " (data)"))
-        dv[f"{o}_fit"] = (dims, curves[o], dict(units=u, long_name=f"{o} of the fitted model"))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            res = np.log(data[o].values / curves[o]) if o in RELATIVE else data[o].values - curves[o]
-        dv[f"{o}_residual"] = (dims, res, dict(
-            units="1" if o in RELATIVE else u,
-            long_name=(f"ln({o}_data / {o}_fit)" if o in RELATIVE else f"{o}_data - {o}_fit")))
-        dv[f"noise_{o}"] = ((), float(stats["noise"][o]), dict(
-            units="1" if o in RELATIVE else u,
-            long_name=f"noise of {o} ({'relative' if o in RELATIVE else 'absolute'})"
-                      + (", estimated from the residuals" if stats["noise_estimated"] else ", given")))
+        add_observable(dv, o, data[o], curves[o], normalised[o], fitter.specs[o],
+                       stats["noise"][o], o in stats["noise_estimated_groups"])
     dv["chi2_red"] = ((), float(stats["chi2_red"]), dict(
-        units="1", long_name="reduced chi^2 = sum of squared normalised residuals / (N - p)",
-        description=("1 by construction: the noise was estimated from the residuals"
-                     if stats["noise_estimated"] else "with the given noise")))
+        units="1", long_name="reduced chi^2", definition=CHI2_RED,
+        description=("close to 1 by construction: noise levels estimated from the residuals"
+                     if stats["noise_estimated"] else "with the given noise levels: a test of the model")))
     dv["n_points"] = ((), int(stats["n_points"]), dict(units="1", long_name="number of data points"))
     dv["dof"] = ((), int(stats["dof"]), dict(units="1", long_name="degrees of freedom N - p"))
     coords = {"param": ("param", np.array(free, dtype=object),
@@ -113,7 +99,11 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
         parameter_errors={n: float(se[n]) for n in free},
         fixed={k: float(v) for k, v in pb.fixed.items()},
         observables=list(observables),
-        noise_model="; ".join(f"{o}: {NOISE_MODEL[o]}" for o in observables),
+        noise_model="; ".join(
+            f"{o}: {fitter.specs[o].describe(data[o].attrs.get('units', ''))}" for o in observables),
+        noise_models={o: fitter.specs[o].model for o in observables},
+        noise_levels={o: [math.nan if v is None else float(v) for v in stats["noise"][o]]
+                      for o in observables},
         noise_estimated=int(stats["noise_estimated"]),
         success=int(success), message=message,
         n_evaluations=int(pb.ev.n_runs), n_failed_evaluations=int(pb.ev.n_failed),
@@ -149,6 +139,40 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
     attrs.update(extra_attrs)
     ds.attrs = {k: netcdf_safe(v) for k, v in attrs.items()}
     return ds
+
+
+def add_observable(dv, o, data, fit, normalised, spec, levels, estimated, prefix="", dims=None):
+    """Data, fit, residual, normalised residual and noise levels of observable ``o`` into ``dv``.
+
+    The residual is ln(data/fit) for a relative noise model and data - fit
+    otherwise; the normalised residual is the residual divided by the point's
+    standard deviation (what the fit squares and sums)."""
+    u = data.attrs.get("units", "")
+    dims = dims or data.dims
+    rel = spec.model == "relative"
+    dv[f"{prefix}{o}"] = (dims, data.values, dict(data.attrs, long_name=data.attrs.get(
+        "long_name", o) + " (data)"))
+    dv[f"{prefix}{o}_fit"] = (dims, fit, dict(units=u, long_name=f"{o} of the fitted model"))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res = np.log(data.values / fit) if rel else data.values - fit
+    dv[f"{prefix}{o}_residual"] = (dims, res, dict(
+        units="1" if rel else u, long_name=(f"ln({o}_data / {o}_fit)" if rel else f"{o}_data - {o}_fit"),
+        noise_model=spec.model))
+    dv[f"{prefix}{o}_residual_normalised"] = (dims, normalised, dict(
+        units="1", long_name=f"residual of {o} / its standard deviation ({spec.model} noise)",
+        noise_model=spec.model))
+    how = ", estimated from the residuals" if estimated and not spec.given else ", given"
+    rel_v, abs_v = levels
+    if spec.model in ("relative", "mixed"):
+        dv[f"{prefix}noise_{o}"] = ((), float(rel_v), dict(
+            units="1", long_name=f"relative noise s_rel of {o}" + how, noise_model=spec.model))
+    if spec.model == "absolute":
+        dv[f"{prefix}noise_{o}"] = ((), float(abs_v), dict(
+            units=u, long_name=f"absolute noise s_abs of {o}" + how, noise_model=spec.model))
+    if spec.model == "mixed":
+        dv[f"{prefix}noise_{o}_floor"] = ((), float(abs_v), dict(
+            units=u, long_name=f"absolute floor s_abs of the noise of {o}" + how,
+            noise_model=spec.model))
 
 
 def _time_of_rate(u):

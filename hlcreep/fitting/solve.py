@@ -2,11 +2,12 @@
 
 Definitions implemented
 -----------------------
-* Objective: ``sum_k ((Y_data_k - Y_model_k) / noise_k)^2`` with Y = ln y for gdot
-  and gamma (relative errors: ``ln y_data = ln y_model + e``, e ~ N(0, noise^2),
-  the same as relative errors ``noise`` for noise << 1) and Y = y for sigma (absolute
-  errors in stress units).  Minimised by ``scipy.optimize.least_squares`` (trust
-  region reflective, box bounds on alpha and on the logarithms of the scales).
+* Objective: ``sum_k r_k^2`` with the normalised residuals r_k of each point's
+  noise model (:mod:`hlcreep.fitting.noise`): ``ln(y_data/y_model)/s_rel``
+  (relative), ``(y_data - y_model)/s_abs`` (absolute) or
+  ``(y_data - y_model)/sqrt(s_rel^2 y_model^2 + s_abs^2)`` (mixed).  Minimised by
+  ``scipy.optimize.least_squares`` (trust region reflective, box bounds on alpha
+  and on the logarithms of the scales).
 * Restarts: the best few candidate starts (:mod:`hlcreep.fitting.start`) are each
   optimised at a coarse tolerance; the best result is polished at the fit
   tolerance.
@@ -17,11 +18,16 @@ Definitions implemented
   standard errors, the fit is polished again at ``tol/10`` (down to 1e-8).  The
   Jacobian's finite-difference step follows the tolerance
   (:func:`hlcreep.fitting.evaluate.fd_step`).
-* Noise: given (``noise=``: relative for gdot/gamma, absolute for sigma) or, if not,
-  estimated from the residuals of each observable as ``sqrt(SSR / (n - p n/N))``;
-  with several observables the fit is repeated once with the estimated weights.
-  Reduced chi^2 = SSR_weighted / (N - p): a test of the model when the noise is
-  given, 1 by construction when it is estimated.
+* Noise: each group of points (one observable of one data set) has its noise
+  model and levels, given or estimated from the residuals
+  (:func:`hlcreep.fitting.noise.estimate`).  When the weights depend on the fit
+  (a mixed model, or several groups of which one is estimated) the fit is
+  reweighted and polished again, up to :data:`REWEIGHT_ROUNDS` times, until no
+  weight changes by more than 1 %.
+* Reduced chi^2 = ``sum_k r_k^2 / (N - p)`` with the final weights: a test of the
+  model when every level is given, close to 1 by construction when levels are
+  estimated.  With estimated levels the covariance is scaled by chi2_red (the
+  usual unknown-variance least-squares covariance); with given levels it is not.
 * Covariance of theta: ``(J^T J)^-1`` of the whitened Jacobian at the optimum (by
   SVD; directions with singular values below 1e-10 of the largest get infinite
   variance).  Standard errors of the user parameters by the delta method
@@ -57,6 +63,8 @@ TOL_FINEST = 1.0e-8
 BIAS_LIMIT = 0.1
 #: identifiability thresholds
 CORR_LIMIT = 0.99
+#: reweighting rounds when the weights depend on the fit (mixed noise, estimated groups)
+REWEIGHT_ROUNDS = 3
 #: residual of a failed model evaluation (per point, in noise units): a rejected step
 _FAIL = 1.0e3
 
@@ -65,34 +73,48 @@ class Fitter:
     """Runs one fit of a :class:`hlcreep.fitting.problems.Problem`."""
 
     def __init__(self, problem, *, noise=None, tol=None, scales=None, max_nfev=None):
+        """``noise``: {group name: :class:`hlcreep.fitting.noise.NoiseSpec`} (see
+        ``problem.group_names``); None: every group relative or absolute as its fit
+        space says, level estimated."""
+        from .noise import NoiseSpec
+
         self.pb = problem
         self.tol_fixed = tol
-        self.noise_given = noise
+        if noise is None:
+            noise = {g: NoiseSpec("relative" if problem.log[g] else "absolute")
+                     for g in problem.group_names}
+        self.specs = {g: noise[g] for g in problem.group_names}
+        self.noise_given = all(sp.given for sp in self.specs.values())
         self.scales = scales or {}
         self.max_nfev = max_nfev
         self.n_iter = 0
         self.n_nfev = 0
         self.n_njev = 0
-        self.weights = self._weights(noise)
+        self.levels = {g: None for g in problem.group_names}  # estimated (s_rel, s_abs)
+        self.reweights = 0
+        self.weights = None
 
     # ------------------------------------------------------------------ weights
-    def _weights(self, noise):
-        """1/noise per point; noise per observable (float, dict, or None -> 1)."""
-        obs = self.pb.observables
-        if noise is None:
-            sig = {o: 1.0 for o in obs}
-        elif isinstance(noise, dict):
-            missing = [o for o in obs if o not in noise]
-            if missing:
-                raise ValueError(f"noise: no value for {', '.join(missing)}")
-            sig = {o: float(noise[o]) for o in obs}
-        else:
-            sig = {o: float(noise) for o in obs}
-        for o, v in sig.items():
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"noise for {o} must be finite and > 0, got {v!r}")
-        self.sigma = sig
-        return 1.0 / np.array([sig[o] for o in obs])[self.pb.group]
+    def _set_weights(self, theta, tol):
+        """1/sd per point from the noise specs, the estimated levels and (mixed) the model at theta."""
+        from .noise import sd_of
+
+        need_model = any(sp.model == "mixed" for sp in self.specs.values())
+        m = self.pb.model_values(theta, tol) if need_model else np.ones(self.pb.Y.size)
+        w = np.empty(self.pb.Y.size)
+        for i, g in enumerate(self.pb.group_names):
+            sel = self.pb.group == i
+            w[sel] = 1.0 / sd_of(self.specs[g], m[sel], self.levels[g])
+        old, self.weights = self.weights, w
+        return math.inf if old is None else float(np.max(np.abs(w / old - 1.0)))
+
+    def _needs_reweighting(self):
+        """Whether the weights depend on the fit: mixed noise, or groups of unknown relative
+        scale (several groups with at least one level estimated)."""
+        specs = list(self.specs.values())
+        if any(sp.model == "mixed" for sp in specs):
+            return True
+        return len(specs) > 1 and not all(sp.given for sp in specs)
 
     # ------------------------------------------------------------------ bounds
     def bounds(self):
@@ -145,7 +167,7 @@ class Fitter:
     def run(self, starts):
         """Fit from the candidate ``starts`` (dicts of parameter values)."""
         t0 = time.perf_counter()
-        exact = self.pb.kind == "flow_curve"
+        exact = self.pb.exact
         tol_coarse = TOL_COARSE if self.tol_fixed is None else max(self.tol_fixed, TOL_COARSE)
         tol = self.tol_fixed if self.tol_fixed is not None else TOL_POLISH
         if exact:
@@ -154,20 +176,33 @@ class Fitter:
         best = None
         for p in starts:
             th0 = self.pb.theta(p)
+            if self.weights is None or any(sp.model == "mixed" for sp in self.specs.values()):
+                try:
+                    self._set_weights(th0, tol_coarse)
+                except ModelError:
+                    continue
             sol = self.optimise(th0, tol_coarse, max_nfev=self.max_nfev or 60)
             self.restarts.append(dict(start={k: float(v) for k, v in p.items()},
                                       cost=float(sol.cost), status=int(sol.status)))
             if best is None or sol.cost < best.cost:
-                best = sol
+                best, best_w = sol, self.weights
         if best is None:
             raise ValueError("no starting point could be evaluated")
         sol = best
+        self.weights = best_w
         if not exact:
             sol = self.optimise(sol.x, tol, max_nfev=self.max_nfev or 100)
-        if self.noise_given is None and len(self.pb.observables) > 1:
-            # several observables of unknown noise: weight each by its own scatter, refit
-            self.weights = self._weights(self._noise_estimate(sol))
-            sol = self.optimise(sol.x, tol if not exact else 0.0, max_nfev=self.max_nfev or 100)
+        if self._needs_reweighting():
+            for _ in range(REWEIGHT_ROUNDS):
+                self._update_levels(sol, tol)
+                try:
+                    change = self._set_weights(sol.x, tol)
+                except ModelError:
+                    break
+                if change <= 0.01:
+                    break
+                self.reweights += 1
+                sol = self.optimise(sol.x, tol, max_nfev=self.max_nfev or 100)
         self.ladder = []
         while not exact:
             check = self._bias_check(sol, tol)
@@ -181,13 +216,32 @@ class Fitter:
         self.wall_time = time.perf_counter() - t0
         return sol
 
-    def _noise_estimate(self, sol):
+    def _update_levels(self, sol, tol):
+        """Estimate the levels not given of every group from the residuals at ``sol``."""
+        from .noise import estimate
+
         r = sol.fun / self.weights  # unweighted residuals in fit space
+        need_model = any(sp.model == "mixed" for sp in self.specs.values())
+        m = self.pb.model_values(sol.x, tol) if need_model else np.ones(r.size)
         N, p = r.size, len(self.pb.free)
+        for i, g in enumerate(self.pb.group_names):
+            sp = self.specs[g]
+            if sp.given:
+                continue
+            sel = self.pb.group == i
+            n = int(sel.sum())
+            dof = max(n - p * n / N, 1e-300)
+            self.levels[g] = estimate(sp, r[sel], m[sel], n / dof)
+
+    def noise_levels(self):
+        """{group: (s_rel, s_abs)} as used by the final weights (given or estimated;
+        None for a component the model does not have)."""
         out = {}
-        for i, o in enumerate(self.pb.observables):
-            ri = r[self.pb.group == i]
-            out[o] = float(math.sqrt(np.sum(ri**2) / max(ri.size - p * ri.size / N, 1e-300)))
+        for g, sp in self.specs.items():
+            lv = self.levels[g] or (None, None)
+            rel = sp.rel if sp.rel is not None else lv[0]
+            ab = sp.abs if sp.abs is not None else lv[1]
+            out[g] = (rel if sp.model != "absolute" else None, ab if sp.model != "relative" else None)
         return out
 
     def _bias_check(self, sol, tol):
@@ -199,7 +253,7 @@ class Fitter:
         e = fine - sol.fun  # residual change = -(weighted prediction change)
         J = sol.jac
         scale = math.sqrt(max(2 * sol.cost / max(J.shape[0] - J.shape[1], 1), 1e-300)) \
-            if self.noise_given is None else 1.0
+            if not self.noise_given else 1.0
         cov = _covariance(J)
         se = np.sqrt(np.diag(cov)) * scale
         delta = np.linalg.lstsq(J, -e, rcond=None)[0]
@@ -215,17 +269,25 @@ class Fitter:
         sol = self.sol
         N, p = sol.fun.size, len(self.pb.free)
         dof = N - p
-        if self.noise_given is None:
-            # the weights were 1 (or the scatter of a first fit): the noise is the scatter
-            # of the final residuals, and the covariance is scaled to it
-            noise = self._noise_estimate(sol)
-            scale = math.sqrt(2 * sol.cost / dof) if dof > 0 else math.nan
-            chi2_red = 1.0 if dof > 0 else math.nan
+        if not self.noise_given:
+            # levels estimated from the final residuals; the covariance is scaled by
+            # chi2_red (for one group of one-component noise with weights 1 this is
+            # the usual s^2 (J^T J)^-1)
+            self._update_levels(sol, self.tol)
+            # chi2 with the estimated levels in the weights (close to 1 by construction)
+            self._set_weights(sol.x, self.tol)
+            r = self.weights * (self.pb.Y - self.pb.predictions(sol.x, self.tol))
+            J = -self.weights[:, None] * self.pb.jacobian(sol.x, self.tol)
+            chi2_red = float(np.sum(r**2) / dof) if dof > 0 else math.nan
+            scale = math.sqrt(chi2_red) if dof > 0 else math.nan
         else:
-            noise = dict(self.sigma)
+            J = sol.jac
+            r = sol.fun
             scale = 1.0
-            chi2_red = 2 * sol.cost / dof if dof > 0 else math.nan
-        cov = _covariance(sol.jac) * scale**2
+            chi2_red = float(np.sum(r**2) / dof) if dof > 0 else math.nan
+        self.final_residuals = r
+        noise = self.noise_levels()
+        cov = _covariance(J) * scale**2
         values = self.pb.params(sol.x)
         se_theta = np.sqrt(np.diag(cov))
         se = {}
@@ -245,32 +307,35 @@ class Fitter:
             ident[n] = bool(ok) and n not in at_bound
         return dict(values=values, se=se, cov_theta=cov, corr=corr, corr_scaled=corr_s,
                     identifiable=ident, at_bound=at_bound, chi2_red=chi2_red, noise=noise, dof=dof, n_points=N,
-                    noise_estimated=self.noise_given is None, scale=scale)
+                    noise_estimated=not self.noise_given, scale=scale,
+                    noise_estimated_groups=[g for g, sp in self.specs.items() if not sp.given])
 
     def _scaled(self, cov):
         """Covariance in the scale-free variables: ln s_d -> ln(s_d/sigma_c) when both are free."""
         free = list(self.pb.free)
-        if "s_d" not in free or "sigma_c" not in free:
+        widths = [n for n in free if n == "s_d" or n.startswith("s_d_")]
+        if not widths or "sigma_c" not in free:
             return cov
         A = np.eye(len(free))
-        A[free.index("s_d"), free.index("sigma_c")] = -1.0
+        for n in widths:
+            A[free.index(n), free.index("sigma_c")] = -1.0
         return A @ cov @ A.T
 
-    def s_d_rel(self, stats):
+    def s_d_rel(self, stats, name="s_d"):
         """s_d / sigma_c and its standard error (delta method in logs)."""
         v = stats["values"]
-        if "s_d" not in v:
+        if name not in v:
             return math.nan, math.nan
         free = list(self.pb.free)
         var = 0.0
         cov = stats["cov_theta"]
-        for n, sgn in (("s_d", 1.0), ("sigma_c", -1.0)):
+        for n in (name, "sigma_c"):
             if n in free:
                 i = free.index(n)
                 var += cov[i, i]
-        if "s_d" in free and "sigma_c" in free:
-            var -= 2 * cov[free.index("s_d"), free.index("sigma_c")]
-        rel = v["s_d"] / v["sigma_c"]
+        if name in free and "sigma_c" in free:
+            var -= 2 * cov[free.index(name), free.index("sigma_c")]
+        rel = v[name] / v["sigma_c"]
         return rel, rel * math.sqrt(var) if var >= 0 else math.nan
 
 

@@ -61,7 +61,11 @@ def plot_fit(ds, title=None):
     for j, o in enumerate(obs):
         top, bot = axes[0, j], axes[1, j]
         y, fit, res = ds[o], ds[f"{o}_fit"], ds[f"{o}_residual"]
-        relative = res.attrs.get("units") == "1" and o != "sigma"
+        model = res.attrs.get("noise_model", "relative" if res.attrs.get("units") == "1" else "absolute")
+        relative = model == "relative"
+        if model == "mixed":
+            # the standard deviation varies along the curve: plot residual / sd
+            res = ds[f"{o}_residual_normalised"]
         if kind == "flow_curve":
             x = ds["gdot"].values
             series = [(None, x, y.values, fit.values, res.values)]
@@ -86,19 +90,28 @@ def plot_fit(ds, title=None):
                 handles.append(Line2D([], [], color=color, marker="o", mfc="none", lw=1.3,
                                       label=rf"${sym}$ = {level:.4g} {unit}"))
         noise = float(ds[f"noise_{o}"])
-        bot.axhspan(-noise, noise, color="0.85", zorder=0, lw=0)
+        band = 1.0 if model == "mixed" else noise
+        bot.axhspan(-band, band, color="0.85", zorder=0, lw=0)
         bot.axhline(0.0, color="0.3", lw=0.7)
         top.set_xscale("log")
         if relative or (kind == "flow_curve" and np.all(ds[o].values[np.isfinite(ds[o].values)] > 0)):
             top.set_yscale("log")
         top.set_ylabel(f"{_AXIS[o]} [{y.attrs.get('units', '')}]")
         bot.set_ylabel(r"$\ln(\mathrm{data}/\mathrm{fit})$" if relative
+                       else "(data − fit) / sd" if model == "mixed"
                        else f"data − fit [{res.attrs.get('units', '')}]")
         bot.set_xlabel(xlabel)
         params = parameter_lines(ds) if j == 0 else []
         extra = [Line2D([], [], ls="none", label=t) for t in params]
-        stat = (rf"$\chi^2_\nu$ = {float(ds['chi2_red']):.3g}" if not ds.attrs.get("noise_estimated")
-                else f"noise {noise:.3g}{'' if relative else ' ' + res.attrs.get('units', '')} (estimated)")
+        if not ds.attrs.get("noise_estimated"):
+            stat = rf"$\chi^2_\nu$ = {float(ds['chi2_red']):.3g}"
+        elif model == "mixed":
+            fl = float(ds[f"noise_{o}_floor"])
+            stat = f"noise {100 * noise:.2g} % + {fl:.2g} {y.attrs.get('units', '')} (estimated)"
+        elif relative:
+            stat = f"noise {100 * noise:.2g} % (estimated)"
+        else:
+            stat = f"noise {noise:.3g} {res.attrs.get('units', '')} (estimated)"
         extra.append(Line2D([], [], ls="none", label=stat))
         top.legend(handles=handles + extra, fontsize=6.5, frameon=False, loc="best",
                    handlelength=1.2)
