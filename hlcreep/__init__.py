@@ -59,6 +59,7 @@ _LAZY = {
     "equivalent_s_d": "hlcreep.analysis.histories",
     # measured curves and fits to them
     "read_curves": "hlcreep.curves",
+    "fit": "hlcreep.fitting",
     "fit_creep": "hlcreep.fitting",
     "fit_startup": "hlcreep.fitting",
     "fit_flow_curve": "hlcreep.fitting",

@@ -220,6 +220,9 @@ def read_curves(path_or_frame, *, kind, units=None, columns=None, sep=None):
         shear_rate, strain_rate, rate, shear_stress, case-insensitive).
     sep : column separator (default: guessed; comma, semicolon, tab, spaces)
 
+    TA Instruments TRIOS text exports and Anton Paar CSV exports are recognised
+    and read by :func:`hlcreep.exports.read_export` (the tables of ``kind``).
+
     Returns
     -------
     xarray.Dataset
@@ -241,6 +244,13 @@ def read_curves(path_or_frame, *, kind, units=None, columns=None, sep=None):
         path = os.fspath(path_or_frame)
         if not os.path.exists(path):
             raise ValueError(f"data file {path!r} does not exist")
+        from .exports import read_export, sniff
+
+        if sniff(path) is not None:
+            if units or columns:
+                raise ValueError(f"{os.path.basename(path)}: a rheometer export carries its own "
+                                 "column names and units; units= and columns= do not apply")
+            return read_export(path, kind)
         frame, lines = _read_text(path, sep)
         where = [f"row {i + 1} (line {n} of {os.path.basename(path)})" for i, n in enumerate(lines)]
         source, where_file = os.path.basename(path), f" in {os.path.basename(path)}"
@@ -382,3 +392,43 @@ def curves_from_dataset(ds, kind):
         if not str(ds[name].attrs.get("units", "")).strip():
             raise ValueError(f"{kind} data: variable {name!r} has no units attribute")
     return ds
+
+
+def guess_kind(path):
+    """The kind of a long-format file from its header (and, if needed, its values).
+
+    No time column: a flow curve.  A column named ``sigma_ext`` (or a strain):
+    creep.  Otherwise (time, a rate and a stress) the imposed quantity is the
+    one with fewer distinct values: the stress for creep, the rate for a
+    start-up.  Rheometer exports (:mod:`hlcreep.exports`) carry their own kind."""
+    from .exports import sniff
+
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise ValueError(f"data file {path!r} does not exist")
+    fmt = sniff(path)
+    if fmt is not None:
+        from .exports import read_export
+
+        return read_export(path, kind=None, kind_only=True)
+    frame, _ = _read_text(path, None)
+    heads = {}
+    for col in frame.columns:
+        base = _split_header(col)[0].lower().replace(" ", "_")
+        heads[base] = col
+    names = set(heads)
+    has_t = bool(names & {"t", "time"})
+    if not has_t:
+        return "flow_curve"
+    if "sigma_ext" in names or names & {"gamma", "strain", "shear_strain"}:
+        return "creep"
+    rate = next((heads[n] for n in ("gdot", "shear_rate", "strain_rate", "rate") if n in heads), None)
+    stress = next((heads[n] for n in ("sigma", "stress", "shear_stress") if n in heads), None)
+    if rate is None or stress is None:
+        raise ValueError(f"{os.path.basename(path)}: cannot tell the kind of data from the header "
+                         f"({', '.join(map(str, frame.columns))}); pass kind=")
+    import pandas as pd
+
+    nr = pd.to_numeric(frame[rate], errors="coerce").nunique()
+    ns = pd.to_numeric(frame[stress], errors="coerce").nunique()
+    return "startup" if nr < ns else "creep"

@@ -48,7 +48,7 @@ def _check_points(problem, free):
 
 
 def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_nfev,
-         noise_model=None, **kw):
+         noise_model=None, compare=False, profile=False, **kw):
     import time
 
     t0 = time.perf_counter()
@@ -96,6 +96,15 @@ def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_n
             "strain since the stress step: int_0^t gdot dt" + (
                 " + sigma_ext/G0 (the elastic step)" if kw.get("elastic_step", True) else ""))
     ds = build(fitter, kind, data, obs, stats, starts, extra)
+    if profile:
+        from .profile import attach_profiles
+
+        attach_profiles(ds, fitter, stats, None if profile is True else profile)
+    if compare:
+        from .compare import attach_comparison
+
+        attach_comparison(ds, [(kind, data)], fitter, stats, "sigma" if kind == "flow_curve" else None)
+    ds.attrs["wall_time"] = float(time.perf_counter() - t0)
     return ds
 
 
@@ -156,7 +165,7 @@ def fit_startup(data, *, free=KIND_PARAMS["startup"], fixed=None, x0=None, obser
 
 def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,
                    observable="sigma", tol=None, noise=None, noise_model=None, n_starts=3,
-                   max_nfev=None):
+                   max_nfev=None, compare=True, profile=True):
     """Fit the exact HL flow curve sigma(gdot) to steady stresses.
 
     The default noise model of the stress is ``"relative"`` (residual
@@ -169,7 +178,87 @@ def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,
     gdot / sigma_c.  Fix G0 (or tau) to have the other reported from G0_tau.
     ``tol`` is accepted for symmetry and unused (the stationary solution is exact)."""
     return _fit("flow_curve", data, free=free, fixed=fixed, x0=x0, observable=observable,
-                tol=tol, noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev)
+                tol=tol, noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev,
+                compare=compare, profile=profile)
 
 
-__all__ = ["fit_creep", "fit_startup", "fit_flow_curve"]
+def fit(data, *, free=None, fixed=None, x0=None, per_dataset=(), observable=None, tol=None,
+        noise=None, noise_model=None, elastic_step=True, n_starts=3, max_nfev=None, compare=True,
+        profile=False):
+    """Fit several data sets of one sample together: creep, start-up and flow curves.
+
+    alpha, sigma_c, G0 and tau are shared by all data sets; s_d (the initial
+    width, i.e. the preparation's age) is shared or, with ``per_dataset=("s_d",)``,
+    one per creep or start-up data set (``s_d_<i>``, i its place in ``data``).
+
+    Parameters
+    ----------
+    data : list of Datasets (from :func:`hlcreep.read_curves` or built by hand in
+        its layout) or file paths; a single Dataset or path is a list of one.
+        The kind is ``attrs["kind"]`` where given, else read off the variables and
+        dims (creep: gdot and/or gamma over (sigma_ext, t); start-up: sigma over
+        (gdot, t); flow curve: sigma over (gdot,)).  Files are read as
+        :func:`hlcreep.read_curves` does, the kind guessed from their columns.
+        All data sets must share their stress and time units.
+    free : names among the global parameters (default: all): alpha, s_d (or
+        s_d_0, s_d_1, ...), sigma_c, G0, tau; only flow curves: alpha, sigma_c, G0_tau
+    fixed, x0 : {name: value} in user units
+    per_dataset : ``()`` or ``("s_d",)``
+    observable : creep observables (``"gdot"``, ``"gamma"`` or both); default
+        gdot where measured, else gamma
+    tol : model-run accuracy (None: automatic, :mod:`hlcreep.fitting.solve`)
+    noise_model : None (per kind defaults: creep relative, flow curve relative,
+        start-up mixed), a model for every observable, ``{observable: model}``, or
+        a list with one such entry per data set
+    noise : levels as in :func:`fit_creep` (a number, a pair for mixed, a dict per
+        observable) or a list with one entry per data set; None: estimated
+    elastic_step : creep strains include the elastic step sigma_ext/G0
+    n_starts : restarts
+    compare : add the Herschel–Bulkley comparison of the steady data
+        (:func:`hlcreep.fitting.compare.compare_steady`) when there are at least
+        five steady points
+    profile : False (default), True (profile-likelihood intervals ``<name>_lo``,
+        ``<name>_hi`` for the parameters whose linearised errors may mislead:
+        strongly correlated or not identifiable; :mod:`hlcreep.fitting.profile`),
+        or a tuple of names.  Each profile point is a refit: costly for creep.
+
+    Returns
+    -------
+    xarray.Dataset
+        The layout of :func:`fit_creep` for the parameters (``<name>``,
+        ``<name>_err``, ``identifiable``, ``correlation``, ``correlation_scaled``
+        over ``param``; ``s_d_rel`` per width; the derived ``sigma_y`` and
+        ``G0_tau``), ``chi2_red``, and per data set i, with the prefix ``d<i>_`` on
+        its variables and dims: the data, ``_fit``, ``_residual``,
+        ``_residual_normalised`` and noise levels.  ``attrs["datasets"]`` lists the
+        data sets (kind, source, prefix); ``attrs["noise_model"]`` gives each
+        group's model and residual definition.  With ``compare``: the ``steady_*``
+        variables and the information criteria (``aic_hl``, ``aic_hb``, ...).
+
+    Raises
+    ------
+    ValueError
+        naming the data set (and the parameter or observable) for data of an
+        unknown kind or layout, mismatched units, unknown parameters, noise
+        entries that do not fit, or too few points.
+
+    Examples
+    --------
+    >>> import numpy as np, hlcreep                                   # doctest: +SKIP
+    >>> from hlcreep.fitting.synthetic import synthetic_creep, synthetic_flow_curve
+    >>> truth = dict(alpha=0.3, s_d=33.6, sigma_c=120.0, G0=1500.0, tau=0.8)
+    >>> creep = synthetic_creep(truth, [44, 50, 56], np.geomspace(8e-3, 400, 60), noise=0.03, seed=1)
+    >>> flow = synthetic_flow_curve(truth, np.geomspace(1e-3, 1e2, 26), noise=0.02, seed=2,
+    ...                             relative=True)
+    >>> res = hlcreep.fit([creep[["gdot"]], flow])
+    >>> float(res.sigma_c), float(res.sigma_c_err), float(res.aic_hl - res.aic_hb)
+    """
+    from .joint import run_joint
+
+    return run_joint(data, free=free, fixed=fixed, x0=x0, per_dataset=per_dataset,
+                     observable=observable, tol=tol, noise=noise, noise_model=noise_model,
+                     elastic_step=elastic_step, n_starts=n_starts, max_nfev=max_nfev,
+                     compare=compare, profile=profile)
+
+
+__all__ = ["fit", "fit_creep", "fit_startup", "fit_flow_curve"]

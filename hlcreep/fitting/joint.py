@@ -195,3 +195,192 @@ def check_dataset(ds, kind, index):
         return curves_from_dataset(ds, kind)
     except ValueError as exc:
         raise ValueError(f"data set {index} ({ds.attrs.get('source', kind)}): {exc}") from None
+
+
+def _as_list(x, n, what):
+    if isinstance(x, (list, tuple)) and not (what == "noise" and len(x) == 2 and all(
+            v is None or isinstance(v, (int, float)) for v in x) and n != 2):
+        if len(x) != n:
+            raise ValueError(f"{what}: a list needs one entry per data set ({n}), got {len(x)}")
+        return list(x)
+    return [x] * n
+
+
+def _load_all(data):
+    import os
+
+    from ..curves import read_curves, guess_kind
+
+    if not isinstance(data, (list, tuple)):
+        data = [data]
+    if not data:
+        raise ValueError("data: give at least one data set")
+    from ..exports import kinds_in, read_export, sniff
+
+    expanded = []
+    for d in data:
+        if isinstance(d, (str, os.PathLike)):
+            if sniff(os.fspath(d)) is not None:
+                # an export with several kinds of step is several data sets
+                expanded += [read_export(d, k) for k in kinds_in(d)]
+            else:
+                expanded.append(read_curves(d, kind=guess_kind(d)))
+        else:
+            expanded.append(d)
+    out = []
+    for i, d in enumerate(expanded):
+        if not hasattr(d, "data_vars"):
+            raise ValueError(f"data set {i}: expected an xarray Dataset or a file path, got "
+                             f"{type(d).__name__}")
+        k = kind_of(d, i)
+        out.append((k, check_dataset(d, k, i)))
+    return out
+
+
+def _units(datasets):
+    """Common (stress units, time units) of the data sets; refused if they differ."""
+    from .result import _time_of_rate
+
+    su, tu = [], []
+    for i, (k, d) in enumerate(datasets):
+        if k == "creep":
+            su.append((i, d["sigma_ext"].attrs["units"]))
+            tu.append((i, d["t"].attrs["units"]))
+        elif k == "startup":
+            su.append((i, d["sigma"].attrs["units"]))
+            tu.append((i, d["t"].attrs["units"]))
+        else:
+            su.append((i, d["sigma"].attrs["units"]))
+            tu.append((i, _time_of_rate(d["gdot"].attrs["units"])))
+    for what, lst in (("stress", su), ("time", tu)):
+        ref = lst[0]
+        for i, u in lst[1:]:
+            if u != ref[1]:
+                raise ValueError(f"data set {i}: {what} units {u!r} differ from data set {ref[0]}'s "
+                                 f"{ref[1]!r}; convert one of them")
+    return su[0][1], tu[0][1]
+
+
+def run_joint(data, *, free, fixed, x0, per_dataset, observable, tol, noise, noise_model,
+              elastic_step, n_starts, max_nfev, compare, profile=False):
+    """The body of :func:`hlcreep.fit`."""
+    import time
+
+    from . import start as _start
+    from .api import _observables
+    from .evaluate import Evaluator
+    from .noise import resolve as resolve_noise
+    from .problems import CreepProblem, FlowCurveProblem, StartupProblem
+    from .result import build_joint
+    from .solve import Fitter
+
+    t0 = time.perf_counter()
+    datasets = _load_all(data)
+    n = len(datasets)
+    kinds = [k for k, _ in datasets]
+    su, tu = _units(datasets)
+    names, maps = global_names(kinds, per_dataset)
+    free, fixed, x0 = resolve_joint(names, free, fixed, x0)
+    if tol is not None:
+        tol = float(tol)
+        if not 1e-10 <= tol <= 1e-2:
+            raise ValueError(f"tol must lie in [1e-10, 1e-2], got {tol!r}")
+    models = _as_list(noise_model, n, "noise_model")
+    levels = _as_list(noise, n, "noise")
+    ev = Evaluator()
+    subs, specs, labels = [], {}, []
+    for i, (k, d) in enumerate(datasets):
+        lab = f"d{i}"
+        labels.append(lab)
+        if k == "creep":
+            obs = observable or ("gdot" if "gdot" in d else "gamma")
+        else:
+            obs = "sigma"
+        obs = _observables(d, k, obs)
+        sp = resolve_noise(k, obs, models[i], levels[i], prefix=f"data set {i} ")
+        for o, v in sp.items():
+            specs[f"{lab}_{o}"] = v
+        sub_free, sub_fixed = sub_fixed_free(k, maps[i], free, fixed)
+        if not sub_free:
+            raise ValueError(f"data set {i} ({k}) depends on no free parameter; leave it out")
+        log = {o: v.log_space for o, v in sp.items()}
+        if k == "creep":
+            pb = CreepProblem(d, obs, sub_free, sub_fixed, elastic_step=elastic_step, evaluator=ev,
+                              log_space=log)
+        elif k == "startup":
+            pb = StartupProblem(d, obs, sub_free, sub_fixed, evaluator=ev, log_space=log)
+        else:
+            pb = FlowCurveProblem(d, obs, sub_free, sub_fixed, evaluator=ev, log_space=log)
+        for o, m in pb.n_points.items():
+            if m == 0:
+                raise ValueError(f"data set {i}: column {o!r} has no finite points")
+        subs.append(pb)
+    jp = JointProblem(subs, maps, names, free, fixed, labels)
+    if jp.Y.size <= len(free):
+        raise ValueError(f"the data sets have {jp.Y.size} points together, not more than the "
+                         f"{len(free)} free parameters ({', '.join(free)})")
+    starts = _joint_starts(jp, kinds, free, fixed, x0, ev, n_starts, _start)
+    if not starts:
+        raise ValueError("no starting values could be read off the data; give x0=")
+    scales = {nm: starts[0][nm] for nm in free if nm != "alpha"}
+    fitter = Fitter(jp, noise=specs, tol=tol, scales=scales, max_nfev=max_nfev)
+    fitter.run(starts)
+    fitter.wall_time = time.perf_counter() - t0
+    stats = fitter.statistics()
+    ds = build_joint(fitter, datasets, labels, stats, starts, su, tu, per_dataset,
+                     elastic_step=elastic_step)
+    if profile:
+        from .profile import attach_profiles
+
+        attach_profiles(ds, fitter, stats, None if profile is True else profile)
+    if compare:
+        from .compare import attach_comparison
+
+        fc = [f"d{i}_sigma" for i, k in enumerate(kinds) if k == "flow_curve"]
+        attach_comparison(ds, datasets, fitter, stats, fc[0] if fc else None)
+    ds.attrs["wall_time"] = float(time.perf_counter() - t0)
+    return ds
+
+
+def _joint_starts(jp, kinds, free, fixed, x0, ev, n_starts, _start):
+    """Candidate starts: read off the first creep (else start-up, else flow-curve) data
+    set, its parameters spread over the global ones, scored on the joint residuals."""
+    order = ([i for i, k in enumerate(kinds) if k == "creep"]
+             + [i for i, k in enumerate(kinds) if k == "startup"]
+             + [i for i, k in enumerate(kinds) if k == "flow_curve"])
+    i = order[0]
+    sub = jp.subs[i]
+    k = kinds[i]
+    mp = jp.maps[i]
+    known = dict(fixed) | dict(x0)
+    sub_known = {}
+    for sn, src in mp.items():
+        srcs = src if isinstance(src, tuple) else (src,)
+        if all(g in known for g in srcs):
+            sub_known[sn] = float(np.prod([known[g] for g in srcs]))
+    sub_fixed = {sn: v for sn, v in sub_known.items() if sn in sub.fixed}
+    sub_x0 = {sn: v for sn, v in sub_known.items() if sn in sub.free}
+    cands = {"creep": _start.creep_candidates, "startup": _start.startup_candidates,
+             "flow_curve": _start.flow_curve_candidates}[k]
+    sub_starts = cands(sub, sub_fixed, sub_x0, ev, n_best=max(n_starts, 3))
+    out = []
+    for sp in sub_starts:
+        g = dict(fixed)
+        for sn, src in mp.items():
+            if isinstance(src, tuple):
+                continue
+            if src not in fixed:
+                g[src] = sp[sn]
+        for nm in jp.names:
+            if nm.startswith("s_d_") and nm not in g:
+                g[nm] = sp.get("s_d", next(v for kk, v in g.items() if kk.startswith("s_d")))
+        if "G0_tau" in jp.names and "G0_tau" not in g:
+            g["G0_tau"] = sp["G0_tau"]
+        g.update(x0)
+        if any(nm not in g for nm in jp.names):
+            continue
+        out.append(g)
+    scored = []
+    for g in out:
+        _start._score(scored, jp, g, _start.TOL_CANDIDATES)
+    return [c[1] for c in sorted(scored, key=lambda c: c[0])[:max(n_starts, 1)]]

@@ -204,3 +204,146 @@ def summary(ds):
     if "s_d_rel" in ds and math.isfinite(float(ds["s_d_rel"])):
         lines.append(f"s_d/sigma_c = {float(ds['s_d_rel']):.4g} +- {float(ds['s_d_rel_err']):.2g}")
     return "\n".join(lines)
+
+
+def sigma_y_of(values, cov, free):
+    """The dynamic yield stress sigma_y = Sigma_y(alpha) sigma_c and its standard error.
+
+    Sigma_y(alpha) is the scale-free yield stress of the exact flow curve
+    (:func:`hlcreep.yield_stress`; zero for alpha >= 1/2); the error by the
+    delta method in (alpha, ln sigma_c), d Sigma_y/d alpha by central differences."""
+    from ..stationary import yield_stress
+
+    a, sc = values["alpha"], values["sigma_c"]
+    if not a < 0.5:
+        return 0.0, math.nan
+    sy = yield_stress(a) * sc
+    h = 1e-6
+    dsy = (yield_stress(min(a + h, 0.4999999)) - yield_stress(a - h)) / (2 * h) * sc
+    g = np.zeros(len(free))
+    if "alpha" in free:
+        g[free.index("alpha")] = dsy
+    if "sigma_c" in free:
+        g[free.index("sigma_c")] = sy  # d sigma_y / d ln sigma_c
+    with np.errstate(invalid="ignore"):
+        var = float(g @ cov @ g) if np.all(np.isfinite(cov[np.ix_(g != 0, g != 0)])) else math.inf
+    return float(sy), math.sqrt(var) if var >= 0 else math.nan
+
+
+def _parameter_block(fitter, stats, names, su, tu, long_names):
+    """The parameter variables shared by every result layout."""
+    free = list(fitter.pb.free)
+    values, se = stats["values"], stats["se"]
+    dv = {}
+    for n in names:
+        status = "free" if n in free else "fixed"
+        base = "s_d" if n.startswith("s_d_") else n
+        dv[n] = ((), float(values[n]), dict(units=units_of(base, su, tu), long_name=long_names.get(
+            n, PARAMS[base][1]), status=status))
+        if n in free:
+            dv[f"{n}_err"] = ((), se[n], dict(units=units_of(base, su, tu),
+                                              long_name=f"standard error of {n} (linearised)"))
+    dv["identifiable"] = (("param",), np.array([int(stats["identifiable"][n]) for n in free], np.int8),
+                          dict(units="1", long_name="whether the data determine the parameter",
+                               flag_values=np.array([0, 1], np.int8),
+                               flag_meanings="not_identifiable identifiable",
+                               description=IDENTIFIABILITY))
+    dv["correlation"] = (("param", "param2"), stats["corr"],
+                         dict(units="1", long_name="correlation of the free parameters"))
+    dv["correlation_scaled"] = (("param", "param2"), stats["corr_scaled"], dict(
+        units="1", long_name="correlation in the scale-free variables (the s_d rows are s_d/sigma_c)"))
+    if "alpha" in values and "sigma_c" in values:
+        sy, sy_err = sigma_y_of(values, stats["cov_theta"], free)
+        dv["sigma_y"] = ((), sy, dict(units=su, long_name="dynamic yield stress Sigma_y(alpha) sigma_c "
+                                      "(the flow curve's limit at vanishing rate)", status="derived"))
+        dv["sigma_y_err"] = ((), sy_err, dict(units=su, long_name="standard error of sigma_y (delta method)"))
+    return dv
+
+
+def build_joint(fitter, datasets, labels, stats, starts, su, tu, per_dataset, elastic_step=True):
+    """The result Dataset of a joint fit (:func:`hlcreep.fit`)."""
+    jp = fitter.pb
+    sol = fitter.sol
+    free = list(jp.free)
+    values, se = stats["values"], stats["se"]
+    long_names = {n: f"{PARAMS['s_d'][1]} of data set {n[4:]}" for n in jp.names if n.startswith("s_d_")}
+    dv = _parameter_block(fitter, stats, jp.names, su, tu, long_names)
+    for n in jp.names:
+        if n == "s_d" or n.startswith("s_d_"):
+            rel, rel_err = fitter.s_d_rel(stats, n)
+            dv[f"{n}_rel"] = ((), rel, dict(units="1", long_name=f"{n} / sigma_c (scale-free width)"))
+            dv[f"{n}_rel_err"] = ((), rel_err, dict(units="1", long_name=f"standard error of {n} / sigma_c"))
+    if "G0" in jp.names and "tau" in jp.names:
+        gt = values["G0"] * values["tau"]
+        cov = stats["cov_theta"]
+        idx = [free.index(n) for n in ("G0", "tau") if n in free]
+        var = float(cov[np.ix_(idx, idx)].sum()) if idx else 0.0
+        dv["G0_tau"] = ((), gt, dict(units=units_of("G0_tau", su, tu), long_name=PARAMS["G0_tau"][1],
+                                     status="derived: G0 tau"))
+        dv["G0_tau_err"] = ((), gt * math.sqrt(var) if var >= 0 else math.nan, dict(
+            units=units_of("G0_tau", su, tu), long_name="standard error of G0_tau (delta method)"))
+    coords = {"param": ("param", np.array(free, dtype=object), dict(long_name="free parameter")),
+              "param2": ("param2", np.array(free, dtype=object), dict(long_name="free parameter"))}
+    info = []
+    for i, ((kind, data), lab, pb) in enumerate(zip(datasets, labels, jp.subs)):
+        th = jp._sub_theta(sol.x, i)
+        curves = pb.curves_out(th, fitter.tol if not pb.exact else None)
+        normalised = pb.scatter(jp.part(fitter.final_residuals, i))
+        for o in pb.observables:
+            g = f"{lab}_{o}"
+            dims = tuple(f"{lab}_{d}" for d in data[o].dims)
+            add_observable(dv, o, data[o], curves[o], normalised[o], fitter.specs[g],
+                           stats["noise"][g], g in stats["noise_estimated_groups"],
+                           prefix=f"{lab}_", dims=dims)
+        for d in data[pb.observables[0]].dims:
+            coords[f"{lab}_{d}"] = (f"{lab}_{d}", data[d].values, dict(data[d].attrs))
+        info.append(dict(prefix=f"{lab}_", kind=kind, source=str(data.attrs.get("source", "")),
+                         observables=list(pb.observables), n_points=int(pb.Y.size)))
+    dv["chi2_red"] = ((), float(stats["chi2_red"]), dict(
+        units="1", long_name="reduced chi^2", definition=CHI2_RED,
+        description=("close to 1 by construction: noise levels estimated from the residuals"
+                     if stats["noise_estimated"] else "with the given noise levels: a test of the model")))
+    dv["n_points"] = ((), int(stats["n_points"]), dict(units="1", long_name="number of data points"))
+    dv["dof"] = ((), int(stats["dof"]), dict(units="1", long_name="degrees of freedom N - p"))
+    ds = xr.Dataset(dv, coords=coords)
+    not_ident = [n for n in free if not stats["identifiable"][n]]
+    success = bool(sol.success) and sol.status > 0 and np.isfinite(sol.cost)
+    message = str(sol.message)
+    if stats["at_bound"]:
+        message += "; on a bound of the search: " + ", ".join(
+            f"{n} = {values[n]:.4g}" for n in stats["at_bound"])
+    if not_ident:
+        message += "; not identifiable from these data: " + ", ".join(not_ident)
+    bias = fitter.ladder[-1]["bias_max"] if fitter.ladder else 0.0
+    units = {o: datasets[i][1][o].attrs.get("units", "") for i, pb in enumerate(jp.subs)
+             for o in pb.observables}
+    attrs = dict(
+        kind="joint", free=free, per_dataset=list(per_dataset or ()),
+        datasets=info, source="; ".join(d["source"] for d in info),
+        parameters={n: float(values[n]) for n in jp.names},
+        parameter_errors={n: float(se[n]) for n in free},
+        fixed={k: float(v) for k, v in jp.fixed.items()},
+        shared=("alpha, sigma_c, G0 and tau are shared by every data set; s_d is "
+                + ("one per creep or start-up data set (s_d_<i>)" if "s_d" in (per_dataset or ())
+                   else "shared") + "; a flow curve determines alpha, sigma_c and G0*tau only"),
+        noise_model="; ".join(f"{g}: {sp.describe(units[g.split('_', 1)[1]])}"
+                              for g, sp in fitter.specs.items()),
+        noise_models={g: sp.model for g, sp in fitter.specs.items()},
+        noise_levels={g: [math.nan if v is None else float(v) for v in stats["noise"][g]]
+                      for g in fitter.specs},
+        noise_estimated=int(stats["noise_estimated"]),
+        success=int(success), message=message,
+        n_evaluations=int(jp.subs[0].ev.n_runs), n_failed_evaluations=int(jp.subs[0].ev.n_failed),
+        n_function_evaluations=int(fitter.n_nfev), n_jacobian_evaluations=int(fitter.n_njev),
+        n_reweights=int(fitter.reweights),
+        n_restarts=len(starts), restarts=fitter.restarts, at_bound=list(stats["at_bound"]),
+        wall_time=float(fitter.wall_time), solver_time=float(jp.subs[0].ev.run_time),
+        optimizer="scipy.optimize.least_squares (trf, bounds; alpha linear, scales in ln)",
+        identifiability=IDENTIFIABILITY,
+        solver_tolerance=float(fitter.tol), tolerance_ladder=fitter.ladder, numerical_bias=float(bias),
+        elastic_step=int(elastic_step),
+        time_units=tu, stress_units=su,
+        hlcreep_version=__version__, Conventions="CF-1.10",
+    )
+    ds.attrs = {k: netcdf_safe(v) for k, v in attrs.items()}
+    return ds

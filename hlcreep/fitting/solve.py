@@ -287,7 +287,8 @@ class Fitter:
             chi2_red = float(np.sum(r**2) / dof) if dof > 0 else math.nan
         self.final_residuals = r
         noise = self.noise_levels()
-        cov = _covariance(J) * scale**2
+        self._cov_theta_unscaled = _covariance(J)
+        cov = self._cov_theta_unscaled * scale**2
         values = self.pb.params(sol.x)
         se_theta = np.sqrt(np.diag(cov))
         se = {}

@@ -77,19 +77,35 @@ def synthetic_startup(params, gdot, t, *, noise=0.0, seed=None, tol=TOL_SYNTHETI
                     tol, stress_units, time_units)
 
 
-def synthetic_flow_curve(params, gdot, *, noise=0.0, seed=None, stress_units="Pa", time_units="s"):
-    """Exact steady stresses sigma(gdot) (params: alpha, sigma_c and G0_tau, or G0 and tau)."""
+def synthetic_flow_curve(params, gdot, *, noise=0.0, seed=None, stress_units="Pa", time_units="s",
+                         relative=False, floor=0.0):
+    """Exact steady stresses sigma(gdot) (params: alpha, sigma_c and G0_tau, or G0 and tau).
+
+    Noise: ``sigma_model + noise e`` (absolute, the default) or, with
+    ``relative=True``, ``sigma_model (1 + noise e1) + floor e2`` (a rheometer's
+    relative accuracy plus the absolute floor of its torque resolution), e, e1,
+    e2 ~ N(0, 1) independent."""
     from ..stationary import stationary_state
 
     a, sc = float(params["alpha"]), float(params["sigma_c"])
     gt = float(params["G0_tau"]) if "G0_tau" in params else float(params["G0"]) * float(params["tau"])
     gdot = np.asarray(gdot, float)
     sigma = np.array([stationary_state(a, gt * g / sc)["sigma"] * sc for g in gdot])
-    if noise:
-        sigma = sigma + noise * np.random.default_rng(seed).standard_normal(sigma.shape)
-    return _dataset("flow_curve", {"sigma": (sigma, stress_units, "steady shear stress")},
-                    {"gdot": (gdot, f"1/{time_units}", "imposed shear rate")},
-                    dict(alpha=a, sigma_c=sc, G0_tau=gt), noise, seed, 0.0, stress_units, time_units)
+    rng = np.random.default_rng(seed)
+    if relative:
+        sigma = sigma * (1.0 + noise * rng.standard_normal(sigma.shape))
+        if floor:
+            sigma = sigma + floor * rng.standard_normal(sigma.shape)
+    elif noise:
+        sigma = sigma + noise * rng.standard_normal(sigma.shape)
+    ds = _dataset("flow_curve", {"sigma": (sigma, stress_units, "steady shear stress")},
+                  {"gdot": (gdot, f"1/{time_units}", "imposed shear rate")},
+                  dict(alpha=a, sigma_c=sc, G0_tau=gt), noise, seed, 0.0, stress_units, time_units)
+    if relative:
+        ds.attrs["noise_model"] = ("y = y_model (1 + noise e1) + noise_floor e2, e1, e2 ~ N(0, 1)"
+                                   if floor else "multiplicative: y = y_model (1 + noise e), e ~ N(0, 1)")
+        ds.attrs["noise_floor"] = float(floor)
+    return ds
 
 
 def _dataset(kind, data, coords, params, noise, seed, tol, su, tu):
