@@ -65,6 +65,10 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
                          dict(units="1", long_name="correlation of the free parameters"))
     dv["correlation_scaled"] = (("param", "param2"), stats["corr_scaled"], dict(
         units="1", long_name="correlation in the scale-free variables (the s_d row is s_d/sigma_c)"))
+    sy, sy_err = sigma_y_of(values, stats["cov_theta"], free)
+    dv["sigma_y"] = ((), sy, dict(units=su, long_name="dynamic yield stress Sigma_y(alpha) sigma_c "
+                                  "(the flow curve's limit at vanishing rate)", status="derived"))
+    dv["sigma_y_err"] = ((), sy_err, dict(units=su, long_name="standard error of sigma_y (delta method)"))
     # data, model and residuals on the data's coordinates
     curves = pb.curves_out(sol.x, fitter.tol if kind != "flow_curve" else None)
     dims = data[observables[0]].dims
