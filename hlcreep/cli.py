@@ -227,11 +227,15 @@ def _parser():
 
 # ----------------------------------------------------------------------------- fit
 def _add_fit(sub):
-    p = sub.add_parser("fit", help="fit the model to measured curves (CSV, long format)",
+    p = sub.add_parser("fit", help="fit the model to measured curves (CSV, TRIOS or Anton Paar exports)",
                        description="Fit the HL model to measured creep, start-up or flow curves "
-                                   "(docs/fitting.md).")
-    p.add_argument("kind", choices=("creep", "startup", "flow-curve"), help="what the data are")
-    p.add_argument("data", help="CSV / text file, one row per point, units in the header")
+                                   "(docs/fitting.md). 'hlcreep fit KIND FILE' fits one data set; "
+                                   "'hlcreep fit FILE FILE ...' (or KIND FILE FILE ...) fits several "
+                                   "data sets of one sample together, the kind of each read off "
+                                   "its columns (hlcreep.fit).")
+    p.add_argument("inputs", nargs="+", metavar="[KIND] FILE",
+                   help="optional kind (creep, startup, flow-curve), then one or more data files "
+                        "(long-format CSV, TRIOS text export, Anton Paar CSV export)")
     p.add_argument("--free", nargs="+", default=None, metavar="NAME",
                    help="free parameters (default: alpha s_d sigma_c G0 tau; "
                         "flow curve: alpha sigma_c G0_tau)")
@@ -241,9 +245,18 @@ def _add_fit(sub):
                    help="starting value of a free parameter; repeatable")
     p.add_argument("--observable", nargs="+", default=None, metavar="NAME",
                    help="creep: gdot (default), gamma, or both")
-    p.add_argument("--noise", type=float, default=None,
-                   help="known noise: relative for gdot/gamma, absolute (stress units) for sigma "
-                        "(default: estimated from the residuals)")
+    p.add_argument("--noise-model", default=None, metavar="MODEL",
+                   help="noise model of every observable: relative, absolute or mixed, or "
+                        "OBS=MODEL[,OBS=MODEL] (default: relative for creep and flow curves, mixed "
+                        "for start-up)")
+    p.add_argument("--noise", default=None, metavar="LEVEL",
+                   help="known noise level: relative (e.g. 0.03) or absolute (stress units) by the "
+                        "noise model; mixed: S_REL,S_ABS (e.g. 0.02,0.5). Default: estimated")
+    p.add_argument("--per-dataset", nargs="*", default=[], metavar="NAME",
+                   help="joint fits: parameters with one value per data set (s_d)")
+    p.add_argument("--profile", action="store_true",
+                   help="profile-likelihood intervals for strongly correlated or poorly identified "
+                        "parameters (costly for creep and start-up)")
     p.add_argument("--tol", type=float, default=None,
                    help="solver accuracy of the model runs (default: chosen by the fit)")
     p.add_argument("--units", action="append", default=[], metavar="COLUMN=UNIT",
@@ -275,31 +288,73 @@ def _pairs(items, option, number=True):
     return out
 
 
+def _noise_args(args):
+    """--noise-model and --noise -> (noise_model, noise) for the fit functions."""
+    model = args.noise_model
+    if model is not None and "=" in model:
+        model = _pairs(model.split(","), "--noise-model", False)
+    noise = args.noise
+    if noise is not None:
+        parts = noise.split(",")
+        try:
+            vals = [float(x) for x in parts]
+        except ValueError:
+            raise ValueError(f"--noise: {noise!r} is not a number (or S_REL,S_ABS)") from None
+        if len(vals) > 2:
+            raise ValueError(f"--noise: {noise!r}: give one level, or S_REL,S_ABS for a mixed model")
+        noise = vals[0] if len(vals) == 1 else tuple(vals)
+    return model, noise
+
+
 def _fit(args):
     """Run ``hlcreep fit``; returns the result Dataset."""
     import hlcreep
     from .fitting import summary
 
-    kind = args.kind.replace("-", "_")
-    data = hlcreep.read_curves(args.data, kind=kind, units=_pairs(args.units, "--units", False))
-    kw = dict(fixed=_pairs(args.fix, "--fix"), x0=_pairs(args.x0, "--x0"), noise=args.noise,
-              tol=args.tol)
+    inputs = list(args.inputs)
+    kinds = ("creep", "startup", "flow-curve", "flow_curve")
+    kind = inputs.pop(0).replace("-", "_") if inputs[0] in kinds else None
+    if not inputs:
+        raise ValueError("no data file given (hlcreep fit [KIND] FILE [FILE ...])")
+    model, noise = _noise_args(args)
+    kw = dict(fixed=_pairs(args.fix, "--fix"), x0=_pairs(args.x0, "--x0"), noise=noise,
+              noise_model=model, tol=args.tol)
     if args.free is not None:
         kw["free"] = tuple(args.free)
     if args.observable is not None:
         kw["observable"] = tuple(args.observable)
-    if kind == "creep":
+    units = _pairs(args.units, "--units", False)
+    joint = kind is None or len(inputs) > 1
+    label = " ".join(args.inputs)
+    if joint:
+        if args.per_dataset:
+            kw["per_dataset"] = tuple(args.per_dataset)
         kw["elastic_step"] = not args.no_elastic_step
-    elif args.no_elastic_step:
-        raise ValueError("--no-elastic-step applies to creep fits only")
-    fn = {"creep": hlcreep.fit_creep, "startup": hlcreep.fit_startup,
-          "flow_curve": hlcreep.fit_flow_curve}[kind]
+        kw["profile"] = args.profile
+        data = [hlcreep.read_curves(f, kind=kind, units=units or None) for f in inputs] if kind else inputs
+        if units and not kind:
+            raise ValueError("--units needs the kind (hlcreep fit KIND FILE ...)")
+        fn = hlcreep.fit
+    else:
+        if args.per_dataset:
+            raise ValueError("--per-dataset applies to joint fits of several files only")
+        data = hlcreep.read_curves(inputs[0], kind=kind, units=units or None)
+        if kind == "creep":
+            kw["elastic_step"] = not args.no_elastic_step
+        elif args.no_elastic_step:
+            raise ValueError("--no-elastic-step applies to creep fits only")
+        if args.profile:
+            kw["profile"] = True
+        fn = {"creep": hlcreep.fit_creep, "startup": hlcreep.fit_startup,
+              "flow_curve": hlcreep.fit_flow_curve}[kind]
     t0 = time.perf_counter()
-    print(f"hlcreep fit {args.kind}: {args.data} ...", file=sys.stderr, flush=True)
+    print(f"hlcreep fit {label} ...", file=sys.stderr, flush=True)
     ds = fn(data, **kw)
     a = ds.attrs
     print(summary(ds))
-    print(f"hlcreep fit {args.kind}: {'converged' if a['success'] else 'NOT converged'} in "
+    if "model_comparison" in a:
+        print(f"model comparison: {a['model_comparison']}")
+    print(f"hlcreep fit {label}: {'converged' if a['success'] else 'NOT converged'} in "
           f"{time.perf_counter() - t0:.1f} s ({a['n_evaluations']} model runs, "
           f"{a['n_function_evaluations']} optimiser steps; {a['message']})",
           file=sys.stderr, flush=True)

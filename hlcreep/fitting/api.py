@@ -109,7 +109,8 @@ def _fit(kind, data, *, free, fixed, x0, observable, tol, noise, n_starts, max_n
 
 
 def fit_creep(data, *, free=KIND_PARAMS["creep"], fixed=None, x0=None, observable="gdot",
-              tol=None, noise=None, noise_model=None, elastic_step=True, n_starts=3, max_nfev=None):
+              tol=None, noise=None, noise_model=None, elastic_step=True, n_starts=3, max_nfev=None,
+              profile=False):
     """Fit HL creep curves: gdot(t) and/or gamma(t) measured at imposed stresses.
 
     Parameters
@@ -134,6 +135,10 @@ def fit_creep(data, *, free=KIND_PARAMS["creep"], fixed=None, x0=None, observabl
     elastic_step : whether measured gamma includes the elastic step sigma_ext/G0
         at t = 0+ (the model's shift of P0 by sigma_ext)
     n_starts : number of restarts (best candidate starts)
+    profile : False (default), True or a tuple of names: profile-likelihood
+        intervals ``<name>_lo``, ``<name>_hi`` (:mod:`hlcreep.fitting.profile`;
+        True: the parameters that are strongly correlated or not identifiable).
+        Every profile point is a refit, i.e. tens of fits.
 
     Returns
     -------
@@ -147,11 +152,11 @@ def fit_creep(data, *, free=KIND_PARAMS["creep"], fixed=None, x0=None, observabl
     """
     return _fit("creep", data, free=free, fixed=fixed, x0=x0, observable=observable, tol=tol,
                 noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev,
-                elastic_step=elastic_step)
+                elastic_step=elastic_step, profile=profile)
 
 
 def fit_startup(data, *, free=KIND_PARAMS["startup"], fixed=None, x0=None, observable="sigma",
-                tol=None, noise=None, noise_model=None, n_starts=3, max_nfev=None):
+                tol=None, noise=None, noise_model=None, n_starts=3, max_nfev=None, profile=False):
     """Fit HL start-up curves: sigma(t) measured at imposed shear rates.
 
     Same conventions as :func:`fit_creep`.  The default noise model of the stress
@@ -160,7 +165,8 @@ def fit_startup(data, *, free=KIND_PARAMS["startup"], fixed=None, x0=None, obser
     purely relative model would weigh the first points without limit.  The model
     starts from the Gaussian of width s_d centred at zero stress (no pre-stress)."""
     return _fit("startup", data, free=free, fixed=fixed, x0=x0, observable=observable, tol=tol,
-                noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev)
+                noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev,
+                profile=profile)
 
 
 def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,

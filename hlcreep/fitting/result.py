@@ -190,7 +190,8 @@ def _time_of_rate(u):
 def summary(ds):
     """One line per parameter: value +- error (flags), for printing."""
     lines = []
-    for n in list(ds["param"].values) + [n for n in ("alpha", "s_d", "sigma_c", "G0", "tau", "G0_tau")
+    for n in list(ds["param"].values) + [n for n in ("alpha", "s_d", "sigma_c", "G0", "tau", "G0_tau",
+                                                     "sigma_y")
                                          if n in ds and n not in ds["param"].values]:
         v = float(ds[n])
         u = ds[n].attrs.get("units", "")
