@@ -269,22 +269,22 @@ class Fitter:
         sol = self.sol
         N, p = sol.fun.size, len(self.pb.free)
         dof = N - p
-        if not self.noise_given:
-            # levels estimated from the final residuals; the covariance is scaled by
-            # chi2_red (for one group of one-component noise with weights 1 this is
-            # the usual s^2 (J^T J)^-1)
-            self._update_levels(sol, self.tol)
-            # chi2 with the estimated levels in the weights (close to 1 by construction)
+        mixed = any(sp.model == "mixed" for sp in self.specs.values())
+        if not self.noise_given or mixed:
+            # levels estimated from the final residuals, and mixed standard deviations at the
+            # final model (the optimiser's were those of the previous round); with estimated
+            # levels the covariance is scaled by chi2_red (for one group of one-component
+            # noise with weights 1 this is the usual s^2 (J^T J)^-1)
+            if not self.noise_given:
+                self._update_levels(sol, self.tol)
             self._set_weights(sol.x, self.tol)
             r = self.weights * (self.pb.Y - self.pb.predictions(sol.x, self.tol))
             J = -self.weights[:, None] * self.pb.jacobian(sol.x, self.tol)
-            chi2_red = float(np.sum(r**2) / dof) if dof > 0 else math.nan
-            scale = math.sqrt(chi2_red) if dof > 0 else math.nan
         else:
             J = sol.jac
             r = sol.fun
-            scale = 1.0
-            chi2_red = float(np.sum(r**2) / dof) if dof > 0 else math.nan
+        chi2_red = float(np.sum(r**2) / dof) if dof > 0 else math.nan
+        scale = 1.0 if self.noise_given else (math.sqrt(chi2_red) if dof > 0 else math.nan)
         self.final_residuals = r
         noise = self.noise_levels()
         self._cov_theta_unscaled = _covariance(J)
