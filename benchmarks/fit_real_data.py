@@ -95,10 +95,14 @@ def flow_case(name, seeds):
     for n in FC_NAMES:
         est = np.array([r[n] for r in rows])
         err = np.array([r[n + "_err"] for r in rows])
+        # a fit with alpha >= 1/2 has no yield stress (sigma_y = 0, no error): it counts as
+        # not covering, and is left out of the pull statistics
         pull = (est - truth[n]) / err
-        d = dict(truth=truth[n], coverage=float(np.mean(np.abs(pull) <= 2)),
-                 pull_mean=float(np.mean(pull)), pull_sd=float(np.std(pull, ddof=1)),
-                 bias=float(np.mean(est) - truth[n]), median_se=float(np.median(err)))
+        fin = np.isfinite(pull)
+        d = dict(truth=truth[n], coverage=float(np.mean(np.abs(np.where(fin, pull, np.inf)) <= 2)),
+                 pull_mean=float(np.mean(pull[fin])), pull_sd=float(np.std(pull[fin], ddof=1)),
+                 bias=float(np.mean(est[fin]) - truth[n]), median_se=float(np.median(err[fin])),
+                 n_nan=int(np.sum(~fin)))
         if n + "_lo" in rows[0]:
             lo = np.array([r[n + "_lo"] for r in rows])
             hi = np.array([r[n + "_hi"] for r in rows])
@@ -166,7 +170,8 @@ def write(flow, joint, elapsed, load0, load1, md, png):
             s = res["summary"][n]
             prof = (f"{100 * s['profile_coverage']:.0f} %" + (f" ({s['profile_open']} open)" if s["profile_open"] else "")
                     if "profile_coverage" in s else "-")
-            L.append(f"| {name} | {n} | {100 * s['coverage']:.0f} % | {prof} | {s['pull_mean']:+.2f} | "
+            nan = f" ({s['n_nan']} fits with alpha >= 1/2: no yield stress)" if s["n_nan"] else ""
+            L.append(f"| {name} | {n} | {100 * s['coverage']:.0f} %{nan} | {prof} | {s['pull_mean']:+.2f} | "
                      f"{s['pull_sd']:.2f} | {s['bias'] / s['median_se']:+.2f} | {s['median_se']:.3g} |")
             if name in CRITERIA_CASES:
                 ok &= s["coverage"] >= COVERAGE_MIN

@@ -9,7 +9,8 @@ A scene (YAML, under ``fits:`` in a pipeline config)::
       fixed: {}                         # optional: {name: value}, user units
       x0: {}                            # optional starting values
       observable: gdot                  # optional: gdot, gamma or [gdot, gamma] (creep)
-      noise: null                       # optional: known noise (relative or absolute)
+      noise: null                       # optional: known noise level(s); mixed: [s_rel, s_abs]
+      noise_model: null                 # optional: relative | absolute | mixed (or per observable)
       tol: null                         # optional: solver accuracy (None: automatic)
       units: {}                         # optional: units of columns lacking them
       columns: {}                       # optional: hlcreep name -> column of the file
@@ -22,8 +23,8 @@ from __future__ import annotations
 
 import os
 
-KEYS = ("data", "kind", "free", "fixed", "x0", "observable", "noise", "tol", "units", "columns",
-        "elastic_step", "title")
+KEYS = ("data", "kind", "free", "fixed", "x0", "observable", "noise", "noise_model", "tol", "units",
+        "columns", "elastic_step", "title")
 KINDS = {"creep": "fit_creep", "startup": "fit_startup", "flow_curve": "fit_flow_curve",
          "flow-curve": "fit_flow_curve"}
 
@@ -61,7 +62,10 @@ def fit_scene(name, scene, *, nc=None, png=None, outdir=os.path.join("results", 
     if basedir is not None and not os.path.isabs(path):
         path = os.path.join(basedir, path)
     data = read_curves(path, kind=kind, units=scene.get("units"), columns=scene.get("columns"))
-    kw = {k: scene[k] for k in ("free", "fixed", "x0", "noise", "tol") if scene.get(k) is not None}
+    kw = {k: scene[k] for k in ("free", "fixed", "x0", "noise", "noise_model", "tol")
+          if scene.get(k) is not None}
+    if isinstance(kw.get("noise"), list):
+        kw["noise"] = tuple(kw["noise"])  # YAML has no tuples: [s_rel, s_abs] of a mixed model
     if "observable" in scene:
         kw["observable"] = scene["observable"]
     if kind == "creep" and "elastic_step" in scene:
