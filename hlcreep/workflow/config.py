@@ -197,10 +197,20 @@ _FIT_SCENE = {
                                   "items": {"type": "string"}}],
                        "description": "creep: gdot, gamma or both (default gdot)"},
         "noise": {"oneOf": [{"type": "null"}, {"type": "number", "exclusiveMinimum": 0},
-                            {"type": "object",
-                             "additionalProperties": {"type": "number", "exclusiveMinimum": 0}}],
-                  "description": "known noise (relative on gdot, gamma; absolute on sigma); "
-                                 "default: estimated from the residuals"},
+                            {"type": "array", "minItems": 2, "maxItems": 2,
+                             "items": {"type": ["number", "null"]}},
+                            {"type": "object", "additionalProperties": {
+                                "oneOf": [{"type": "number", "exclusiveMinimum": 0},
+                                          {"type": "array", "minItems": 2, "maxItems": 2,
+                                           "items": {"type": ["number", "null"]}}]}}],
+                  "description": "known noise level(s): s_rel (relative model), s_abs (absolute), "
+                                 "[s_rel, s_abs] (mixed), or per observable; default: estimated "
+                                 "from the residuals"},
+        "noise_model": {"oneOf": [{"type": "null"}, {"enum": ["relative", "absolute", "mixed"]},
+                                  {"type": "object", "additionalProperties": {
+                                      "enum": ["relative", "absolute", "mixed"]}}],
+                        "description": "noise model (default: relative for creep and flow curves, "
+                                       "mixed for start-up)"},
         "tol": {"type": ["number", "null"], "minimum": 1.0e-8, "maximum": 0.1},
         "units": {"type": "object", "additionalProperties": {"type": "string"}},
         "columns": {"type": "object", "additionalProperties": {"type": "string"}},
