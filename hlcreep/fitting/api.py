@@ -178,6 +178,19 @@ def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,
     ln(sigma_data/sigma_fit)): over decades of rate a rheometer's stress errors
     are a fraction of the stress, and absolute residuals let the high stresses
     decide the fit (the yield stress, at the low rates, then comes out low).
+    By default the result carries profile-likelihood intervals for the strongly
+    correlated parameters (``profile=True``, cheap here: the flow curve is exact)
+    and the Herschel–Bulkley comparison (``compare=True``).
+
+    Examples
+    --------
+    >>> import numpy as np, hlcreep
+    >>> from hlcreep.fitting.synthetic import synthetic_flow_curve
+    >>> data = synthetic_flow_curve(dict(alpha=0.3, sigma_c=100.0, G0_tau=50.0),
+    ...                             np.geomspace(1e-3, 1e2, 26), noise=0.03, relative=True, seed=1)
+    >>> fit = hlcreep.fit_flow_curve(data)                        # relative noise
+    >>> float(fit.sigma_y), float(fit.alpha_lo), float(fit.alpha_hi), float(fit.delta_aic)
+    >>> hlcreep.fit_flow_curve(data, noise_model="mixed", noise=(0.03, 0.5))   # rheometer spec
 
     A flow curve determines alpha, sigma_c and the product ``G0_tau`` only: the
     steady state does not depend on s_d, and G0 and tau enter only as G0 tau
@@ -250,14 +263,19 @@ def fit(data, *, free=None, fixed=None, x0=None, per_dataset=(), observable=None
 
     Examples
     --------
-    >>> import numpy as np, hlcreep                                   # doctest: +SKIP
+    >>> import numpy as np, hlcreep
     >>> from hlcreep.fitting.synthetic import synthetic_creep, synthetic_flow_curve
     >>> truth = dict(alpha=0.3, s_d=33.6, sigma_c=120.0, G0=1500.0, tau=0.8)
     >>> creep = synthetic_creep(truth, [44, 50, 56], np.geomspace(8e-3, 400, 60), noise=0.03, seed=1)
     >>> flow = synthetic_flow_curve(truth, np.geomspace(1e-3, 1e2, 26), noise=0.02, seed=2,
     ...                             relative=True)
-    >>> res = hlcreep.fit([creep[["gdot"]], flow])
-    >>> float(res.sigma_c), float(res.sigma_c_err), float(res.aic_hl - res.aic_hb)
+    >>> res = hlcreep.fit([creep[["gdot"]], flow])          # about 5 s
+    >>> print(hlcreep.fitting.summary(res))
+    >>> float(res.delta_aic)        # AIC(HL) - AIC(Herschel-Bulkley) on the steady points
+
+    Two preparations of one sample, each its own s_d, from files::
+
+        hlcreep.fit(["young.csv", "aged.csv", "flow.txt"], per_dataset=("s_d",))
     """
     from .joint import run_joint
 

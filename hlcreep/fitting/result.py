@@ -203,6 +203,9 @@ def summary(ds):
                 flag = "  NOT IDENTIFIABLE"
             elif n not in ds["param"].values:
                 flag = f"  ({ds[n].attrs.get('status', '')})"
+            if f"{n}_lo" in ds:
+                flag += (f"  [{float(ds[f'{n}_lo']):.5g}, {float(ds[f'{n}_hi']):.5g}] profile interval "
+                         "(the analogue of +-2 SE)")
             lines.append(f"{n:8s} = {v:.5g} +- {e:.2g} {u}".rstrip() + flag)
         else:
             lines.append(f"{n:8s} = {v:.5g} {u} ({ds[n].attrs.get('status', 'fixed')})")
