@@ -7,6 +7,7 @@ G0 tau = 50 Pa s, 26 log-spaced rates from 1e-3 to 1e2 1/s (5 decades; stresses
 
 * ``relative 3 %``: sigma (1 + 0.03 e), fitted with the default (relative) model;
 * the same data fitted with ``noise_model="absolute"`` (the former default);
+* ``absolute 2 Pa``: sigma + 2 Pa e, fitted with ``noise_model="absolute"``;
 * ``mixed 1 % + 0.5 Pa`` and ``mixed 3 % + 1 Pa``: sigma (1 + s e1) + f e2
   (a rheometer's relative accuracy plus its torque floor), fitted with
   ``noise_model="mixed"`` (both levels estimated).
@@ -48,6 +49,7 @@ FC_RATES = np.geomspace(1e-3, 1e2, 26)
 CASES = {
     "relative 3 %, default fit": (0.03, 0.0, None),
     "relative 3 %, absolute fit": (0.03, 0.0, "absolute"),
+    "absolute 2 Pa, absolute fit": (2.0, None, "absolute"),
     "mixed 1 % + 0.5 Pa, mixed fit": (0.01, 0.5, "mixed"),
     "mixed 3 % + 1 Pa, mixed fit": (0.03, 1.0, "mixed"),
 }
@@ -77,8 +79,11 @@ def flow_case(name, seeds):
     truth = dict(FC_TRUTH, sigma_y=sy_true)
     rows = []
     for seed in seeds:
-        data = synthetic_flow_curve(FC_TRUTH, FC_RATES, noise=rel, floor=floor, relative=True,
-                                    seed=1000 + seed)
+        if floor is None:  # absolute noise of ``rel`` Pa
+            data = synthetic_flow_curve(FC_TRUTH, FC_RATES, noise=rel, seed=1000 + seed)
+        else:
+            data = synthetic_flow_curve(FC_TRUTH, FC_RATES, noise=rel, floor=floor, relative=True,
+                                        seed=1000 + seed)
         t0 = time.perf_counter()
         ds = hlcreep.fit_flow_curve(data, noise_model=model, profile=("alpha", "sigma_c", "G0_tau"))
         wall = time.perf_counter() - t0

@@ -325,3 +325,17 @@ def test_bad_exports_are_refused_naming_the_line(tmp_path, text, where):
     with pytest.raises(ValueError, match=where) as exc:
         hlcreep.read_curves(p, kind=kind)
     assert "bad.txt" in str(exc.value)
+
+
+def test_startup_default_mixed_noise_recovers_the_truth():
+    from hlcreep.fitting.synthetic import synthetic_startup
+
+    rates = [0.005, 0.02]  # G0 gdot tau / sigma_c = 0.1 and 0.4
+    data = synthetic_startup(TRUTH, rates, [np.linspace(0.05, 2.0, 30) / g for g in rates],
+                             noise=0.02, floor=0.2, relative=True, seed=7)
+    ds = hlcreep.fit_startup(data, free=("alpha", "s_d"), fixed={k: TRUTH[k] for k in ("sigma_c", "G0", "tau")},
+                             x0={"alpha": 0.25, "s_d": 20.0}, n_starts=1)
+    assert ds.attrs["success"] == 1 and "sigma: mixed" in ds.attrs["noise_model"]
+    for n in ("alpha", "s_d"):
+        assert abs(float(ds[n]) - TRUTH[n]) < 3 * float(ds[f"{n}_err"]), n
+    assert "noise_sigma_floor" in ds and ds.sigma_residual_normalised.attrs["noise_model"] == "mixed"

@@ -52,9 +52,13 @@ def synthetic_creep(params, sigma_ext, t, *, noise=0.0, seed=None, tol=TOL_SYNTH
 
 
 def synthetic_startup(params, gdot, t, *, noise=0.0, seed=None, tol=TOL_SYNTHETIC_STARTUP,
-                      stress_units="Pa", time_units="s"):
+                      stress_units="Pa", time_units="s", relative=False, floor=0.0):
     """Start-up curves sigma(t) at imposed rates ``gdot``; ``t`` is one time array for all
-    rates or a list of one array per rate (the Dataset then holds their union)."""
+    rates or a list of one array per rate (the Dataset then holds their union).
+
+    Noise: ``sigma_model + noise e`` (absolute, the default) or, with
+    ``relative=True``, ``sigma_model (1 + noise e1) + floor e2`` (relative accuracy
+    plus the floor of the torque resolution)."""
     p = {k: float(params[k]) for k in ("alpha", "s_d", "sigma_c", "G0", "tau")}
     from ..protocols import startup
 
@@ -68,7 +72,11 @@ def synthetic_startup(params, gdot, t, *, noise=0.0, seed=None, tol=TOL_SYNTHETI
         ds = startup(p["alpha"], p["s_d"] / sc, G0 * g * tau / sc, times=ti / tau, t_end=ti[-1] / tau,
                      rtol=tol, estimate_error=False)
         y = ds["sigma"].values * sc
-        if noise:
+        if relative:
+            y = y * (1.0 + noise * rng.standard_normal(y.shape))
+            if floor:
+                y = y + floor * rng.standard_normal(y.shape)
+        elif noise:
             y = y + noise * rng.standard_normal(y.shape)
         sigma[i, np.searchsorted(t_all, ti)] = y
     return _dataset("startup", {"sigma": (sigma, stress_units, "shear stress")},
