@@ -198,8 +198,9 @@ def check_dataset(ds, kind, index):
 
 
 def _as_list(x, n, what):
-    if isinstance(x, (list, tuple)) and not (what == "noise" and len(x) == 2 and all(
-            v is None or isinstance(v, (int, float)) for v in x) and n != 2):
+    """One entry per data set: a list is per data set; anything else (a tuple is a mixed
+    model's (s_rel, s_abs)) applies to every data set."""
+    if isinstance(x, list):
         if len(x) != n:
             raise ValueError(f"{what}: a list needs one entry per data set ({n}), got {len(x)}")
         return list(x)
