@@ -229,8 +229,9 @@ def fit(data, *, free=None, fixed=None, x0=None, per_dataset=(), observable=None
     noise_model : None (per kind defaults: creep relative, flow curve relative,
         start-up mixed), a model for every observable, ``{observable: model}``, or
         a list with one such entry per data set
-    noise : levels as in :func:`fit_creep` (a number, a pair for mixed, a dict per
-        observable) or a list with one entry per data set; None: estimated
+    noise : levels as in :func:`fit_creep` (a number, a tuple ``(s_rel, s_abs)``
+        for mixed, a dict per observable) or a *list* with one entry per data set;
+        None: estimated
     elastic_step : creep strains include the elastic step sigma_ext/G0
     n_starts : restarts
     compare : add the Herschel–Bulkley comparison of the steady data
