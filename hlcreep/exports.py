@@ -43,7 +43,8 @@ _NAMES = {
     "strain": "gamma", "shear strain": "gamma", "gamma": "gamma", "deformation": "gamma",
 }
 _TIME = {"s": 1.0, "sec": 1.0, "ms": 1e-3, "min": 60.0, "h": 3600.0}
-_STRESS = {"pa": 1.0, "mpa_milli": 1e-3, "kpa": 1e3, "mpa": 1e6, "gpa": 1e9}
+#: stress units (case-insensitive but for mPa / MPa, told apart by their case)
+_STRESS = {"pa": 1.0, "kpa": 1e3, "mpa": 1e6, "gpa": 1e9}
 _RATE = {"1/s": 1.0, "s-1": 1.0, "s^-1": 1.0, "1/min": 1 / 60.0, "1/ms": 1e3}
 _STRAIN = {"%": 0.01, "1": 1.0, "": 1.0, "-": 1.0}
 _STEP_KIND = (("creep", "creep"), ("flow ramp", "flow_curve"), ("flow sweep", "flow_curve"),

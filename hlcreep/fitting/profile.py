@@ -24,6 +24,7 @@ import numpy as np
 from scipy.optimize import brentq, least_squares
 
 from .evaluate import ModelError
+from .parameters import is_log
 
 #: chi^2 rise that bounds the interval (4: the analogue of +-2 standard errors)
 DELTA_CHI2 = 4.0
@@ -122,15 +123,9 @@ def profile_interval(fitter, name, target=DELTA_CHI2):
             ends.append(brentq(rise, a, b, xtol=1e-4 * se, rtol=1e-10, maxiter=30))
         except ValueError:
             ends.append(b)
-    conv = (lambda th: math.exp(th)) if pb_is_log(name) else float
+    conv = math.exp if is_log(name) else float
     lo, hi = (conv(e) if np.isfinite(e) else math.nan for e in ends)
     return lo, hi, state["n"]
-
-
-def pb_is_log(name):
-    from .parameters import is_log
-
-    return is_log(name)
 
 
 def attach_profiles(ds, fitter, stats, names=None):
