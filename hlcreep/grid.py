@@ -108,10 +108,36 @@ def _graded_segment(length, h_end, ratio, h_cap, h_start=None, near=None, h_far=
 
 @dataclass(frozen=True)
 class Grid:
-    """A mirror-symmetric graded finite-volume mesh on [-L, L].
+    """A mirror-symmetric graded finite-volume mesh of the local stress on [-L, L].
 
-    Attributes: ``faces`` (N+1), ``x`` (cell centres), ``h`` (widths), ``theta``
-    (1.0 for cells with |s| > 1, else 0.0), plus the parameters that built it.
+    The runs build their meshes themselves (:func:`hlcreep.run` takes the mesh
+    keys ``L``, ``h_min``, ``ratio``, ``h_in``, ``h_out``, ...); a Grid is what
+    they use, and :meth:`Grid.graded` builds one.
+
+    Parameters
+    ----------
+    faces : numpy.ndarray
+        The N + 1 cell faces, increasing, with faces on -L, -1, 0, 1, L.
+    L, h_min, ratio, h_in, h_out, h_zero, near, h_far : float
+        The parameters that built it (see :meth:`Grid.graded`).
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        The cell centres.
+    h : numpy.ndarray
+        The cell widths.
+    theta : numpy.ndarray
+        1.0 for the cells beyond the threshold (absolute stress above 1), else 0.0.
+    n_cells : int
+        The number of cells.
+
+    Examples
+    --------
+    >>> from hlcreep import Grid
+    >>> g = Grid.graded(h_min=1e-3, ratio=1.1, h_in=0.02, h_out=0.05)
+    >>> float(g.faces[0]), float(g.faces[-1]), g.n_cells == g.h.size
+    (-15.0, 15.0, True)
     """
 
     faces: np.ndarray

@@ -170,9 +170,27 @@ class InitialState:
 
 @dataclass(frozen=True)
 class Gaussian(InitialState):
-    """N(center, s_d^2): exact cell averages from the normal CDF, with the discrete
-    mean exactly ``center`` (so that a creep start at center = sigma_ext carries
-    the imposed stress exactly)."""
+    """The paper's quenched initial state: a Gaussian N(center, s_d^2) of local stresses.
+
+    The cell averages are exact (from the normal CDF) and the discrete mean is
+    exactly ``center``, so that a creep start at ``center = sigma_ext`` carries the
+    imposed stress exactly.
+
+    Parameters
+    ----------
+    s_d : float
+        The standard deviation (units of ``sigma_c``), > 0: the paper's proxy for
+        the sample's age (a narrow Gaussian is an old, well-relaxed sample).
+    center : float, default 0
+        The mean (units of ``sigma_c``).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ds = hlcreep.run(0.3, hlcreep.Gaussian(0.28, center=0.42), [hlcreep.Stress(0.42, 10.0)])
+    >>> round(float(ds.sigma[0]), 12)
+    0.42
+    """
 
     s_d: float
     center: float = 0.0
@@ -207,10 +225,31 @@ class Gaussian(InitialState):
 
 @dataclass(frozen=True)
 class Density(InitialState):
-    """A user density ``func(s)`` (s in stress units), optionally evaluated at
-    s - ``shift``, with its discrete mean set exactly to ``mean`` if given;
-    ``width`` (stress units, default 0.3 sigma_c) is the smallest feature the mesh
-    must resolve (cells <= width / 6 where it sits)."""
+    """A user-given initial density ``func(s)``.
+
+    The density is averaged over the cells and normalised to unit mass.
+
+    Parameters
+    ----------
+    func : callable
+        ``func(s)`` -> density, vectorised over an array of stresses ``s`` (units
+        of ``sigma_c``).
+    shift : float, default 0
+        Evaluate ``func(s - shift)`` instead.
+    mean : float, optional
+        If given, the discrete mean is set to exactly this value.
+    width : float, optional
+        The smallest feature the mesh must resolve (units of ``sigma_c``; default
+        0.3): cells are at most ``width / 6`` wide where the density sits.
+
+    Examples
+    --------
+    >>> import numpy as np, hlcreep
+    >>> box = hlcreep.Density(lambda s: (np.abs(s) < 0.5).astype(float), mean=0.3, width=0.1)
+    >>> ds = hlcreep.run(0.3, box, [hlcreep.Stress(0.3, 10.0)])
+    >>> round(float(ds.sigma[0]), 12)
+    0.3
+    """
 
     func: object
     shift: float = 0.0
@@ -283,19 +322,33 @@ class CellAverages(InitialState):
 
 @dataclass(frozen=True)
 class Stationary(InitialState):
-    """The exact steady state at the constant rate ``gdot`` (user units).
+    """The exact steady state at the constant strain rate ``gdot``.
 
-    ``gdot > 0``: the flowing state of :func:`hlcreep.stationary.stationary_state`,
-    averaged over the cells in closed form.  ``gdot = 0``: the rest state, which
-    for alpha > 1/2 is stationary with D > 0 (below, any frozen distribution is
-    at rest and none is singled out):
+    ``gdot > 0`` gives the flowing state of :func:`hlcreep.stationary_state`,
+    averaged over the cells in closed form. ``gdot = 0`` gives the rest state,
+    which for alpha > 1/2 is stationary with D > 0 (below 1/2 any frozen
+    distribution is at rest and none is singled out)::
 
-        P = A (1 + (1 - |s|)/sqrt(D))  for |s| <= 1,   A exp(-(|s| - 1)/sqrt(D))  beyond,
+        P = A (1 + (1 - abs(s))/sqrt(D))  inside,   A exp(-(abs(s) - 1)/sqrt(D))  beyond,
         A = sqrt(D) / (2 alpha),   alpha = 1/2 + sqrt(D) + D,
 
     from D P'' = 0 inside with the kink D [P']_0 = -Gamma, D P'' = P outside,
-    continuity of P and P' at |s| = 1, unit mass and D = alpha Gamma.
-    Needs the model (alpha and units): :func:`hlcreep.run` binds it.
+    continuity of P and P' at the threshold, unit mass and D = alpha Gamma.
+
+    Parameters
+    ----------
+    gdot : float
+        The strain rate (user units, ``1/tau``), >= 0.
+    model : HLModel, optional
+        The model (alpha and units); :func:`hlcreep.run` binds it.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ds = hlcreep.run(0.3, hlcreep.Stationary(0.1), [hlcreep.Rate(0.1, t=10.0)])
+    >>> exact = hlcreep.stationary_state(0.3, 0.1)["sigma"]
+    >>> abs(float(ds.sigma[-1]) / exact - 1) < 1e-3
+    True
     """
 
     gdot: float

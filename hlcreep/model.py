@@ -36,7 +36,31 @@ def check_finite(name, value, *, positive=False, nonnegative=False):
 
 @dataclass(frozen=True)
 class HLModel:
-    """Parameters of the HL model: coupling alpha, threshold sigma_c, modulus G0, time tau."""
+    """Parameters of the HL model, in user units.
+
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared); ``alpha / sigma_c**2``
+        is the dimensionless coupling, below 1/2 the model has a yield stress.
+    sigma_c : float, default 1
+        The local yield threshold.
+    G0 : float, default 1
+        The shear modulus.
+    tau : float, default 1
+        The plastic time (sites beyond the threshold yield at rate ``1/tau``).
+
+    Raises
+    ------
+    ValueError
+        A parameter that is not a finite positive number.
+
+    Examples
+    --------
+    >>> from hlcreep import HLModel
+    >>> HLModel(0.3 * 120.0**2, sigma_c=120.0, G0=1500.0, tau=0.8).alpha_reduced
+    0.3
+    """
 
     alpha: float
     sigma_c: float = 1.0

@@ -120,6 +120,35 @@ class Stage:
 
 @dataclass(frozen=True)
 class Stress(Stage):
+    """A stage of constant imposed stress (creep; ``sigma = 0`` is recovery).
+
+    A stress different from the current mean starts the stage with an
+    instantaneous elastic step: every local stress moves by the step and the
+    strain jumps by the step divided by G0.
+
+    Parameters
+    ----------
+    sigma : float
+        The imposed stress (units of ``sigma_c``).
+    t : float
+        The stage's duration (units of ``tau``), >= 0.
+        until : str or sequence of str, optional
+            End the stage early at an event: ``"steady"`` (the response within 1e-2
+            of its exact stationary value and flat, held for a factor 3 in time),
+            ``"arrest"`` (the plastic activity dies out), or both.
+
+    See Also
+    --------
+    hlcreep.run : runs a list of stages.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ds = hlcreep.run(0.3, hlcreep.Gaussian(0.28),
+    ...                  [hlcreep.Stress(0.42, 1e3, until="steady")])
+    >>> ds.attrs["stage_ends"]
+    '["steady"]'
+    """
     sigma: float
     t: float
     until: object = None
@@ -149,6 +178,29 @@ class Stress(Stage):
 
 @dataclass(frozen=True)
 class Rate(Stage):
+    """A stage of constant imposed strain rate (start-up, pre-shear).
+
+    Parameters
+    ----------
+    gdot : float
+        The imposed strain rate (units of ``1/tau``).
+    t : float, optional
+        The stage's duration (units of ``tau``).
+    strain : float, optional
+        The strain to shear to instead of a duration (``t = strain / |gdot|``);
+        give exactly one of ``t`` and ``strain``.
+    until : str or sequence of str, optional
+        ``"steady"`` ends the stage at steady flow (the stress within 1e-2 of
+        its exact stationary value, held for a factor 3 in time); under
+        ``gdot = 0`` only ``"arrest"`` is allowed.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> su = hlcreep.run(0.2, hlcreep.Gaussian(0.26), [hlcreep.Rate(0.01, strain=1.5)])
+    >>> round(float(su.gamma[-1]), 6)
+    1.5
+    """
     gdot: float
     t: float = None
     strain: float = None
@@ -203,6 +255,22 @@ class Rate(Stage):
 
 @dataclass(frozen=True)
 class Rest(Stage):
+    """A stage at rest: zero strain rate at fixed strain (stress relaxation).
+
+    Parameters
+    ----------
+    t : float
+        The stage's duration (units of ``tau``).
+    until : str or sequence of str, optional
+        ``"arrest"`` ends the rest when the plastic activity has died out.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ds = hlcreep.run(0.3, hlcreep.Stationary(0.1), [hlcreep.Rest(100.0)])
+    >>> 0.1 < float(ds.sigma[-1]) < float(ds.sigma[0])     # a residual stress
+    True
+    """
     t: float
     until: object = None
     control = "rate"
@@ -231,6 +299,33 @@ def _cycles_stage(index, omega, cycles):
 
 @dataclass(frozen=True)
 class OscillatoryStrain(Stage):
+    """A stage of imposed sinusoidal strain, gamma = gamma_start + gamma0 sin(omega t').
+
+    t' is the time since the stage started. Outputs are uniform in time, an
+    integer number per cycle, as :func:`hlcreep.analysis.oscillation.cycle_moduli`
+    needs.
+
+    Parameters
+    ----------
+    gamma0 : float
+        The strain amplitude, > 0.
+    omega : float
+        The angular frequency (units of ``1/tau``), > 0.
+    cycles : float
+        The number of cycles, > 0.
+
+    See Also
+    --------
+    hlcreep.oscillatory : the preset, which also returns G', G'' per cycle.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ds = hlcreep.run(0.6, hlcreep.Stationary(0.0),
+    ...                  [hlcreep.OscillatoryStrain(1e-3, 1.0, 2)])
+    >>> ds.attrs["stage_ends"]
+    '["t_end"]'
+    """
     gamma0: float
     omega: float
     cycles: float
@@ -261,6 +356,30 @@ class OscillatoryStrain(Stage):
 
 @dataclass(frozen=True)
 class OscillatoryStress(Stage):
+    """A stage of imposed sinusoidal stress, sigma = mean + sigma0 sin(omega t').
+
+    t' is the time since the stage started; a ``mean`` different from the current
+    stress starts the stage with an elastic step.
+
+    Parameters
+    ----------
+    sigma0 : float
+        The stress amplitude (units of ``sigma_c``), > 0.
+    omega : float
+        The angular frequency (units of ``1/tau``), > 0.
+    cycles : float
+        The number of cycles, > 0.
+    mean : float, default 0
+        The mean stress (units of ``sigma_c``).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ds = hlcreep.run(0.6, hlcreep.Stationary(0.0),
+    ...                  [hlcreep.OscillatoryStress(1e-3, 1.0, 2)])
+    >>> float(abs(ds.sigma).max()) <= 1e-3 + 1e-12
+    True
+    """
     sigma0: float
     omega: float
     cycles: float

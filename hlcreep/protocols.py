@@ -109,39 +109,100 @@ def creep(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=None, tol=None,
           scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0,
           stop_on_steady=True, stop_on_arrest=True, per_decade=50, estimate_error=True,
           mesh_scale=None, **options):
-    """Creep: a step stress sigma_ext applied at t = 0 to P0_int shifted by sigma_ext.
+    """Creep: a constant stress applied at t = 0 to the quenched state (paper Eqs. 1, 3).
 
-    Solves paper Eq. (1) with the stress-control closure Eq. (3), which keeps
-    <s> = sigma_ext.  The initial state is P0(s) = P0_int(s - sigma_ext) with
-    P0_int a zero-mean Gaussian of width ``s_d`` unless ``P0`` (a callable of s) is
-    given; with ``P0``, ``s_d`` (optional) is the width the mesh must resolve
-    (h <= s_d / 6 around it; default 0.3 sigma_c) and is recorded as such
-    (``attrs["s_d"]``, NaN if not given).  Give exactly one of
-    ``sigma_ext`` and ``dsigma = sigma_ext - sigma_y(alpha)``.  ``gamma`` is the
-    strain since the step, int_0^t gdot (the elastic jump sigma_ext/G0 of the
-    step itself is not counted, as in the paper).
+    The initial state is the quenched distribution shifted by the applied stress,
+    P0(s) = P0_int(s - sigma_ext), with P0_int a zero-mean Gaussian of width
+    ``s_d`` unless ``P0`` is given. ``gamma`` is the strain since the step,
+    int_0^t gdot dt: the elastic jump sigma_ext / G0 of the step itself is not
+    counted, as in the paper.
 
-    Stopping rules: ``t_end`` (default 1e4 tau); steady flow (gdot within ``steady_tol`` of the
-    exact stationary rate for sigma_ext and d ln gdot / d ln t as small, held
-    for a factor ``steady_hold`` in time); arrest (Gamma below ``gamma_floor``
-    and decreasing).  The reason is in ``attrs["stop_reason"]``.
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared; ``alpha / sigma_c**2``
+        is the dimensionless coupling, a yield stress exists below 1/2).
+    s_d : float
+        The width of the quenched Gaussian (units of ``sigma_c``). With ``P0`` it
+        is optional and only sizes the mesh (cells at most ``s_d / 6`` around it;
+        default 0.3 sigma_c).
+    dsigma : float
+        The applied stress above the dynamic yield stress,
+        ``sigma_ext - sigma_y(alpha)``. Give exactly one of ``dsigma`` and
+        ``sigma_ext``.
+    sigma_ext : float
+        The applied stress.
+    t_end : float, optional
+        The horizon (default 1e4 tau).
+    tol : float, optional
+        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
+        its step tolerance and mesh, estimates its error and refines until the
+        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
+    rtol : float, optional
+        The expert's step tolerance instead of ``tol``: no global control, the
+        estimate is still reported.
+    times : array_like, optional
+        Output times, strictly increasing in [0, t_end]; default ``per_decade``
+        log-spaced points per decade from 1e-2 tau to ``t_end``.
+    scheme : {"fv", "paper"}, default "fv"
+        ``"paper"`` runs the paper's explicit Euler scheme instead (options ``N``,
+        ``dt``, ``L``, ``xi1``, ``xi2``), for comparison.
+    snapshots : sequence of float, optional
+        Times at which the density P(s, t) is stored (variable ``P``).
+    P0 : callable, optional
+        The quenched density P0_int(s) (zero mean) instead of the Gaussian.
+    sigma_c, G0, tau : float, default 1
+        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
+        ``alpha`` is then in units of stress squared.
+    stop_on_steady, stop_on_arrest : bool, default True
+        Stop at steady flow (gdot within 1e-2 of the exact stationary rate and
+        flat, held for a factor 3 in time) or at arrest (the activity dies out);
+        ``attrs["stop_reason"]`` says which.
+    per_decade : int, default 50
+        Default output times per decade.
+    estimate_error : bool, default True
+        Repeat the run on a coarser mesh (the companion run, about a third of the
+        cost) and report the estimated error of the response.
+    mesh_scale : float, optional
+        All cell widths (and the grading ratio - 1) as a multiple of those of the
+        default mesh, apart from the time tolerance (with ``rtol``).
+    **options
+        Further options of :func:`hlcreep.run`: mesh keys, kernel keys and the
+        cost budget (``max_cells``, ``max_steps``, ``max_wall``, ``threads``).
 
-    Returns a Dataset over ``t`` (default: ``per_decade`` log-spaced points per
-    decade from 1e-2 tau to t_end; ``times`` strictly increasing in [0, t_end])
-    with gdot, gamma, Gamma, D, dlngdot_dlnt, sigma, mass, s2, K, p_min, and ``P``
-    over (t_snap, s) at ``snapshots``.  A run that stops at steady flow or arrest
-    has no rows after the stop: ``attrs["n_outputs_skipped"]`` counts the
-    requested times it did not reach.
+    Returns
+    -------
+    xarray.Dataset
+        Over ``t``: ``gdot``, ``gamma``, ``Gamma``, ``D``, ``dlngdot_dlnt``,
+        ``sigma``, ``mass``, ``s2``, ``K``, ``p_min``, the error estimates
+        ``gdot_err_est`` and ``gamma_err_est``, the final state ``P_final`` on the
+        faces ``s_face``, and ``P`` over ``(t_snap, cell)`` at ``snapshots``. A run
+        that stops at steady flow or arrest has no rows after the stop
+        (``attrs["n_outputs_skipped"]`` counts them). The attributes and their
+        units are listed on the page *What a run returns*.
 
-    ``estimate_error`` (default) repeats the run at 10 x rtol (a coarser mesh and
-    looser steps, ~1/3 of the cost) and stores ``gdot_err_est`` and
-    ``attrs["err_est_gdot"]``: an estimate of the total (mesh + time) error,
-    which the step controller's ``err_est`` does not see.
+    Raises
+    ------
+    ValueError
+        Bad input, naming the parameter, before any work.
+    hlcreep.solver.BudgetError
+        A run predicted or found to exceed its budget of cells, steps or time.
 
-    ``mesh_scale`` sets the mesh apart from the time tolerance: all cell widths
-    (and the grading ratio - 1) are this multiple of those at the default rtol.
-    By default it follows rtol, ``sqrt(rtol / 1e-5)`` clipped to [0.05, 3]
-    (:func:`hlcreep.solver.mesh_scale`).
+    See Also
+    --------
+    features : tau_m, tau_f, gdot_min and the other observables of a creep run.
+    run : any loading program.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ds = hlcreep.creep(0.3, 0.28, dsigma=0.2)
+    >>> ds.attrs["stop_reason"], ds.attrs["tol_met"]
+    ('steady', 1)
+    >>> ds.attrs["err_est_total"] < 1e-3
+    True
+    >>> round(float(hlcreep.features(ds)["tau_f"]), 2)
+    8.64
     """
     wall0 = _time.perf_counter()
     _check_scheme(scheme)
@@ -183,12 +244,70 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, tol=None
             times=None,
             scheme="fv", snapshots=(), P0=None, sigma_c=1.0, G0=1.0, tau=1.0, n_out=1000,
             estimate_error=True, mesh_scale=None, **options):
-    """Start-up: constant strain rate ``gdot`` from P0_int (centred at 0); output sigma(t).
+    """Start-up: a constant strain rate imposed on the quenched state; the stress is the output.
 
-    Solves paper Eq. (1) at imposed gdot.  Runs to ``strain_end`` (default 5)
-    or ``t_end``; default output: ``n_out`` times uniform in strain.  The
-    Dataset holds sigma, gamma (= gdot t), Gamma, D, mass, s2, K, p_min over t;
-    with ``estimate_error`` also ``sigma_err_est``; ``mesh_scale`` as in :func:`creep`.
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    s_d : float
+        The width of the quenched Gaussian, centred at 0 (units of ``sigma_c``).
+    gdot : float
+        The imposed strain rate (units of ``1/tau``).
+    strain_end : float, optional
+        The strain to shear to (default 5); or give ``t_end``.
+    t_end : float, optional
+        The duration instead of ``strain_end``.
+    tol : float, optional
+        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
+        its step tolerance and mesh, estimates its error and refines until the
+        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
+    rtol : float, optional
+        The expert's step tolerance instead of ``tol``: no global control, the
+        estimate is still reported.
+    times : array_like, optional
+        Output times; default ``n_out`` times uniform in strain.
+    scheme, snapshots, P0
+        As in :func:`creep`.
+    sigma_c, G0, tau : float, default 1
+        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
+        ``alpha`` is then in units of stress squared.
+    n_out : int, default 1000
+        The number of default output times.
+    estimate_error : bool, default True
+        Repeat the run on a coarser mesh (the companion run, about a third of the
+        cost) and report the estimated error of the response.
+    mesh_scale : float, optional
+        As in :func:`creep`.
+    **options
+        Further options of :func:`hlcreep.run`: mesh keys, kernel keys and the
+        cost budget (``max_cells``, ``max_steps``, ``max_wall``, ``threads``).
+
+    Returns
+    -------
+    xarray.Dataset
+        Over ``t``: ``sigma``, ``gamma`` (= gdot t), ``Gamma``, ``D``, ``mass``,
+        ``s2``, ``K``, ``p_min``, and ``sigma_err_est`` with ``estimate_error``.
+
+    Raises
+    ------
+    ValueError
+        Bad input, naming the parameter, before any work.
+    hlcreep.solver.BudgetError
+        A run predicted or found to exceed its budget of cells, steps or time.
+
+    See Also
+    --------
+    overshoot : the stress maximum and its strain.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> su = hlcreep.startup(0.2, 0.26, 1e-2)
+    >>> round(float(su.gamma[-1]), 6)
+    5.0
+    >>> round(float(hlcreep.overshoot(su)["sigma_o"]), 3)
+    0.459
     """
     wall0 = _time.perf_counter()
     _check_scheme(scheme)
@@ -234,14 +353,40 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, tol=None
 def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=None, tol=None,
                      rtol=None, times=None, P0=None, sigma_c=1.0, G0=1.0, tau=1.0, per_decade=50,
                      mesh_scale=None, scheme="fv", **options):
-    """First-activation split (paper Eqs. 4-5) beside the full creep solution.
+    """Creep with the first-activation split (paper Eqs. 4–5) beside the full solution.
 
-    P_q (sites never activated) obeys Eq. (4): advection with gdot_q and
-    diffusion with D_q, both from P_q alone, and the sink, but no re-injection;
-    P_a (activated once) receives Gamma_q delta and never yields again, so it does
-    not feed back: gdot_q needs P_q only, and mass_q = int P_q is the fraction of
-    sites never activated (1 - mass_q is the mass of P_a).
-    Returns gdot (full model), gdot_q, Gamma, Gamma_q, mass_q over t.
+    P = P_q + P_a: P_q, the sites never activated, obeys Eq. 4 (advection with
+    gdot_q and diffusion with D_q, both from P_q alone, and the sink, but no
+    re-injection); P_a, the sites activated once, receives Gamma_q delta and never
+    yields again, so it does not feed back.
+
+    Parameters
+    ----------
+    alpha, s_d, dsigma, sigma_ext, t_end, tol, rtol, times, P0, per_decade, mesh_scale, scheme
+        As in :func:`creep`.
+    sigma_c, G0, tau : float, default 1
+        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
+        ``alpha`` is then in units of stress squared.
+    **options
+        Further options of :func:`hlcreep.run`: mesh keys, kernel keys and the
+        cost budget (``max_cells``, ``max_steps``, ``max_wall``, ``threads``).
+
+    Returns
+    -------
+    xarray.Dataset
+        Over ``t``: ``gdot`` (the full model), ``gdot_q``, ``Gamma``, ``Gamma_q``
+        and ``mass_q`` (the fraction of sites never activated).
+
+    See Also
+    --------
+    first_activation_features : when gdot_q stops tracking gdot.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> fa = hlcreep.first_activation(0.3, 0.28, dsigma=0.2)
+    >>> bool(abs(float(fa.gdot_q[0]) / float(fa.gdot[0]) - 1) < 1e-3)   # at first, all sites are unactivated
+    True
     """
     wall0 = _time.perf_counter()
     _check_scheme(scheme, ("fv",), "first_activation is implemented for scheme='fv' only: the "
@@ -276,12 +421,53 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=None
 # ----------------------------------------------------------------------------- histories
 def relaxation(alpha, s_d, gdot, strain, t_relax, *, tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0,
                estimate_error=True, **kwargs):
-    """Stress relaxation: start-up at ``gdot`` from the quenched Gaussian (width s_d) to
-    the strain ``strain``, then rest at fixed strain for ``t_relax``.
+    """Stress relaxation: start-up to a strain, then rest at fixed strain.
 
-    For alpha < 1/2 the stress relaxes to a residual plateau while Gamma -> 0; for
-    alpha > 1/2 it relaxes to zero.  Attributes: ``sigma_residual`` (the stress
-    at the end) and ``sigma_start`` (at the start of the rest)."""
+    For alpha < 1/2 the stress relaxes to a residual plateau while the plastic
+    activity dies out; for alpha > 1/2 it relaxes to zero.
+
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    s_d : float
+        The width of the quenched Gaussian (units of ``sigma_c``).
+    gdot : float
+        The rate of the start-up (units of ``1/tau``).
+    strain : float
+        The strain of the start-up.
+    t_relax : float
+        The duration of the rest (units of ``tau``).
+    tol : float, optional
+        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
+        its step tolerance and mesh, estimates its error and refines until the
+        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
+    rtol : float, optional
+        The expert's step tolerance instead of ``tol``: no global control, the
+        estimate is still reported.
+    sigma_c, G0, tau : float, default 1
+        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
+        ``alpha`` is then in units of stress squared.
+    estimate_error : bool, default True
+        Repeat the run on a coarser mesh (the companion run, about a third of the
+        cost) and report the estimated error of the response.
+    **kwargs
+        Further options of :func:`hlcreep.run`.
+
+    Returns
+    -------
+    xarray.Dataset
+        The run over ``t`` (``stage`` 0: the start-up, 1: the rest), with the
+        attributes ``sigma_start`` (the stress at the start of the rest) and
+        ``sigma_residual`` (at its end).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> r = hlcreep.relaxation(0.3, 0.26, 0.1, 2.0, 1e3)
+    >>> round(r.attrs["sigma_start"], 3), round(r.attrs["sigma_residual"], 3)
+    (0.387, 0.148)
+    """
     ds = _run.run(alpha, Gaussian(s_d), [Rate(gdot, strain=strain), Rest(t_relax)], tol=tol, rtol=rtol,
                   sigma_c=sigma_c, G0=G0, tau=tau, estimate_error=estimate_error, **kwargs)
     rest = ds.stage == 1
@@ -294,12 +480,51 @@ def relaxation(alpha, s_d, gdot, strain, t_relax, *, tol=None, rtol=None, sigma_
 
 def recovery(alpha, s_d, sigma, t_load, t_recover, *, tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0,
              estimate_error=True, **kwargs):
-    """Creep recovery: the stress ``sigma`` applied to the quenched Gaussian (width s_d,
-    centred at 0) for ``t_load``, then removed for ``t_recover``.
+    """Creep recovery: a stress applied to the quenched state for a time, then removed.
 
-    ``gamma`` is the total strain, elastic jumps included (+sigma/G0 at the load,
-    -sigma_end/G0 at the release); attributes ``gamma_load`` (strain at the end of
-    the loading), ``gamma_final`` and ``gamma_recovered`` = gamma_load - gamma_final."""
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    s_d : float
+        The width of the quenched Gaussian, centred at 0 (units of ``sigma_c``).
+    sigma : float
+        The applied stress (units of ``sigma_c``).
+    t_load : float
+        The loading time (units of ``tau``).
+    t_recover : float
+        The time after the release (units of ``tau``).
+    tol : float, optional
+        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
+        its step tolerance and mesh, estimates its error and refines until the
+        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
+    rtol : float, optional
+        The expert's step tolerance instead of ``tol``: no global control, the
+        estimate is still reported.
+    sigma_c, G0, tau : float, default 1
+        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
+        ``alpha`` is then in units of stress squared.
+    estimate_error : bool, default True
+        Repeat the run on a coarser mesh (the companion run, about a third of the
+        cost) and report the estimated error of the response.
+    **kwargs
+        Further options of :func:`hlcreep.run`.
+
+    Returns
+    -------
+    xarray.Dataset
+        The run over ``t``; ``gamma`` is the total strain, elastic jumps included
+        (+sigma/G0 at the load, -sigma/G0 at the release). Attributes
+        ``gamma_load`` (the strain at the end of the loading), ``gamma_final`` and
+        ``gamma_recovered = gamma_load - gamma_final``.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> rc = hlcreep.recovery(0.3, 0.28, 0.4, 50.0, 200.0)
+    >>> round(rc.attrs["gamma_load"], 2), round(rc.attrs["gamma_recovered"], 2)
+    (4.56, 0.39)
+    """
     ds = _run.run(alpha, Gaussian(s_d), [Stress(sigma, t_load), Stress(0.0, t_recover)],
                   tol=tol, rtol=rtol, sigma_c=sigma_c, G0=G0, tau=tau, estimate_error=estimate_error,
                   **kwargs)
@@ -314,13 +539,60 @@ def recovery(alpha, s_d, sigma, t_load, t_recover, *, tol=None, rtol=None, sigma
 def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=None,
                tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0, until=("steady", "arrest"),
                estimate_error=True, **kwargs):
-    """Creep after aging: a steady pre-shear at ``gdot_pre`` (the exact stationary state;
-    or, with ``t_pre``, a start-up of that length from the Gaussian of width ``s_d``),
-    rest at fixed strain for the waiting time ``t_w``, then the stress ``sigma``
-    for up to ``t_creep`` (default 1e4 tau; stopping at steady flow or arrest by default).
+    """Creep after aging: steady pre-shear, rest for a waiting time, then a constant stress.
 
-    The paper's s_d is a stand-in for this history.  Attributes: ``sigma_residual``
-    (the stress left after the rest) and ``t_creep_start``."""
+    The paper's ``s_d`` is a stand-in for such a history.
+
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    sigma : float
+        The creep stress (units of ``sigma_c``).
+    gdot_pre : float
+        The pre-shear rate: the run starts from the exact stationary state at
+        this rate.
+    t_pre : float, optional
+        If given, the pre-shear is instead a start-up of this length from the
+        Gaussian of width ``s_d``.
+    t_w : float
+        The waiting time at rest, at fixed strain (units of ``tau``).
+    s_d : float, optional
+        The Gaussian's width, with ``t_pre``.
+    t_creep : float, optional
+        The longest creep (default 1e4 tau).
+    tol : float, optional
+        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
+        its step tolerance and mesh, estimates its error and refines until the
+        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
+    rtol : float, optional
+        The expert's step tolerance instead of ``tol``: no global control, the
+        estimate is still reported.
+    sigma_c, G0, tau : float, default 1
+        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
+        ``alpha`` is then in units of stress squared.
+    until : sequence of str, default ("steady", "arrest")
+        The events that end the creep stage.
+    estimate_error : bool, default True
+        Repeat the run on a coarser mesh (the companion run, about a third of the
+        cost) and report the estimated error of the response.
+    **kwargs
+        Further options of :func:`hlcreep.run`.
+
+    Returns
+    -------
+    xarray.Dataset
+        The run over ``t``, its last ``stage`` the creep; attributes
+        ``sigma_residual`` (the stress left after the rest) and
+        ``t_creep_start``.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ac = hlcreep.aged_creep(0.3, 0.35, gdot_pre=0.1, t_w=10.0)
+    >>> round(ac.attrs["sigma_residual"], 3), ac.attrs["stage_ends"]
+    (0.168, '["t_end", "steady"]')
+    """
     from .initial import Stationary
 
     if t_creep is None:
@@ -347,12 +619,57 @@ def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=Non
 def oscillatory(alpha, initial, *, gamma0=None, sigma0=None, omega, cycles, mean=0.0,
                 tol=None, rtol=None, sigma_c=1.0, G0=1.0, tau=1.0, points_per_cycle=None,
                 estimate_error=True, **kwargs):
-    """Oscillatory shear from ``initial``: strain control (``gamma0``: gamma = gamma0 sin
-    omega t) or stress control (``sigma0``: sigma = mean + sigma0 sin omega t).
+    """Oscillatory shear from an initial state, under strain or stress control.
 
-    Returns the run's Dataset with, over a ``cycle`` dimension, the first-harmonic
-    moduli G' and G'' of each cycle and the third-harmonic ratio I3/I1
-    (:func:`hlcreep.analysis.oscillation.cycle_moduli`)."""
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    initial : initial state
+        As in :func:`hlcreep.run`, e.g. ``hlcreep.Gaussian(0.26)`` or
+        ``hlcreep.Stationary(0.0)``.
+    gamma0 : float
+        Strain control: gamma = gamma0 sin(omega t).
+    sigma0 : float
+        Stress control instead: sigma = mean + sigma0 sin(omega t).
+    omega : float
+        The angular frequency (units of ``1/tau``).
+    cycles : float
+        The number of cycles.
+    mean : float, default 0
+        The mean stress under stress control.
+    tol : float, optional
+        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
+        its step tolerance and mesh, estimates its error and refines until the
+        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
+    rtol : float, optional
+        The expert's step tolerance instead of ``tol``: no global control, the
+        estimate is still reported.
+    sigma_c, G0, tau : float, default 1
+        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
+        ``alpha`` is then in units of stress squared.
+    points_per_cycle : int, optional
+        Outputs per cycle (default 64).
+    estimate_error : bool, default True
+        Repeat the run on a coarser mesh (the companion run, about a third of the
+        cost) and report the estimated error of the response.
+    **kwargs
+        Further options of :func:`hlcreep.run`.
+
+    Returns
+    -------
+    xarray.Dataset
+        The run over ``t`` and, over a ``cycle`` dimension, the first-harmonic
+        moduli ``G_storage`` (G') and ``G_loss`` (G'') of each cycle and the
+        third-harmonic ratio ``I3_I1`` (:func:`cycle_moduli`).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> osc = hlcreep.oscillatory(0.3, hlcreep.Gaussian(0.26), gamma0=1.0, omega=1.0, cycles=4)
+    >>> osc.G_storage.values.round(3), osc.G_loss.values.round(3)
+    (array([0.846, 0.708, 0.707, 0.707]), array([0.392, 0.519, 0.52 , 0.52 ]))
+    """
     from .analysis.oscillation import cycle_moduli
 
     if (gamma0 is None) == (sigma0 is None):

@@ -459,57 +459,111 @@ def run(alpha, initial, stages, *, tol=None, rtol=None, times=None, snapshots=()
 
     Parameters
     ----------
-    alpha : mechanical coupling (units of stress squared; alpha / sigma_c^2 is the
-        dimensionless coupling, a yield stress exists below 1/2).
-    initial : :class:`hlcreep.Gaussian`, :class:`hlcreep.Stationary`, a callable
-        P0(s), cell averages on the solver mesh, or a Dataset returned by any
-        protocol (the run continues from its final state, time and strain).
-    stages : list of :class:`hlcreep.Stress`, :class:`hlcreep.Rate`,
-        :class:`hlcreep.Rest`, :class:`hlcreep.OscillatoryStrain`,
-        :class:`hlcreep.OscillatoryStress` (or their dict descriptions).
-    tol : the relative accuracy wanted on the outputs (default 1e-3): the run chooses
-        its step tolerance and mesh, checks them with its error estimate and refines
-        until the estimate is below tol (:mod:`hlcreep.accuracy`); the result says
-        what it did (``tol_met``, ``tol_attempts``, ``err_est_total``).
-    rtol : the expert's step tolerance instead of tol (no global control); the mesh
-        follows it (widths ~ sqrt(rtol / 1e-5)) unless ``mesh_scale`` sets it apart.
-    times, snapshots : global output times and the times at which P(s) is stored,
-        strictly increasing, within the program's span (its nominal span: every
-        stage at its full duration); default outputs: per stage, ``per_decade``
-        log-spaced points per decade under constant stress and at rest, ``n_out``
-        uniform points under a constant rate, ``points_per_cycle`` (64) per cycle
-        of an oscillation.  A stage that ends early at an event (``until``) writes
-        none of its outputs after the event: they are counted in
-        ``attrs["n_outputs_skipped"]`` (and per stage in
-        ``attrs["stage_n_outputs_skipped"]``), and the Dataset has only the rows
-        that were reached.
-    estimate_error : repeat the run on a coarser mesh at 10 x rtol and report the
-        estimated error of each stage's response (``gdot_err_est`` under stress
-        control, ``sigma_err_est`` under rate control).
-    reinject : False drops the delta re-injection (the never-activated population
-        P_q of paper Eq. 4).
-    **options : mesh keys (L, h_min, ratio, h_in, h_out, h_zero, near, h_far), kernel
-        keys (atol, h0, steady_tol, steady_slope, steady_hold, gamma_floor,
-        wall_tol, strain_tol; with ``rtol``, ``integrator``: "ros23", the default, or
-        "rodas4" for the stages with central faces, :data:`hlcreep.solver.METHODS`),
-        the imposed-rate keys (limiter, gamma_atol, pos_tol) and the
-        cost budget: ``max_cells`` (largest mesh, default 200000), ``max_steps``
-        (steps of one kernel call, default 1000000), ``max_wall`` (kernel seconds
-        of the whole run, every attempt included and summed over threads, default
-        600) and ``threads``, how many of an extrapolated attempt's solves run side
-        by side (its meshes and step tolerances, :mod:`hlcreep.extrapolation`;
-        default 2 on a machine with two cores or more, or what
-        :func:`hlcreep.solver.using_threads` set; the results are the same bit for
-        bit whatever the threads).
+    alpha : float
+        The mechanical coupling (units of stress squared; ``alpha / sigma_c**2`` is
+        the dimensionless coupling, a yield stress exists below 1/2).
+    initial : Gaussian, Stationary, Density, callable, array or xarray.Dataset
+        The initial state: :class:`hlcreep.Gaussian`, :class:`hlcreep.Stationary`,
+        :class:`hlcreep.Density` or a callable P0(s), cell averages on the solver
+        mesh, or a Dataset returned by any protocol (the run continues from its
+        final state, time and strain).
+    stages : list of stages
+        :class:`hlcreep.Stress`, :class:`hlcreep.Rate`, :class:`hlcreep.Rest`,
+        :class:`hlcreep.OscillatoryStrain`, :class:`hlcreep.OscillatoryStress` (or
+        their dict descriptions, ``{"type": "Stress", "sigma": ..., ...}``).
+    tol : float, optional
+        The relative accuracy wanted on the outputs (default 1e-3): the run
+        chooses its step tolerance and mesh, checks them with its error estimate
+        and refines until the estimate is below tol (:mod:`hlcreep.accuracy`); the
+        result says what it did (``tol_met``, ``tol_attempts``, ``err_est_total``).
+    rtol : float, optional
+        The expert's step tolerance instead of tol (no global control); the mesh
+        follows it (widths ~ sqrt(rtol / 1e-5)) unless ``mesh_scale`` sets it
+        apart.
+    times, snapshots : sequence of float, optional
+        Global output times and the times at which P(s) is stored, strictly
+        increasing, within the program's span (its nominal span: every stage at its
+        full duration). Default outputs, per stage: ``per_decade`` log-spaced points
+        per decade under constant stress and at rest, ``n_out`` uniform points under
+        a constant rate, ``points_per_cycle`` (64) per cycle of an oscillation. A
+        stage that ends early at an event (``until``) writes none of its outputs
+        after the event: they are counted in ``attrs["n_outputs_skipped"]`` (and per
+        stage in ``attrs["stage_n_outputs_skipped"]``), and the Dataset has only the
+        rows that were reached.
+    sigma_c, G0, tau : float, default 1
+        The model's units.
+    estimate_error : bool, default True
+        Repeat the run on a coarser mesh at 10 x rtol and report the estimated
+        error of each stage's response (``gdot_err_est`` under stress control,
+        ``sigma_err_est`` under rate control).
+    mesh_scale : float, optional
+        All cell widths (and the grading ratio - 1) as a multiple of the default
+        mesh's.
+    per_decade, n_out, points_per_cycle : int, optional
+        The densities of the default output times (above).
+    reinject : bool, default True
+        False drops the delta re-injection (the never-activated population P_q of
+        paper Eq. 4).
+    **options
+        Mesh keys (``L``, ``h_min``, ``ratio``, ``h_in``, ``h_out``, ``h_zero``,
+        ``near``, ``h_far``); kernel keys (``atol``, ``h0``, ``steady_tol``,
+        ``steady_slope``, ``steady_hold``, ``gamma_floor``, ``wall_tol``,
+        ``strain_tol``; with ``rtol``, ``integrator``: ``"ros23"``, the default, or
+        ``"rodas4"`` for the stages with central faces,
+        :data:`hlcreep.solver.METHODS`); the imposed-rate keys (``limiter``,
+        ``gamma_atol``, ``pos_tol``); and the cost budget: ``max_cells`` (largest
+        mesh, default 200000), ``max_steps`` (steps of one kernel call, default
+        1000000), ``max_wall`` (kernel seconds of the whole run, every attempt
+        included and summed over threads, default 600) and ``threads``, how many
+        of an extrapolated attempt's solves run side by side (its meshes and step
+        tolerances, :mod:`hlcreep.extrapolation`; default 2 on a machine with two
+        cores or more, or what :func:`hlcreep.using_threads` set; the results are
+        the same bit for bit whatever the threads).
 
-    The cost is estimated before any work (``attrs["estimated_cells"]``,
-    ``estimated_steps``, ``estimated_kernel_time``); a run predicted or found to
-    exceed its budget raises :class:`hlcreep.solver.BudgetError` (a RuntimeError)
-    naming the limit, what drives the cost and what to change.
+    Returns
+    -------
+    xarray.Dataset
+        One Dataset over the global time ``t`` (see :mod:`hlcreep.solution`): the
+        response and its error estimate, a ``stage`` index per output, the final
+        state ``P_final`` on the faces ``s_face``, and attributes recording the
+        program (``program``, JSON), the stages' start and end times and how each
+        ended (``stage_ends``), the elastic steps, the tolerances, the mesh, step
+        counts and timings. The page *What a run returns* lists them with units.
 
-    Returns an xarray Dataset over the global time ``t`` (see
-    :mod:`hlcreep.solution`); bad input raises a ValueError naming the stage and
-    the field before any work starts.
+    Raises
+    ------
+    ValueError
+        Bad input, naming the stage (by index) and the field, before any work
+        starts.
+    hlcreep.solver.BudgetError
+        A run predicted or found to exceed its budget (a RuntimeError naming the
+        limit, what drives the cost and what to change). The cost is estimated
+        before any work (``attrs["estimated_cells"]``, ``estimated_steps``,
+        ``estimated_kernel_time``).
+
+    Examples
+    --------
+    Steady flow at gdot = 0.1, a rest, creep at 0.30 until arrest, then a step up
+    to 0.40 until steady flow:
+
+    >>> import hlcreep as h
+    >>> ds = h.run(0.3, h.Stationary(0.1), [
+    ...     h.Rest(100.0),
+    ...     h.Stress(0.30, 200.0, until="arrest"),
+    ...     h.Stress(0.40, 300.0, until="steady"),
+    ... ])
+    >>> ds.attrs["stage_ends"]
+    '["t_end", "t_end", "steady"]'
+    >>> sorted(set(ds.stage.values.tolist()))
+    [0, 1, 2]
+
+    A Dataset is an initial state: the run continues it from its final state,
+    time and strain.
+
+    >>> first = h.creep(0.3, 0.28, dsigma=0.2, t_end=5.0)
+    >>> more = h.run(0.3, first, [h.Stress(first.attrs["sigma_ext"], 25.0)])
+    >>> float(more.t[0]) > 5.0, round(float(more.t[-1]), 6)
+    (True, 30.0)
     """
     wall0 = _time.perf_counter()
     estimate_error = check_flag("estimate_error", estimate_error)

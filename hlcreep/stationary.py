@@ -201,12 +201,36 @@ def _yield_x(a):
 
 
 def yield_stress(alpha, sigma_c=1.0):
-    r"""Dynamic yield stress ``sigma_y(alpha) = lim_{gdot->0} sigma(gdot)``.
+    """The dynamic yield stress, the limit of the flow curve at zero rate.
 
-    ``sigma_y = sigma_c (1 - 2a) / (4 a x)`` with ``a = alpha/sigma_c^2`` and
-    ``x > 0`` the root of ``tanh(x) = 2 a x``; equivalently
-    ``sigma_y = sigma_c (coth x - 1/x)/2``.  Defined for ``0 < a < 1/2``;
-    raises ``ValueError`` otherwise.
+    ``sigma_y = sigma_c (coth x - 1/x) / 2`` with ``x > 0`` the root of
+    ``tanh x = 2 a x`` and ``a = alpha / sigma_c**2`` (closed form, no solve of
+    the dynamics).
+
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared), ``0 < a < 1/2``.
+    sigma_c : float, default 1
+        The local yield threshold.
+
+    Returns
+    -------
+    float
+        sigma_y, in the units of ``sigma_c``.
+
+    Raises
+    ------
+    ValueError
+        ``a`` outside (0, 1/2): the model has no yield stress there.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> round(hlcreep.yield_stress(0.3), 10)
+    0.2204264042
+    >>> round(hlcreep.yield_stress(0.3 * 2.0**2, sigma_c=2.0), 10)
+    0.4408528085
     """
     _check_units(sigma_c, 1.0, 1.0)
     a = _alpha_nd(alpha, sigma_c)
@@ -299,14 +323,37 @@ def _solve_nd(a, g, hint=None):
 
 
 def stationary_state(alpha, gdot, *, sigma_c=1.0, G0=1.0, tau=1.0):
-    """Exact stationary HL state at constant shear rate ``gdot > 0``.
+    """The exact stationary HL state at the constant strain rate ``gdot > 0``.
 
-    Returns a dict of floats: ``sigma`` (stress), ``Gamma`` (plastic rate,
-    1/tau), ``D`` (= alpha Gamma), ``gdot``, ``alpha`` and the units, plus the
-    dimensionless piecewise data (keys ``nd_*``, in units sigma_c = G0 = tau = 1)
-    used by :func:`stationary_density`: ``nd_g, nd_D, nd_A, nd_b, nd_B, nd_mu,
-    nd_nu, nd_lam, nd_S, nd_omega, nd_E`` and the region masses/moments
-    ``nd_m_*``/``nd_s_*`` (L = s<-1, Li = (-1,0), Ri = (0,1), R = s>1).
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    gdot : float
+        The strain rate (units of ``1/tau``), > 0.
+    sigma_c, G0, tau : float, default 1
+        The model's units (keyword arguments): stresses in units of ``sigma_c``,
+        rates of ``1/tau``; ``alpha`` is then in units of stress squared.
+
+    Returns
+    -------
+    dict
+        Floats: ``sigma`` (the stress), ``Gamma`` (the plastic activity, 1/tau),
+        ``D`` (= alpha Gamma), ``gdot``, ``alpha`` and the units, plus the
+        dimensionless piecewise data used by :func:`stationary_density`
+        (keys ``nd_*``, in units sigma_c = G0 = tau = 1).
+
+    Raises
+    ------
+    ValueError
+        A parameter that is not a finite positive number.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> st = hlcreep.stationary_state(0.3, 0.1)
+    >>> round(st["sigma"], 10), round(st["Gamma"], 10)
+    (0.3870231697, 0.0838225105)
     """
     _check_units(sigma_c, G0, tau)
     a = _alpha_nd(alpha, sigma_c)
@@ -350,7 +397,32 @@ def _density_nd(st, x):
 
 
 def stationary_density(alpha, gdot, s, **units):
-    """Exact stationary density P(s) on any array ``s`` (units 1/sigma_c)."""
+    """The exact stationary density P(s) at the strain rate ``gdot``.
+
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    gdot : float
+        The strain rate (units of ``1/tau``), > 0.
+    s : array_like
+        Local stresses at which to evaluate it (units of ``sigma_c``).
+    sigma_c, G0, tau : float, default 1
+        The model's units (keyword arguments): stresses in units of ``sigma_c``,
+        rates of ``1/tau``; ``alpha`` is then in units of stress squared.
+
+    Returns
+    -------
+    numpy.ndarray
+        P(s), units of ``1/sigma_c``: piecewise exponential, unit mass.
+
+    Examples
+    --------
+    >>> import numpy as np, hlcreep
+    >>> s = np.linspace(-15.0, 15.0, 300001)
+    >>> round(float(np.trapezoid(hlcreep.stationary_density(0.3, 0.1, s), s)), 6)
+    1.0
+    """
     st = stationary_state(alpha, gdot, **units)
     sc = st["sigma_c"]
     s = np.asarray(s, dtype=float)
@@ -429,11 +501,30 @@ def stationary_cell_averages(alpha, gdot, faces, **units):
 # flow curve and its inverse
 # --------------------------------------------------------------------------
 def flow_curve(alpha, gdot, **units):
-    """Exact flow curve as an ``xarray.Dataset`` over ``gdot``.
+    """The exact flow curve sigma(gdot), with Gamma(gdot) and D(gdot).
 
-    Data variables ``sigma``, ``Gamma``, ``D`` with CF ``units``/``long_name``.
-    Values are in the caller's units; the unit strings name the model scales
-    (their values are recorded in the attrs ``sigma_c``, ``G0``, ``tau``).
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    gdot : array_like
+        Strain rates (units of ``1/tau``), > 0.
+    sigma_c, G0, tau : float, default 1
+        The model's units (keyword arguments): stresses in units of ``sigma_c``,
+        rates of ``1/tau``; ``alpha`` is then in units of stress squared.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``sigma``, ``Gamma`` and ``D`` over ``gdot``, with CF ``units`` and
+        ``long_name``; attributes ``alpha``, ``sigma_y`` and the units.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> fc = hlcreep.flow_curve(0.3, [1e-3, 1e-1])
+    >>> fc.sigma.values.round(4)
+    array([0.2334, 0.387 ])
     """
     import xarray as xr
 
@@ -483,11 +574,32 @@ def flow_curve(alpha, gdot, **units):
 
 
 def gdot_of_sigma(alpha, sigma, **units):
-    """Steady shear rate at imposed stress ``sigma`` (inverse flow curve).
+    """The steady strain rate at an imposed stress: the inverse flow curve.
 
-    Returns 0.0 for ``sigma <= sigma_y`` (and for sigma <= 0 when alpha >= 1/2);
-    root-finds sigma(gdot) = sigma in log(gdot) to 1e-13
-    (:func:`hlcreep.kernels.stationary.rate_of_stress`).
+    Parameters
+    ----------
+    alpha : float
+        The mechanical coupling (units of stress squared).
+    sigma : float
+        The imposed stress (units of ``sigma_c``).
+    sigma_c, G0, tau : float, default 1
+        The model's units (keyword arguments): stresses in units of ``sigma_c``,
+        rates of ``1/tau``; ``alpha`` is then in units of stress squared.
+
+    Returns
+    -------
+    float
+        The steady rate (units of ``1/tau``), found by root-finding sigma(gdot) in
+        log(gdot) to 1e-13; 0.0 at or below the yield stress (and for
+        ``sigma <= 0`` when alpha >= 1/2).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> round(hlcreep.gdot_of_sigma(0.3, hlcreep.stationary_state(0.3, 0.1)["sigma"]), 10)
+    0.1
+    >>> hlcreep.gdot_of_sigma(0.3, 0.2)      # below sigma_y = 0.2204...
+    0.0
     """
     sigma_c = float(units.get("sigma_c", 1.0))
     G0 = float(units.get("G0", 1.0))
