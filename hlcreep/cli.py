@@ -155,7 +155,7 @@ def _parser():
     p.add_argument("--gdot", type=float, required=True, help="imposed strain rate")
     p.add_argument("--strain-end", type=float, default=5.0, help="final strain (default 5)")
 
-    p = sub.add_parser("run", help="a loading program from a YAML/JSON file (format: the README, Command line)")
+    p = sub.add_parser("run", help="a loading program from a YAML/JSON file (format: the docs, The command line)")
     p.add_argument("program", help="file with alpha, initial and stages (YAML or JSON)")
     p.add_argument("--alpha", type=float, default=None, help="override the file's alpha")
     _add_numerics(p)

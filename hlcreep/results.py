@@ -439,15 +439,59 @@ def publish(tmp, target, *, overwrite):
 
 def write_netcdf(ds, path, *, overwrite=False, compress=True, history=None, title=None,
                  chunks=None, cf=True):
-    """Write ``ds`` to ``path`` atomically, in its CF form (:func:`to_cf`).
+    """Write a Dataset to a netCDF file atomically, in its CF-1.8 form.
 
-    The target is checked before anything is written (:func:`check_target`):
-    a new path, or an existing regular file with ``overwrite=True``.  The data go
-    to a temporary file beside it (unique per writer), are flushed to disk and
-    renamed; on any failure the temporary file is removed, so a killed or failed
-    writer never leaves a half-written file under the final name.  ``history``
-    says what was written (one line is added to the ``history`` attribute).
-    Returns the path written, as a string.
+    The target is checked before anything is written: a new path, or an existing
+    regular file with ``overwrite=True`` (a symbolic link, a directory, a device or
+    any other non-regular file is never replaced). The data go to a temporary file beside it (unique per writer), are
+    flushed to disk and renamed; on any failure the temporary file is removed, so a
+    killed or failed writer never leaves a half-written file under the final name.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run, a cube or an analysis.
+    path : str or path-like
+        The file to write.
+    overwrite : bool, default False
+        Replace an existing regular file.
+    compress : bool, default True
+        zlib-compress the variables.
+    history : str, optional
+        What was written: one line added to the ``history`` attribute.
+    title : str, optional
+        The ``title`` attribute.
+    chunks : dict, optional
+        netCDF chunk sizes per dimension.
+    cf : bool, default True
+        Write the CF form (quantities in model units as ``units = "1"`` with the
+        scale in ``units_scale``, integer flags, no ``_FillValue`` on coordinates,
+        ``Conventions``, ``history``, ``source``, ``references``); False writes the
+        Dataset as it is.
+
+    Returns
+    -------
+    str
+        The path written.
+
+    Raises
+    ------
+    FileExistsError
+        ``path`` exists and ``overwrite`` is False, or is a symbolic link or
+        another non-regular file.
+    IsADirectoryError
+        ``path`` is a directory or names none.
+
+    Examples
+    --------
+    >>> import os, tempfile, hlcreep
+    >>> ds = hlcreep.creep(0.3, 0.28, dsigma=0.2)
+    >>> path = hlcreep.write_netcdf(ds, os.path.join(tempfile.mkdtemp(), "run.nc"))
+    >>> back = hlcreep.open_results(path)
+    >>> back.attrs["Conventions"], back.gdot.attrs["units_scale"]
+    ('CF-1.8', '1/tau')
+    >>> float(abs(back.gdot - ds.gdot).max())
+    0.0
     """
     target = check_target(path, overwrite=overwrite)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -472,7 +516,27 @@ def write_netcdf(ds, path, *, overwrite=False, compress=True, history=None, titl
 
 
 def open_results(path, **kwargs):
-    """Open a results file or cube (lazily with dask when ``chunks`` is given)."""
+    """Open a results file or cube written by hlcreep.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A netCDF file: a run, a cube of the pipeline (``results/cubes/*.nc``) or
+        an analysis.
+    **kwargs
+        Passed to :func:`xarray.open_dataset`; ``chunks={}`` opens it lazily with
+        dask.
+
+    Returns
+    -------
+    xarray.Dataset
+        The file's contents (opened under the package's netCDF lock, since HDF5
+        is not thread-safe).
+
+    Examples
+    --------
+    See :func:`write_netcdf`.
+    """
     import xarray as xr
 
     with NETCDF_LOCK:

@@ -291,6 +291,18 @@ def static_yield_stress(alpha, s_d, *, tol=1e-4, t_max=1e8, rtol=None, P0=None,
     ValueError
         alpha >= 1/2 or <= 0, s_d <= 0, tol <= 0 or below what the solver resolves,
         t_max too short, rtol or mesh_scale out of range.
+
+    Examples
+    --------
+    A loose bracket (1e-2) keeps the example short; the default is 1e-4.
+
+    >>> import hlcreep
+    >>> sy = hlcreep.static_yield_stress(0.3, 0.28, tol=1e-2)
+    >>> lo, hi = float(sy["sigma_y_s_lo"]), float(sy["sigma_y_s_hi"])
+    >>> hi - lo <= 1e-2, lo < float(sy["sigma_y_s"]) < hi
+    (True, True)
+    >>> str(hlcreep.analysis.decode_flag(sy["status"]).values)
+    'ok'
     """
     from .stationary import yield_stress
 
@@ -479,15 +491,38 @@ def tau_f_above(search, *, n=12, x_lo=1e-3, x_hi=1e-1, estimate_error=True, **op
 
 def static_yield_point(alpha, s_d, *, tol=1e-4, t_max=1e8, rtol=None, P0=None, mesh_scale=None,
                        n_power=12, x_lo=1e-3, x_hi=1e-1, include_runs=False, **options) -> xr.Dataset:
-    """One (alpha, s_d) of a sweep: the direct search, tau_f above it and the power law.
+    """One (alpha, s_d) point of a static-yield sweep: the direct search, tau_f above it and the power law.
 
-    Returns a Dataset over ``(alpha, s_d, k)`` (alpha and s_d of length 1, so that
-    the files of a sweep combine with :func:`xarray.combine_by_coords`):
-    the search's scalars (:func:`static_yield_stress`), ``tau_f`` at the
-    stresses of :func:`tau_f_above` and :func:`hlcreep.analysis.fit_power_law`
-    of them (``beta_local``, ``beta_s_direct`` with errors).  The per-run table
-    of the search (dim ``run``) is kept only with ``include_runs``.
-    ``n_power = 0`` skips the power law (the search alone).
+    Parameters
+    ----------
+    alpha, s_d, tol, t_max, rtol, P0, mesh_scale
+        As in :func:`static_yield_stress`.
+    n_power : int, default 12
+        The number of stresses above sigma_y^S at which tau_f is measured
+        (:func:`hlcreep.power_law_stresses`); 0 skips the power law (the search
+        alone).
+    x_lo, x_hi : float, default 1e-3, 1e-1
+        Their range of distances above sigma_y^S.
+    include_runs : bool, default False
+        Keep the per-run table of the search (dimension ``run``).
+    **options
+        Passed to :func:`hlcreep.creep`.
+
+    Returns
+    -------
+    xarray.Dataset
+        Over ``(alpha, s_d, k)``, alpha and s_d of length 1 so that the files of a
+        sweep combine with :func:`xarray.combine_by_coords`: the search's scalars
+        (:func:`static_yield_stress`), ``tau_f`` at the stresses above it and
+        :func:`hlcreep.fit_power_law` of them (``beta_local``, ``beta_s_direct``
+        with errors).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> sp = hlcreep.static_yield_point(0.3, 0.28, tol=1e-2, n_power=0)
+    >>> dict(sp.sizes)["alpha"], dict(sp.sizes)["s_d"]
+    (1, 1)
     """
     from .analysis import fit_power_law
 

@@ -550,6 +550,17 @@ def features(ds, *, t_min=1.0, mu_min_tau_m=10.0, steady_rtol=1e-3, reach_rtol=1
     carry CF ``flag_values``/``flag_meanings`` (decode with
     :func:`hlcreep.analysis.decode_flag`).  See the module docstring for the
     definitions.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> f = hlcreep.features(hlcreep.creep(0.3, 0.28, dsigma=0.2))
+    >>> round(float(f["tau_m"]), 2), round(float(f["tau_f"]), 2)
+    (2.01, 8.64)
+    >>> float(f["tau_f_err_est"]) < 1e-3 * float(f["tau_f"])
+    True
+    >>> str(hlcreep.analysis.decode_flag(f["outcome"]).values)
+    'fluidised'
     """
     if isinstance(ds, xr.DataArray):
         ds = ds.to_dataset(name=ds.name or "gdot")

@@ -68,7 +68,33 @@ def _kernel(gdot, gdot_q, mass_q, tau_m, tau_f, *, t, tol):
 
 
 def first_activation_features(ds, *, tol=0.05, tau_m=None, tau_f=None) -> xr.Dataset:
-    """t_track and activated fractions from a first-activation Dataset or cube."""
+    """When the never-activated sites stop carrying the flow, and how many have yielded.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A first-activation result (:func:`hlcreep.first_activation`) or cube.
+    tol : float, default 0.05
+        ``t_track`` is the last time at which gdot_q follows gdot within this
+        relative tolerance.
+    tau_m, tau_f : float or xarray.DataArray, optional
+        The creep run's tau_m and tau_f (default: read off ``ds`` by
+        :func:`hlcreep.features`).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``t_track``, ``track_flag``, the fractions of sites activated at least
+        once at tau_m, at tau_f and at the end (``activated_at_tau_m``,
+        ``activated_at_tau_f``, ``activated_final``), ``tau_m``, ``tau_f``.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> fa = hlcreep.first_activation_features(hlcreep.first_activation(0.3, 0.28, dsigma=0.2))
+    >>> round(float(fa["activated_at_tau_f"]), 2)
+    0.21
+    """
     if not isinstance(ds, xr.Dataset):
         raise TypeError("first_activation_features() needs an xarray.Dataset")
     require_time(ds, what="first-activation dataset")

@@ -104,12 +104,39 @@ def _beta_kernel(tau, *, x):
 
 
 def fit_beta(tau_f, dsigma_dim="dsigma", *, tau_f_err=None) -> xr.Dataset:
-    """Fit ``tau_f = A dsigma^-beta`` over ``dsigma_dim`` for every other index.
+    """Fit the power law ``tau_f = A dsigma^-beta`` (paper Fig. 2) over ``dsigma_dim``.
 
-    ``tau_f`` is a DataArray (or the Dataset returned by :func:`features`, whose
-    ``tau_f_err_est`` is then used as ``tau_f_err``).  Returns ``beta, beta_err, A,
-    ln_A_err, beta_eff, dsigma_eff, n_fit, beta_reason`` and, with the inputs'
-    numerical errors, ``beta_err_num``, ``A_err_num``, ``beta_eff_err_num``.
+    The fit is done for every other index of ``tau_f`` (e.g. over ``alpha`` and
+    ``s_d`` of a cube).
+
+    Parameters
+    ----------
+    tau_f : xarray.DataArray or xarray.Dataset
+        Fluidisation times over ``dsigma_dim``, or the Dataset returned by
+        :func:`hlcreep.features`, whose ``tau_f_err_est`` is then used as
+        ``tau_f_err``. Infinite values (arrested runs) are left out.
+    dsigma_dim : str, default "dsigma"
+        The dimension of the applied stress above sigma_y.
+    tau_f_err : xarray.DataArray, optional
+        The numerical errors of ``tau_f``: the fit is repeated on inputs shifted
+        by them, giving the ``_err_num`` variables.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``beta``, ``beta_err``, ``A``, ``ln_A_err``, the effective exponent
+        ``beta_eff`` = max(-d ln tau_f / d ln dsigma) where the curve is convex and
+        its ``dsigma_eff``, ``n_fit``, ``beta_reason`` (a flag) and, with the
+        inputs' numerical errors, ``beta_err_num``, ``A_err_num``,
+        ``beta_eff_err_num``.
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr, hlcreep
+    >>> d = np.geomspace(0.1, 0.4, 6)
+    >>> tau_f = xr.DataArray(2.0 * d**-1.5, coords={"dsigma": d}, dims="dsigma")
+    >>> round(float(hlcreep.fit_beta(tau_f)["beta"]), 6)
+    1.5
     """
     if isinstance(tau_f, xr.Dataset) and tau_f_err is None and "tau_f_err_est" in tau_f:
         tau_f_err = tau_f["tau_f_err_est"]
@@ -304,9 +331,47 @@ def _static_kernel(tau, sigma_y, *, x, min_points):
 
 def fit_static_yield(tau_f, sigma_y=None, *, dsigma_dim="dsigma", sigma_ext_dim=None,
                      min_points=4, tau_f_err=None) -> xr.Dataset:
-    """:func:`_fit_static_yield` with the numerical part of the error bars
-    (``sigma_y_s_err_num``, ``beta_s_err_num``) from the inputs' estimated errors
-    (``tau_f_err``, or ``tau_f_err_est`` of a features Dataset)."""
+    """Fit ``tau_f = A (sigma_ext - sigma_y^S)^-beta_s``: the static yield stress from creep.
+
+    The paper's way of finding sigma_y^S: the shift of the power law that fits
+    best. :func:`hlcreep.static_yield_stress` measures it directly instead.
+
+    Parameters
+    ----------
+    tau_f : xarray.DataArray or xarray.Dataset
+        Fluidisation times over a stress dimension (or the Dataset from
+        :func:`hlcreep.features`); +inf marks arrested runs, NaN undecided ones
+        (ignored by the fit and by the bracket).
+    sigma_y : float or xarray.DataArray, optional
+        The dynamic yield stress sigma_y(alpha) (it may vary over e.g. ``alpha``).
+        Required with ``dsigma_dim`` (sigma_ext = sigma_y + dsigma); optional with
+        ``sigma_ext_dim`` (then only used for ``sigma_y_s_minus_sigma_y``).
+    dsigma_dim, sigma_ext_dim : str
+        The swept stress dimension: dsigma (default) or sigma_ext directly.
+    min_points : int, default 4
+        The fewest finite points to fit.
+    tau_f_err : xarray.DataArray, optional
+        The numerical errors of ``tau_f`` (by default ``tau_f_err_est`` of a
+        features Dataset), giving ``sigma_y_s_err_num`` and ``beta_s_err_num``.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``sigma_y_s`` (absolute stress) with its standard error and profile
+        bounds, ``beta_s``, ``A`` and their errors, the bracket
+        ``sigma_y_s_lo``/``sigma_y_s_hi`` between the arrested and fluidised
+        runs and whether the fit agrees with it, ``sigma_y_s_minus_sigma_y``,
+        ``n_fit`` and ``fit_reason`` (a flag).
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr, hlcreep
+    >>> d = np.geomspace(0.1, 0.4, 6)
+    >>> tau_f = xr.DataArray(3.0 * (0.2 + d - 0.25)**-1.5, coords={"dsigma": d}, dims="dsigma")
+    >>> fit = hlcreep.fit_static_yield(tau_f, 0.2)
+    >>> round(float(fit["sigma_y_s"]), 6), round(float(fit["beta_s"]), 6)
+    (0.25, 1.5)
+    """
     if isinstance(tau_f, xr.Dataset) and tau_f_err is None and "tau_f_err_est" in tau_f:
         tau_f_err = tau_f["tau_f_err_est"]
     return _with_numerical_error(_fit_static_yield, _as_da(tau_f, "tau_f"), tau_f_err,
@@ -407,9 +472,39 @@ def _overshoot_kernel(so, *, g, min_points, n_bounds):
 
 def fit_overshoot(sigma_o, gdot_dim="gdot", *, min_points=4, n_bounds=(0.01, 4.0),
                   sigma_o_err=None) -> xr.Dataset:
-    """Fit ``sigma_o = sigma_o_s + B gdot^n`` over ``gdot_dim`` for every other index,
-    with ``sigma_o_s_err_num`` from the inputs' numerical errors (``sigma_o_err``, or
-    ``sigma_o_err_est`` of an overshoot Dataset)."""
+    """Fit ``sigma_o = sigma_o^S + B gdot^n``: the zero-rate limit of the start-up overshoot.
+
+    The fit is done over ``gdot_dim`` for every other index.
+
+    Parameters
+    ----------
+    sigma_o : xarray.DataArray or xarray.Dataset
+        Overshoot stresses over ``gdot_dim``, or the Dataset returned by
+        :func:`hlcreep.overshoot` (whose ``sigma_o_err_est`` is then used).
+    gdot_dim : str, default "gdot"
+        The dimension of the imposed rate.
+    min_points : int, default 4
+        The fewest points to fit.
+    n_bounds : tuple of float, default (0.01, 4.0)
+        The bounds of the exponent n.
+    sigma_o_err : xarray.DataArray, optional
+        The numerical errors of ``sigma_o``, giving ``sigma_o_s_err_num``.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``sigma_o_s``, ``B``, ``n`` and their standard errors, ``fit_rms``,
+        ``n_fit`` and ``fit_reason`` (a flag).
+
+    Examples
+    --------
+    >>> import numpy as np, xarray as xr, hlcreep
+    >>> g = np.geomspace(1e-3, 1e-1, 5)
+    >>> sigma_o = xr.DataArray(0.4 + 0.5 * g**0.5, coords={"gdot": g}, dims="gdot")
+    >>> fit = hlcreep.fit_overshoot(sigma_o)
+    >>> round(float(fit["sigma_o_s"]), 6), round(float(fit["n"]), 6)
+    (0.4, 0.5)
+    """
     if isinstance(sigma_o, xr.Dataset) and sigma_o_err is None and "sigma_o_err_est" in sigma_o:
         sigma_o_err = sigma_o["sigma_o_err_est"]
     return _with_numerical_error(_fit_overshoot, _as_da(sigma_o, "sigma_o"), sigma_o_err,

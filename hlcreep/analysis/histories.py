@@ -274,15 +274,35 @@ def stage_dataset(ds, stage=-1):
     """One stage of a run as a Dataset over the stage's own time.
 
     ``t`` becomes t' = t - t_start (t_start = ``attrs["stage_start_times"][stage]``),
-    the time since the stage started; the variables along ``t`` are those
-    outputs whose ``stage`` index is this one.  The attributes are the run's, plus
-    ``stage_index``, ``stage_start``, ``stage_end``, ``stage_end_reason`` (how the
-    stage ended), ``stage_elastic_step`` (the stress step it began with),
-    ``stage_description`` (JSON) and, so that :func:`hlcreep.analysis.features`
-    reads the stage like a creep run, ``stop_reason`` (the stage's end) and, for a
-    constant stress stage, ``stage_sigma`` (its stress) and ``gdot_steady`` (the
-    exact stationary rate at that stress; 0 below the yield stress).  Variables without ``t`` (the
-    final state, snapshots) are dropped: they do not belong to one stage.
+    the time since the stage started; the variables along ``t`` are those outputs
+    whose ``stage`` index is this one. Variables without ``t`` (the final state,
+    snapshots) are dropped: they do not belong to one stage.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run of :func:`hlcreep.run` or of a preset.
+    stage : int, default -1
+        The stage's index (negative counts from the last).
+
+    Returns
+    -------
+    xarray.Dataset
+        The stage's outputs over t'. The attributes are the run's, plus
+        ``stage_index``, ``stage_start``, ``stage_end``, ``stage_end_reason`` (how
+        the stage ended), ``stage_elastic_step`` (the stress step it began with),
+        ``stage_description`` (JSON) and, so that :func:`hlcreep.features` reads
+        the stage like a creep run, ``stop_reason`` (the stage's end) and, for a
+        constant stress stage, ``stage_sigma`` (its stress) and ``gdot_steady``
+        (the exact stationary rate at that stress; 0 below the yield stress).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> ac = hlcreep.aged_creep(0.3, 0.35, gdot_pre=0.1, t_w=10.0)
+    >>> creep = hlcreep.stage_dataset(ac)              # the last stage: the creep
+    >>> creep.attrs["stage_end_reason"], round(float(hlcreep.features(creep)["tau_f"]), 1)
+    ('steady', 5.3)
     """
     if "stage" not in ds.variables or "stage_start_times" not in ds.attrs:
         raise ValueError("stage_dataset needs a run of hlcreep.run or one of its presets "
@@ -610,27 +630,57 @@ def _gaussian_tau_f(alpha, s_d, sigma_ext, creep_kw):
 
 def equivalent_s_d(tau_f, *, alpha, sigma_ext, s_d_grid=S_D_GRID, xtol=5e-5, n_bisect=6,
                    creep_kw=None, keep_runs=False):
-    """The width s_d of the paper's quenched Gaussian whose creep at ``sigma_ext`` has the
-    fluidisation time ``tau_f`` (calls the solver).
+    """The width s_d of the paper's quenched Gaussian whose creep has a given fluidisation time.
 
     F(s_d) = ln tau_f(s_d) - ln tau_f, with tau_f(s_d) that of
     ``hlcreep.creep(alpha, s_d, sigma_ext=sigma_ext)`` on its default output grid
-    (:func:`tau_f_of_run`, the definition of :func:`hlcreep.analysis.features`).
-    tau_f(s_d) is finite only where the Gaussian's creep has a rising inflection:
-    not for wide Gaussians (the rate falls monotonically to its plateau) nor for
-    narrow ones (arrest, or no inflection by t = 1e4).  The neighbouring points of
-    ``s_d_grid`` are walked from the largest s_d down, F evaluated on demand (one
-    run per point, shared by all targets); an interval with F of both signs is
-    refined by Brent's method to ``xtol`` in s_d (9 xtol ~ 5e-4 in tau_f, the
-    solver's own tau_f error at the default rtol); an interval with F finite at
-    one end only is bisected ``n_bisect`` times towards the other end, looking for
-    a finite F of the other sign (the edge of the finite range can lie between grid
-    points).  The first root met (the largest s_d) is taken.
+    (the definition of :func:`hlcreep.features`); this calls the solver. tau_f(s_d)
+    is finite only where the Gaussian's creep has a rising inflection: not for wide
+    Gaussians (the rate falls monotonically to its plateau) nor for narrow ones
+    (arrest, or no inflection by t = 1e4). The neighbouring points of ``s_d_grid``
+    are walked from the largest s_d down, F evaluated on demand (one run per point,
+    shared by all targets); an interval with F of both signs is refined by Brent's
+    method to ``xtol`` in s_d; an interval with F finite at one end only is
+    bisected ``n_bisect`` times towards the other end, looking for a finite F of
+    the other sign. The first root met (the largest s_d) is taken.
 
-    Returns arrays (s_d, tau_f of the Gaussian there, flag) shaped like ``tau_f``,
-    the flags of :data:`S_D_FLAG` (``no_tau_f``: the target is not finite;
-    ``outside_gaussian_range``: no Gaussian of the grid's span has that tau_f);
-    with ``keep_runs`` also the creep Datasets at the roots (None where none).
+    Parameters
+    ----------
+    tau_f : float or array_like
+        The target fluidisation times (units of ``tau``).
+    alpha : float
+        The mechanical coupling.
+    sigma_ext : float
+        The creep stress.
+    s_d_grid : sequence of float, optional
+        The widths walked (default 0.1 to 0.8 in steps of 0.05).
+    xtol : float, default 5e-5
+        The tolerance of the root in s_d (9 xtol ~ 5e-4 in tau_f, the solver's own
+        tau_f error at the default rtol).
+    n_bisect : int, default 6
+        Bisections towards the edge of the finite range.
+    creep_kw : dict, optional
+        Further arguments of :func:`hlcreep.creep`.
+    keep_runs : bool, default False
+        Also return the creep Datasets at the roots (None where none).
+
+    Returns
+    -------
+    s_d, tau_f_gaussian, flag : numpy.ndarray
+        Shaped like ``tau_f``: the width, the Gaussian's tau_f there, and a flag
+        of ``hlcreep.analysis.histories.S_D_FLAG`` (``no_tau_f``: the target is not
+        finite; ``outside_gaussian_range``: no Gaussian of the grid's span has that
+        tau_f). With ``keep_runs`` a fourth item, the runs.
+
+    Examples
+    --------
+    The aged sample of :func:`stage_dataset`'s example creeps like a quenched
+    Gaussian of width 0.415:
+
+    >>> import hlcreep
+    >>> s_d, tau_f, flag = hlcreep.equivalent_s_d(5.2593, alpha=0.3, sigma_ext=0.35)
+    >>> round(float(s_d[0]), 3), int(flag[0])
+    (0.415, 0)
     """
     from scipy.optimize import brentq
 

@@ -54,7 +54,30 @@ def _deriv_kernel(s2, *, t):
 
 
 def lambda_mapping(ds) -> xr.Dataset:
-    """s_d(t), lambda(t) and the Eq. (S2) check for a creep run or cube."""
+    """The supplement's lambda-model mapping of a creep run or cube.
+
+    s_d(t)^2 = <s^2> - sigma_ext^2, lambda = exp(-(s_d / sigma_ext)^2), and the
+    check of Eq. (S2) for d s_d^2 / dt.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A creep result with ``s2``, ``K`` and ``Gamma`` over ``t``.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``s_d_t``, ``lambda``, ``ds_d2_dt``, the right-hand side ``S2_rhs`` of
+        Eq. (S2), its residual (``S2_residual``, ``S2_rel_residual``) and
+        ``S2_max_rel_residual``.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> lm = hlcreep.lambda_mapping(hlcreep.creep(0.3, 0.28, dsigma=0.2))
+    >>> round(float(lm["s_d_t"][0]), 2)
+    0.28
+    """
     if not isinstance(ds, xr.Dataset):
         raise TypeError("lambda_mapping() needs an xarray.Dataset")
     require_time(ds, what="creep dataset")

@@ -45,14 +45,39 @@ def _harmonic(x, n):
 
 
 def cycle_moduli(ds, *, control, omega, stage=None, periodic_tol=1e-4):
-    """G', G'', |G*|, I3/I1, work and dissipation of every complete cycle, and the
-    cycle from which the response is periodic (G* changing by less than
-    ``periodic_tol`` from cycle to cycle).
+    """G', G'', abs(G*), I3/I1, work and dissipation of every complete cycle of an oscillation.
 
-    ``ds``: a run whose oscillatory stage (``stage``, default the last) has outputs
-    uniform in time with an integer number per cycle (the default of
-    :func:`hlcreep.run`); ``control``: "strain" or "stress"; ``omega`` in 1/tau
-    units of the run.  Returns a Dataset over ``cycle``.
+    Also finds the cycle from which the response is periodic (G* changing by less
+    than ``periodic_tol`` from cycle to cycle).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A run whose oscillatory stage has outputs uniform in time with an integer
+        number per cycle (the default of :func:`hlcreep.run`).
+    control : {"strain", "stress"}
+        Which of the two was imposed.
+    omega : float
+        The angular frequency, in the ``1/tau`` units of the run.
+    stage : int, optional
+        The oscillatory stage (default the last).
+    periodic_tol : float, default 1e-4
+        The relative change of G* per cycle below which the response is periodic.
+
+    Returns
+    -------
+    xarray.Dataset
+        Over ``cycle``: ``G_storage``, ``G_loss``, ``G_abs``, ``I3_I1``, ``work``,
+        ``dissipated``, ``elastic_change``, ``change``; attribute
+        ``periodic_from_cycle`` (-1: not reached).
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> osc = hlcreep.oscillatory(0.3, hlcreep.Gaussian(0.26), gamma0=1.0, omega=1.0, cycles=4)
+    >>> cm = hlcreep.cycle_moduli(osc, control="strain", omega=1.0)
+    >>> cm.attrs["periodic_from_cycle"], round(float(cm.G_storage[-1]), 3)
+    (3, 0.707)
     """
     if control not in ("strain", "stress"):
         raise ValueError(f"control must be 'strain' or 'stress', got {control!r}")

@@ -47,10 +47,39 @@ def _as_da(x):
 
 
 def power_law_stresses(sigma_y_s, bracket=0.0, *, n=12, x_lo=1e-3, x_hi=1e-1) -> xr.Dataset:
-    """The stresses at which to measure tau_f above the direct sigma_y^S.
+    """The stresses at which to measure tau_f above a directly measured sigma_y^S.
 
-    ``sigma_y_s`` and ``bracket`` may be floats or DataArrays (e.g. over alpha,
-    s_d); returns a Dataset with ``dsigma_s`` and ``sigma_ext`` over ``(..., k)``.
+    Geometric in sigma_ext - sigma_y^S from max(x_lo, 10 bracket) to x_hi, so
+    that the bracket of sigma_y^S is small against the closest distance.
+
+    Parameters
+    ----------
+    sigma_y_s : float or xarray.DataArray
+        The static yield stress (e.g. over alpha, s_d).
+    bracket : float or xarray.DataArray, default 0
+        The width of its bracket.
+    n : int, default 12
+        The number of stresses, >= 3.
+    x_lo, x_hi : float, default 1e-3, 1e-1
+        The range of distances above sigma_y^S.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``dsigma_s`` (the distances) and ``sigma_ext`` (the stresses) over
+        ``(..., k)``.
+
+    Raises
+    ------
+    ValueError
+        ``n < 3`` or not ``0 < x_lo < x_hi``.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> p = hlcreep.power_law_stresses(0.3, n=3)
+    >>> p.dsigma_s.values.round(6), p.sigma_ext.values.round(6)
+    (array([0.001, 0.01 , 0.1  ]), array([0.301, 0.31 , 0.4  ]))
     """
     n = int(n)
     if n < 3:
@@ -170,6 +199,25 @@ def fit_power_law(tau_f, dsigma_s, delta=0.0, *, dim=K_DIM) -> xr.Dataset:
     delta : float or DataArray over (...)
         Uncertainty of sigma_y^S used for the systematic errors (half bracket +
         numerical error); 0 skips them.
+    dim : str, default "k"
+        The dimension of the stresses.
+
+    Returns
+    -------
+    xarray.Dataset
+        The local exponents ``beta_local`` = -d ln tau_f / d ln dsigma_s over
+        ``dim`` (with ``beta_local_err_sys``), and the two-parameter power law
+        tau_f = A dsigma_s^-beta_s over all of them: ``beta_s_direct``,
+        ``A_direct`` with their errors, ``fit_rms_direct``, ``n_fit_direct``,
+        ``fit_reason_direct``.
+
+    Examples
+    --------
+    >>> import hlcreep, xarray as xr
+    >>> p = hlcreep.power_law_stresses(0.3, n=3)
+    >>> fit = hlcreep.fit_power_law(2.0 * p.dsigma_s**-1.5, p.dsigma_s)
+    >>> round(float(fit["beta_s_direct"]), 6), fit.beta_local.values.round(6)
+    (1.5, array([1.5, 1.5, 1.5]))
     """
     if not isinstance(tau_f, xr.DataArray):
         raise TypeError(f"fit_power_law: tau_f must be a DataArray, got {type(tau_f).__name__}")
@@ -264,11 +312,24 @@ _DIRECT_META = {
 
 
 def merge_direct(fits, static_yield) -> xr.Dataset:
-    """``fits`` (from :func:`fit_static_yield` etc., over alpha, s_d) with the direct
-    values of a static-yield cube (:func:`hlcreep.static_yield_point` files combined)
-    added as ``sigma_y_s_direct`` (+ ``_lo``, ``_hi``, ``_err_num``, ``_status``),
-    ``beta_s_direct`` (+ errors), ``A_direct`` and the comparison of
-    :func:`compare_fits`.  Points of ``fits`` without a direct value get NaN."""
+    """Add the direct sigma_y^S of a static-yield cube to fitted values, for comparison.
+
+    Parameters
+    ----------
+    fits : xarray.Dataset
+        Fits over alpha, s_d (from :func:`fit_static_yield` and the like).
+    static_yield : xarray.Dataset
+        The direct values: :func:`hlcreep.static_yield_point` files combined
+        (the pipeline's ``results/cubes/static_yield.nc``).
+
+    Returns
+    -------
+    xarray.Dataset
+        ``fits`` with ``sigma_y_s_direct`` (and ``_lo``, ``_hi``, ``_err_num``,
+        ``_status``), ``beta_s_direct`` (with errors), ``A_direct`` and the
+        comparison of the fitted and direct values. Points of ``fits`` without a
+        direct value get NaN.
+    """
     add = xr.Dataset()
     for new, old in DIRECT_NAMES.items():
         if old in static_yield:

@@ -68,11 +68,31 @@ COMBINED = ("sigma_o", "gamma_o")
 
 
 def overshoot(ds, *, min_drop=1e-6) -> xr.Dataset:
-    """sigma_o, gamma_o, t_o of a start-up run or cube (dims ..., t).
+    """The stress overshoot of a start-up run or cube: sigma_o, gamma_o and t_o.
 
-    ``min_drop``: the maximum counts as an overshoot only if sigma falls after
-    it by more than ``min_drop`` (relative) by the end of the run, so a
-    monotone approach that flattens to round-off is not an overshoot.
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        A start-up result (:func:`hlcreep.startup`), ``sigma`` and ``gamma`` over
+        ``t`` (plus any parameter dimensions of a cube).
+    min_drop : float, default 1e-6
+        The maximum counts as an overshoot only if the stress falls after it by
+        more than ``min_drop`` (relative) by the end of the run, so that a
+        monotone approach that flattens to round-off is not an overshoot.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``sigma_o`` (the maximum stress), ``gamma_o`` (its strain), ``t_o`` (its
+        time), with their estimated errors ``sigma_o_err_est`` and
+        ``gamma_o_err_est`` when the run carries a companion.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> o = hlcreep.overshoot(hlcreep.startup(0.2, 0.26, 1e-2))
+    >>> round(float(o["sigma_o"]), 3), round(float(o["gamma_o"]), 2)
+    (0.459, 0.53)
     """
     if not isinstance(ds, xr.Dataset):
         raise TypeError(f"overshoot() needs an xarray.Dataset, got {type(ds).__name__}")
