@@ -132,10 +132,10 @@ class Stress(Stage):
         The imposed stress (units of ``sigma_c``).
     t : float
         The stage's duration (units of ``tau``), >= 0.
-        until : str or sequence of str, optional
-            End the stage early at an event: ``"steady"`` (the response within 1e-2
-            of its exact stationary value and flat, held for a factor 3 in time),
-            ``"arrest"`` (the plastic activity dies out), or both.
+    until : str or sequence of str, optional
+        End the stage early at an event: ``"steady"`` (the response within 1e-2
+        of its exact stationary value and flat, held for a factor 3 in time),
+        ``"arrest"`` (the plastic activity dies out), or both.
 
     See Also
     --------
