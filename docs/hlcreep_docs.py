@@ -4,9 +4,11 @@ cannot drift from the code.
 ``hlcreep-variables``
     The table :data:`hlcreep.results.VARIABLES` (name, model units, meaning).
 ``hlcreep-run-contents``
-    The variables, coordinates and attributes of one creep run at the default
-    tolerance, as the run returns them, with units and meaning looked up in the
-    same table (names the table does not know are listed with their value only).
+    The variables, coordinates and attributes of a creep run at the default
+    tolerance, as the run returns them, with units and meanings from
+    :func:`hlcreep.results.describe_attribute`; ``:part: attrs_startup`` and
+    ``attrs_extrapolated`` list the attributes a start-up and a creep at
+    tol = 1e-5 add.
 """
 
 from __future__ import annotations
@@ -58,9 +60,10 @@ class RunContentsDirective(_Table):
     option_spec = {"part": directives.unchanged_required}
 
     def markdown(self):
-        from hlcreep.results import describe
+        from hlcreep.results import describe, describe_attribute
 
-        ds = _creep_run()
+        runs = _runs()
+        ds = runs["creep"]
         part = self.options.get("part", "data_vars")
         rows = []
         if part in ("data_vars", "coords"):
@@ -68,25 +71,34 @@ class RunContentsDirective(_Table):
                 units, long_name = describe(name)
                 rows.append((f"``{name}``", ", ".join(var.dims) or "—", _units(units), long_name or ""))
             return _table(("variable", "dimensions", "units", "meaning"), rows)
-        for name, value in ds.attrs.items():
-            units, long_name = describe(name)
-            shown = repr(value)
+        if part == "attrs":
+            names, attrs = list(ds.attrs), ds.attrs
+        else:  # the attributes other runs add: "attrs_startup", "attrs_extrapolated"
+            other = runs[part.split("_", 1)[1]]
+            names, attrs = [n for n in other.attrs if n not in ds.attrs], other.attrs
+        for name in names:
+            if name.endswith("_description"):
+                continue  # folded into the meaning of what it describes
+            units, meaning = describe_attribute(name, attrs)
+            shown = repr(attrs[name])
             if len(shown) > 40:
                 shown = textwrap.shorten(shown, 40, placeholder=" …")
-            rows.append((f"``{name}``", _units(units) if long_name else "", long_name or "",
-                         f"``{shown}``" if shown else ""))
+            rows.append((f"``{name}``", _units(units), meaning or "", f"``{shown}``"))
         return _table(("attribute", "units", "meaning", "value in this run"), rows)
 
 
-_RUN = []
+_RUNS = {}
 
 
-def _creep_run():
-    if not _RUN:
+def _runs():
+    # the runs the tables describe, made once per build
+    if not _RUNS:
         import hlcreep
 
-        _RUN.append(hlcreep.creep(0.3, 0.28, dsigma=0.2))
-    return _RUN[0]
+        _RUNS["creep"] = hlcreep.creep(0.3, 0.28, dsigma=0.2)
+        _RUNS["startup"] = hlcreep.startup(0.2, 0.26, 1e-2)
+        _RUNS["extrapolated"] = hlcreep.creep(0.3, 0.28, dsigma=0.2, tol=1e-5)
+    return _RUNS
 
 
 def setup(app):

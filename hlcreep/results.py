@@ -121,6 +121,96 @@ VARIABLES = {
     "point_key": (None, "hash of the point's parameters, options and code version"),
 }
 
+#: name -> (units, meaning) of the attributes a run carries that :data:`VARIABLES`
+#: does not name; with those two tables and the runs' own ``<name>_description``
+#: attributes, :func:`describe_attribute` documents every attribute of a run (the
+#: documentation's page of what a run returns is generated from it)
+RUN_ATTRIBUTES = {
+    # the model and the program
+    "sigma_c": ("stress", "local yield threshold: the unit of stress of the run"),
+    "G0": ("stress", "shear modulus"),
+    "tau": ("time", "plastic time (sites beyond the threshold yield at rate 1/tau)"),
+    "program": (None, "the loading program that ran, one JSON object per stage"),
+    "initial_state": (None, "the initial state, as JSON"),
+    "initial_condition": (None, "kind of the initial state (gaussian, stationary, density, ...)"),
+    "protocol": (None, "the preset that built the program (creep, startup, ...), or program"),
+    "scheme": (None, "fv (finite volumes) or paper (the paper's explicit scheme)"),
+    "solver_version": (None, "version of the numerics; the pipeline reruns runs when it changes"),
+    "method": (None, "the discretisation and integrator, in words"),
+    "hlcreep_version": (None, "the package version that made the run"),
+    "Conventions": (None, "the CF conventions the Dataset follows"),
+    "gdot": ("1/tau", "imposed strain rate (start-up)"),
+    "limiter": (None, "limiter of the advective faces under an imposed rate"),
+    # accuracy and budget
+    "tol": ("1", "requested relative accuracy of the outputs"),
+    "tol_attempts": ("1", "attempts (mesh and step tolerance) made to meet tol"),
+    "attempt_mesh_scales": ("1", "mesh scale of each attempt"),
+    "attempt_n_cells": ("1", "cells of each attempt's mesh"),
+    "mesh_scale": ("1", "cell widths as a multiple of the default mesh's (the last attempt)"),
+    "grid_ratio": ("1", "growth factor of neighbouring cell widths toward the threshold"),
+    "mesh_refinements": ("1", "repetitions with a smaller h_min for a thin absorbing layer"),
+    "max_cells": ("1", "budget: the largest mesh"),
+    "max_steps": ("1", "budget: steps of one kernel call"),
+    "max_wall": ("s", "budget: kernel seconds of the whole run, summed over threads"),
+    "threads": ("1", "solves of an extrapolated attempt run side by side"),
+    "estimated_cells": ("1", "cells predicted before any work"),
+    "estimated_steps": ("1", "steps predicted before any work"),
+    "estimated_kernel_time": ("s", "kernel time predicted before any work"),
+    "companion_kernel_time": ("s", "kernel time of the error-estimate companion run"),
+    "total_kernel_time": ("s", "kernel time of every attempt and companion"),
+    "discarded_kernel_time": ("s", "kernel time of attempts discarded by a refinement"),
+    "companion_rtol": ("1", "step tolerance of the companion run"),
+    "companion_n_cells": ("1", "cells of the companion run's mesh"),
+    "companion_stop_reason": (None, "why the companion run stopped"),
+    "err_est_gamma": ("1", "estimated relative error of gamma (see err_est_gdot)"),
+    "extrapolation_method": (None, "the extrapolation of a run below tol = 3e-4 (Richardson, Romberg)"),
+    "extrapolation_n_cells": ("1", "cells of each mesh of the extrapolation"),
+    "extrapolation_n_steps": ("1", "steps of each solve of the extrapolation"),
+    "extrapolation_nested": ("1", "1: the coarser meshes merge the finest mesh's cells"),
+    "extrapolation_rtol": ("1", "step tolerances of the extrapolation's solves"),
+    "extrapolation_time_corrected": ("1", "1: the time error was removed by a further solve"),
+    # outputs, stages and invariants
+    "n_outputs_requested": ("1", "output times requested"),
+    "stage_n_outputs_skipped": ("1", "per stage, requested output times not reached (see n_outputs_skipped)"),
+    "stage_start_times": ("tau", "start time of each stage"),
+    "stage_end_times": ("tau", "end time of each stage"),
+    "stage_ends": (None, "how each stage ended (t_end: its duration, or the event), JSON"),
+    "stage_n_steps": ("1", "accepted steps of each stage"),
+    "stage_elastic_steps": ("sigma_c", "the elastic stress step each stage began with"),
+    "t_final": ("tau", "time of the final state"),
+    "gamma_final": ("1", "strain of the final state"),
+    "mass_drift_step": ("1", "largest change of the mass in one step, before its projection"),
+    "mean_drift_step": ("1", "largest relative change of the imposed mean stress in one step"),
+    "mass_error_final": ("1", "mass error of the final state, abs(sum h P - 1)"),
+    "mean_error_final": ("1", "relative error of the final state's mean stress"),
+    "speculative_kernel_time": ("s", "kernel seconds of comparison runs redone after a refinement"),
+    # the presets' own parameters and results
+    "t_relax": ("tau", "relaxation: duration of the rest"),
+    "sigma_start": ("sigma_c", "relaxation: the stress at the start of the rest"),
+    "sigma_residual": ("sigma_c", "relaxation, aged creep: the stress left at the end of the rest"),
+    "t_load": ("tau", "recovery: loading time"),
+    "t_recover": ("tau", "recovery: time after the release"),
+    "gamma_load": ("1", "recovery: strain at the end of the loading"),
+    "gamma_recovered": ("1", "recovery: gamma_load - gamma_final"),
+    "gdot_pre": ("1/tau", "aged creep: pre-shear rate"),
+    "t_pre": ("tau", "aged creep: duration of a start-up pre-shear (NaN: the exact steady state)"),
+    "t_w": ("tau", "aged creep: waiting time at rest"),
+    "t_creep_start": ("tau", "aged creep: start of the creep stage"),
+    "control": (None, "oscillation: strain or stress control"),
+    "amplitude": (None, "oscillation: gamma0 (strain control) or sigma0 (stress control)"),
+    "omega": ("1/tau", "oscillation: angular frequency"),
+    "cycles": ("1", "oscillation: number of cycles"),
+    "periodic_from_cycle": ("1", "oscillation: first cycle from which G* is periodic (-1: not reached)"),
+    "periodic_tol": ("1", "oscillation: relative change of G* per cycle deemed periodic"),
+    "stop_reason_q": (None, "first activation: why the never-activated population's run stopped"),
+    "n_steps_q": ("1", "first activation: accepted steps of the never-activated population's run"),
+    "N": ("1", "paper scheme: grid points on the periodic domain"),
+    "dt": ("tau", "paper scheme: time step"),
+    "xi1": ("sigma_c", "paper scheme: width of the smoothed delta, exp(-s^2 / xi1^2)"),
+    "xi2": ("1/sigma_c", "paper scheme: steepness of the tanh-smoothed threshold theta"),
+}
+
+
 #: the HL model's unit scales; a units string built from these alone is dimensionless
 _MODEL_UNIT = re.compile(r"^(?=.*(?:tau|sigma_c|G0))(?:tau|sigma_c|G0|\^n|[\s()*/^.\-0-9])+$")
 
@@ -195,6 +285,23 @@ def describe(name):
             units, long_name = VARIABLES[base]  # an absolute error has its quantity's units
             return units, fmt.format(long_name)
     return None, None
+
+
+def describe_attribute(name, attrs=None):
+    """(units, meaning) of a run attribute: from :data:`VARIABLES` (with its
+    suffixes), :data:`RUN_ATTRIBUTES`, or the run's own ``<name>_description`` in
+    ``attrs`` (and ``steps_description`` / ``invariants_description`` for the
+    attributes they describe together); (None, None) when none knows it."""
+    attrs = {} if attrs is None else attrs
+    units, meaning = describe(name)
+    if meaning is None and name in RUN_ATTRIBUTES:
+        units, meaning = RUN_ATTRIBUTES[name]
+    own = attrs.get(f"{name}_description")
+    if own:
+        meaning = f"{meaning}: {own}" if meaning else own
+    if meaning is None and re.fullmatch(r"\w+_steps(_companion)?", name) and "steps_description" in attrs:
+        meaning = attrs["steps_description"]
+    return units, meaning
 
 
 def annotate(ds):
