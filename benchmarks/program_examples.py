@@ -1,8 +1,8 @@
-"""The loading-program examples of the README, run and plotted.
+"""The loading-program examples (the user guide's page of loading programs), run and plotted.
 
     python benchmarks/program_examples.py [--out docs]
 
-Runs each example exactly as the README shows it and writes its figure
+Runs each example as the user guide shows it and writes its figure
 (``program_<name>.png``) and one line of measured numbers per example.
 """
 

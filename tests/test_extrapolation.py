@@ -128,7 +128,7 @@ def test_a_startup_is_extrapolated_with_its_overshoot_controlled(gdot, tol):
         assert err <= tol, name
         if name == "sigma_o" or gdot == 1e-2:
             # (gamma_o at gdot 0.1, 0.1 tol off on the default output times, is estimated
-            # 4x low: the README's limitations)
+            # 4x low: the accuracy page's known weak spots)
             assert err / (float(o[f"{name}_err_est"]) / float(o[name])) <= 3.0, name
 
 
