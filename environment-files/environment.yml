@@ -22,6 +22,12 @@ dependencies:
   - black=26.12.0
   - psutil=7.2.2
   - pytest=9.2.0
+  - pygments=2.21.1
+  - sphinx=9.0.4
+  - pydata-sphinx-theme=0.24.0
+  - numpydoc=1.11.0
+  - myst-parser=5.2.0
+  - sphinx-gallery=0.22.1
   - pip
   - pip:
       - -e ..
