@@ -257,3 +257,27 @@ def test_the_dataset_page_is_generated_from_the_tables():
     for part in ("coords", "data_vars", "attrs", "attrs_startup", "attrs_extrapolated"):
         assert f":part: {part}\n" in page, part
     assert ".. hlcreep-variables::" in page
+
+
+# ------------------------------------------------------------------ Python in the pages
+
+# pages whose Python blocks run in order in one namespace (the pipeline page's
+# queries need a finished main job, the model pages show no code to run)
+RUNNABLE_PAGES = ["index.md", "getting_started.md", "user_guide/programs.md",
+                  "user_guide/accuracy.md"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", RUNNABLE_PAGES)
+def test_python_blocks_of_the_pages_run(page, tmp_path, monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    (tmp_path / "config").mkdir()
+    shutil.copy(ROOT / "config" / "sample_creep.csv", tmp_path / "config")
+    monkeypatch.chdir(tmp_path)
+    blocks = _blocks((DOCS / page).read_text(), "python")
+    assert blocks, f"{page} shows no Python"
+    namespace = {}
+    for i, code in enumerate(blocks):
+        exec(compile(code, f"{page}, block {i + 1}", "exec"), namespace)
