@@ -204,22 +204,24 @@ def test_core_install_command_is_the_tested_ones_without_their_extra():
 
 @pytest.mark.slow
 def test_hlcreep_commands_in_the_docs_run(tmp_path, monkeypatch):
+    """Each command from the repository root of a fresh checkout (its own directory:
+    two pages may show commands that write the same file)."""
     from hlcreep import cli
 
     cmds = [c for c in _doc_commands() if c.startswith("hlcreep ")]
     assert cmds, "the docs show no hlcreep command"
-    (tmp_path / "config").mkdir()
-    shutil.copy(ROOT / "config" / "sample_creep.csv", tmp_path / "config")
-    cli_page = (DOCS / "user_guide" / "cli.md").read_text()
-    (tmp_path / "program.yaml").write_text(_blocks(cli_page, "yaml")[0])
-    monkeypatch.chdir(tmp_path)
-    for cmd in cmds:
+    program = _blocks((DOCS / "user_guide" / "cli.md").read_text(), "yaml")[0]
+    for i, cmd in enumerate(cmds):
+        root = tmp_path / f"command{i}"
+        shutil.copytree(ROOT / "config", root / "config")  # the sample data the commands read
+        (root / "program.yaml").write_text(program)
+        monkeypatch.chdir(root)
         argv = shlex.split(cmd)[1:]
         status = cli.main(argv)
         assert status in (None, 0), f"{cmd!r} exited with {status}"
-        for i, arg in enumerate(argv):
+        for j, arg in enumerate(argv):
             if arg in ("-o", "--plot"):
-                assert (tmp_path / argv[i + 1]).stat().st_size > 0, (cmd, argv[i + 1])
+                assert (root / argv[j + 1]).stat().st_size > 0, (cmd, argv[j + 1])
 
 
 # ------------------------------------------------------------------ what a run returns
@@ -273,8 +275,7 @@ def test_python_blocks_of_the_pages_run(page, tmp_path, monkeypatch):
     import matplotlib
 
     matplotlib.use("Agg")
-    (tmp_path / "config").mkdir()
-    shutil.copy(ROOT / "config" / "sample_creep.csv", tmp_path / "config")
+    shutil.copytree(ROOT / "config", tmp_path / "config")
     monkeypatch.chdir(tmp_path)
     blocks = _blocks((DOCS / page).read_text(), "python")
     assert blocks, f"{page} shows no Python"
