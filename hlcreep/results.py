@@ -156,6 +156,8 @@ RUN_ATTRIBUTES = {
     "estimated_cells": ("1", "cells predicted before any work"),
     "estimated_steps": ("1", "steps predicted before any work"),
     "estimated_kernel_time": ("s", "kernel time predicted before any work"),
+    "predicted_kernel_time": ("s", "paper scheme: kernel time predicted from a probe's cost "
+                              "of a step, checked against max_wall before the run"),
     "companion_kernel_time": ("s", "kernel time of the error-estimate companion run"),
     "total_kernel_time": ("s", "kernel time of every attempt and companion"),
     "discarded_kernel_time": ("s", "kernel time of attempts discarded by a refinement"),

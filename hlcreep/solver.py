@@ -98,8 +98,35 @@ def default_threads():
 
 @contextmanager
 def using_threads(n):
-    """Runs started in this context (this thread) default to ``n`` threads: a caller
-    that already keeps the cores busy (the pipeline's jobs, a pool of workers) gives 1."""
+    """Runs started in this context (this thread) default to ``n`` threads.
+
+    An extrapolated run solves its meshes side by side on up to ``threads`` threads
+    (default: the cores, at most 2); a caller that already keeps the cores busy (the
+    pipeline's jobs, a pool of worker processes) sets 1 for the runs it starts.
+
+    Parameters
+    ----------
+    n : int
+        Threads per run, >= 1.
+
+    Yields
+    ------
+    None
+        Within the ``with`` block, runs that are not given ``threads`` use ``n``.
+
+    Raises
+    ------
+    ValueError
+        ``n`` is not a whole number >= 1.
+
+    Examples
+    --------
+    >>> import hlcreep
+    >>> with hlcreep.using_threads(1):
+    ...     ds = hlcreep.creep(0.3, 0.28, dsigma=0.2, tol=1e-5)
+    >>> int(ds.attrs["threads"])
+    1
+    """
     token = _THREADS.set(check_count("threads", n))
     try:
         yield

@@ -35,10 +35,9 @@ MAIN = ["run", "creep", "startup", "first_activation", "relaxation", "recovery",
         "Gaussian", "Stationary"]
 
 # Public names whose docstrings are kept elsewhere and do not yet have numpydoc
-# sections: using_threads lives in hlcreep/solver.py, the fitting API in
-# hlcreep/fitting/. Listed by name so that a new public name without sections fails,
+# sections: the fitting API in hlcreep/fitting/. Listed by name so that a new public name without sections fails,
 # and as strict xfails so that a name that gains its sections must leave the list.
-WITHOUT_SECTIONS = {"using_threads", "fit_startup", "fit_flow_curve"}
+WITHOUT_SECTIONS = {"fit_startup", "fit_flow_curve"}
 
 
 def _autosummary_names(text):

@@ -189,8 +189,16 @@ def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,
     >>> data = synthetic_flow_curve(dict(alpha=0.3, sigma_c=100.0, G0_tau=50.0),
     ...                             np.geomspace(1e-3, 1e2, 26), noise=0.03, relative=True, seed=1)
     >>> fit = hlcreep.fit_flow_curve(data)                        # relative noise
-    >>> float(fit.sigma_y), float(fit.alpha_lo), float(fit.alpha_hi), float(fit.delta_aic)
-    >>> hlcreep.fit_flow_curve(data, noise_model="mixed", noise=(0.03, 0.5))   # rheometer spec
+    >>> truth = 100.0 * hlcreep.yield_stress(0.3)                 # 22.04 Pa
+    >>> bool(abs(float(fit.sigma_y) - truth) < 2 * float(fit.sigma_y_err))
+    True
+    >>> bool(float(fit.alpha_lo) < 0.3 < float(fit.alpha_hi))     # profile interval
+    True
+    >>> bool(float(fit.delta_aic) < -2)                           # HL beats Herschel-Bulkley
+    True
+    >>> mixed = hlcreep.fit_flow_curve(data, noise_model="mixed", noise=(0.03, 0.5))
+    >>> mixed.attrs["noise_model"].split(":")[1].split("(")[0].strip()
+    'mixed'
 
     A flow curve determines alpha, sigma_c and the product ``G0_tau`` only: the
     steady state does not depend on s_d, and G0 and tau enter only as G0 tau
@@ -271,8 +279,13 @@ def fit(data, *, free=None, fixed=None, x0=None, per_dataset=(), observable=None
     >>> flow = synthetic_flow_curve(truth, np.geomspace(1e-3, 1e2, 26), noise=0.02, seed=2,
     ...                             relative=True)
     >>> res = hlcreep.fit([creep[["gdot"]], flow])          # about 5 s
-    >>> print(hlcreep.fitting.summary(res))
-    >>> float(res.delta_aic)        # AIC(HL) - AIC(Herschel-Bulkley) on the steady points
+    >>> print(hlcreep.fitting.summary(res))  # doctest: +ELLIPSIS
+    alpha    = 0.30... +- 0.0015
+    ...
+    >>> all(abs(float(res[k]) - v) < 3 * float(res[k + "_err"]) for k, v in truth.items())
+    True
+    >>> bool(float(res.delta_aic) < -2)  # AIC(HL) - AIC(Herschel-Bulkley), steady points
+    True
 
     Two preparations of one sample, each its own s_d, from files::
 
