@@ -189,7 +189,11 @@ def root_in(x, f, k, half, deg):
     if np.sign(fa) != np.sign(fb) and fa != 0.0 and fb != 0.0:
         roots = sign_change_roots(p, 0.0, 1.0)
         if roots.size:
-            return x[k] + h * roots[np.argmin(np.abs(roots - lin))]
+            best = 0  # the root nearest the linear one (a loop: no array temporaries)
+            for r in range(1, roots.size):
+                if abs(roots[r] - lin) < abs(roots[best] - lin):
+                    best = r
+            return x[k] + h * roots[best]
     return x[k] + (x[k + 1] - x[k]) * lin
 
 
@@ -218,7 +222,7 @@ def extremum_near(x, f, k, sign, half, deg):
             if not found or sign * v > sign * best_v:
                 found, best_u, best_v = True, r, v
     if not found and 0 < k < n - 1:  # the 3-point parabola
-        q = fit(x, f, k - 1, k + 2, 2, xc, h)
+        q = fit(x, f, k - 1, k + 2, np.int64(2), xc, h)  # int64: a literal 2 compiled fit again
         c2 = q[2] if q.size > 2 else 0.0
         if sign * c2 < 0.0:
             r = -q[1] / (2.0 * c2)

@@ -20,6 +20,8 @@ def geometric_widths(length, h_end, ratio, h_cap, near, h_far):
     ``length`` from a segment's end, cap = h_cap while the cells so far span less
     than ``near``, then h_far; returned from the segment's start to its end.
     The last cell may overshoot the segment (the caller rescales the widths)."""
+    # element loops, not slice assignment and a reversed view: numba lowers those
+    # through its generic broadcasting code, 3 s of compilation here (measured)
     out = np.empty(64)
     n = 0
     total = 0.0
@@ -27,13 +29,17 @@ def geometric_widths(length, h_end, ratio, h_cap, near, h_far):
     while total < length:
         if n == out.shape[0]:
             grown = np.empty(2 * n)
-            grown[:n] = out
+            for i in range(n):
+                grown[i] = out[i]
             out = grown
         out[n] = w
         total += w
         n += 1
         w = min(w * ratio, h_cap if total < near else h_far)
-    return out[:n][::-1].copy()
+    widths = np.empty(n)
+    for i in range(n):
+        widths[i] = out[n - 1 - i]
+    return widths
 
 
 @njit(cache=True)

@@ -372,7 +372,8 @@ def integrate_program(P, gam, t, xc, hc, theta, faces, reinject, alpha, prog, ou
             apply_weights(W, Ps, oY)
             write_row(oY, gam, pmin_cur, g, dge, stress, alpha, d_extra, t, 0.0, k, diag[j])
             if out_snap[j] >= 0:
-                snaps[out_snap[j], :] = Ps
+                for i in range(n):  # a loop: a row assignment lowers to generic code
+                    snaps[out_snap[j], i] = Ps[i]
             j += 1
         neg_step = False
         err_prev = 1.0
