@@ -1,5 +1,5 @@
 """Command-line interface: ``hlcreep creep|startup|first-activation|run|relaxation|recovery|
-aged-creep|oscillatory|yield-stress|flow-curve|fit``.
+aged-creep|oscillatory|yield-stress|flow-curve|fit|warmup``.
 
 Bad input exits non-zero with a one-line error; a run prints one progress line
 when it starts and one when it ends (a default run takes milliseconds; the
@@ -222,7 +222,62 @@ def _parser():
     _add_out(p)
 
     _add_fit(sub)
+    _add_warmup(sub)
     return ap
+
+
+# ----------------------------------------------------------------------------- warmup
+WARMUP_DESCRIPTION = """\
+Compile the numba kernels of every solver path into numba's on-disk cache by
+running tiny runs of each, one after the other, and print one line per path with
+its time and how many functions were compiled (none: it came from the cache).
+
+The first process that runs a path compiles it (about a minute for all paths);
+every later process loads the cache in about a second. Run this once per machine
+(or per node, container image or cluster worker) before starting several hlcreep
+processes at once, so that they do not all compile the same kernels side by side.
+The cache lives in __pycache__ beside the kernel sources, or in NUMBA_CACHE_DIR if
+set (a directory on a shared filesystem serves every node that sees it).
+Concurrent warm-ups on one cache queue behind a lock; the later ones only load.
+"""
+
+
+def _add_warmup(sub):
+    from .workflow.warmup import DEFAULT_PATHS, PATHS
+
+    p = sub.add_parser("warmup", help="compile the numba kernels once, before work "
+                                      "(per machine or cluster worker)",
+                       description=WARMUP_DESCRIPTION,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--paths", nargs="+", default=None, metavar="NAME", choices=list(PATHS),
+                   help=f"warm only these paths (default: {' '.join(DEFAULT_PATHS)}; "
+                        f"also: {' '.join(n for n in PATHS if n not in DEFAULT_PATHS)})")
+    p.add_argument("--list", action="store_true", help="list the paths and exit")
+    p.add_argument("--marker", default=None, metavar="FILE",
+                   help="after success, write this JSON file (atomically) with the cache key "
+                        "and the times: the pipeline's proof that the cache is warm")
+
+
+def _main_warmup(args):
+    from .workflow import warmup
+
+    if args.list:
+        for name, path in warmup.PATHS.items():
+            print(f"{name:<17} {'default' if path.default else 'extra  '}  {path.description}")
+        return 0
+    key = warmup.warmup_key()
+    print(f"warmup key {key}, numba cache {warmup.cache_dir()}", flush=True)
+    t0 = time.perf_counter()
+    try:
+        results = warmup.warm_up(args.paths, echo=lambda line: print(line, flush=True))
+    except Exception as exc:  # a path that fails is a broken install: say which
+        print(f"hlcreep: error: warm-up failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    print(f"warmup total {time.perf_counter() - t0:.2f} s, "
+          f"{sum(r.compiled for r in results)} functions compiled", flush=True)
+    if args.marker:
+        warmup.write_marker(args.marker, key, results)
+    return 0
 
 
 # ----------------------------------------------------------------------------- fit
@@ -537,6 +592,8 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     if args.command == "fit":
         return _main_fit(args)
+    if args.command == "warmup":
+        return _main_warmup(args)
     try:
         output, plot = _check_targets(args)
         ds = _run(args)
