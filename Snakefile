@@ -24,9 +24,11 @@ if not workflow.overwrite_configfiles:
 
 
 include: "workflow/rules/common.smk"
+include: "workflow/rules/warmup.smk"
 include: "workflow/rules/runs.smk"
 include: "workflow/rules/cubes.smk"
 include: "workflow/rules/analysis.smk"
+include: "workflow/rules/scenes.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/fits.smk"
 include: "workflow/rules/report.smk"

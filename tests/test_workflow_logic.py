@@ -293,17 +293,25 @@ def test_history_protocols_are_the_sweeps_of_the_history_module():
 
 # ------------------------------------------------------------------ batching
 
-def test_batches_are_rows_split_at_the_batch_size():
+def test_batches_are_rows_split_by_scene_group_and_at_the_batch_size():
     cfg = _cfg()
     plan = _plan(cfg)
-    assert sorted(plan.batches["creep"]) == ["alpha0.3000/s_d0.2600", "alpha0.3000/s_d0.3000"]
-    assert [len(b.points) for b in plan.batches["creep"].values()] == [5, 5]
+    g_all = sweeps.scene_group(["fig1a", "fig2a", "fig2d", "figS1a"])
+    g_fit = sweeps.scene_group(["fig2a", "fig2d"])
+    # row s_d 0.30: dsigma 0.20-0.28 are fig1a's and figS1a's too, 0.12 and 0.16 are not
+    assert sorted(plan.batches["creep"]) == sorted(
+        ["alpha0.3000/s_d0.2600", f"alpha0.3000/s_d0.3000_{g_all}",
+         f"alpha0.3000/s_d0.3000_{g_fit}"])
+    sizes = {n: len(b.points) for n, b in plan.batches["creep"].items()}
+    assert sizes == {"alpha0.3000/s_d0.2600": 5, f"alpha0.3000/s_d0.3000_{g_all}": 3,
+                     f"alpha0.3000/s_d0.3000_{g_fit}": 2}
     assert list(plan.batches["flow_curve"]) == ["all"]
     cfg["runs"]["batch_size"] = 2
     plan = _plan(cfg)
     names = sorted(plan.batches["creep"])
     assert names[:3] == ["alpha0.3000/s_d0.2600_part000", "alpha0.3000/s_d0.2600_part001",
                          "alpha0.3000/s_d0.2600_part002"]
+    assert f"alpha0.3000/s_d0.3000_{g_all}_part001" in names
     assert sum(len(b.points) for b in plan.batches["creep"].values()) == 10
     import re
 
@@ -311,6 +319,80 @@ def test_batches_are_rows_split_at_the_batch_size():
     assert all(re.fullmatch(rx, n) for n in names)
     for b in plan.batches["creep"].values():
         assert plan.batch_of_path(b.path) is b
+
+
+@pytest.mark.parametrize("path", [TEST_CONFIG, PAPER_CONFIG], ids=["test", "paper"])
+def test_every_point_is_in_one_batch_of_the_scenes_that_use_it(path):
+    plan = _plan(_cfg(path))
+    cfg = wconfig.load(_cfg(path))
+    for protocol, table in plan.points.items():
+        seen = [c for b in plan.batches[protocol].values() for c, _ in b.points]
+        assert sorted(seen) == sorted(table), protocol  # each point exactly once
+        for b in plan.batches[protocol].values():
+            for c, _ in b.points:
+                users = {s for s, spec in plan.scenes.items() for sw in spec["sweeps"]
+                         if sw["protocol"] == protocol
+                         and all(v in sw[a] for a, v in zip(wprot.PROTOCOLS[protocol].axis_names,
+                                                             c))}
+                assert set(b.scenes) == users, (protocol, b.name, c)
+    assert set(plan.scene_paths) == set(cfg["scenes"])
+
+
+def _scene_points(plan, scene, protocol):
+    """The points the cube a scene reads for ``protocol`` holds (through its analyses)."""
+    def cubes(path):
+        if path in plan.subsets:
+            spec = plan.subset(path)
+            if spec["kind"] == "cube":
+                return {spec["name"]: spec["batches"]}
+            out = {}
+            for p in spec["inputs"].values():
+                out.update(cubes(p))
+            return out
+        kind = "cube" if path.startswith("results/cubes/") else "analysis"
+        name = Path(path).stem
+        if kind == "cube":
+            return {name: list(plan.batches[name])}
+        out = {}
+        for p in plan.analysis_inputs(name).values():
+            out.update(cubes(p))
+        return out
+
+    found = {}
+    for path in plan.scene_inputs(scene).values():
+        found.update(cubes(path))
+    names = found.get(protocol, [])
+    return sorted(c for n in names for c, _ in plan.batches[protocol][n].points)
+
+
+def test_a_scene_reads_products_of_its_own_points_only():
+    plan = _plan(_cfg(PAPER_CONFIG))
+    n_checked = 0
+    for scene, spec in plan.scenes.items():
+        for protocol in {sw["protocol"] for sw in spec["sweeps"]}:
+            got = _scene_points(plan, scene, protocol)
+            if not got:
+                continue  # a sweep whose protocol the plot does not read
+            want = sorted({tuple(c) for sw in spec["sweeps"] if sw["protocol"] == protocol
+                           for c in _product(sw, wprot.PROTOCOLS[protocol])})
+            assert got == want, (scene, protocol, len(got), len(want))
+            n_checked += 1
+    assert n_checked >= 20
+    # fig1a: its six points, in two batches; fig2a: creep only, no start-up, no static yield
+    assert len(_scene_points(plan, "fig1a", "creep")) == 6
+    assert _scene_points(plan, "fig2a", "startup") == []
+    assert _scene_points(plan, "fig2a", "static_yield") == []
+    assert len(_scene_points(plan, "fig2a", "creep")) == 3 * 7 * 15
+    # scenes with the same points share their products; the full ones are used where equal
+    assert plan.scene_inputs("figS1a")["creep_features"] == \
+        plan.scene_inputs("fig2a")["creep_features"]
+    assert plan.scene_inputs("figX_aging")["aging"] == "results/analysis/figX_aging.nc"
+
+
+def _product(sweep, protocol):
+    import itertools
+
+    return itertools.product(*(sweep[a] for a in protocol.axis_names))
 
 
 def test_batch_digest_changes_with_its_points_only():
@@ -323,6 +405,7 @@ def test_batch_digest_changes_with_its_points_only():
     d2 = {n: b.digest(plan2.store_spec("creep")) for n, b in plan2.batches["creep"].items()}
     assert all(d2[n] == d for n, d in d0.items())
     assert set(d2) - set(d0) == {"alpha0.3000/s_d0.3400"}
+    assert plan2.batches["creep"]["alpha0.3000/s_d0.3400"].scenes == ("fig2a",)
 
 
 def test_the_10k_sweep_plans_fast():

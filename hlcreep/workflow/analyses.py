@@ -26,7 +26,8 @@ class Analysis:
 
     ``inputs`` maps keyword -> product id; ``optional`` inputs may be absent, but
     at least one of ``any_of`` (default: the optional ones, when nothing is required)
-    must be present.
+    must be present.  ``solves``: the analysis runs the solver itself (its rule then
+    waits for the warm-up, :mod:`hlcreep.workflow.warmup`).
     """
 
     name: str
@@ -35,6 +36,7 @@ class Analysis:
     optional: tuple = ()
     any_of: tuple = ()
     description: str = ""
+    solves: bool = False
 
     def run(self, **kwargs):
         return globals()[self.function](**kwargs)
@@ -363,7 +365,8 @@ ANALYSES = {
                  description="beta, beta_s, sigma_y^S, sigma_o^S per (alpha, s_d), the direct "
                              "values beside them"),
         Analysis("figX_aging", {"aged_creep": "cube:aged_creep"}, "figX_aging",
-                 description="creep after aging: tau_f, residual stress, equivalent s_d"),
+                 description="creep after aging: tau_f, residual stress, equivalent s_d",
+                 solves=True),
         Analysis("figX_recovery", {"recovery": "cube:recovery"}, "figX_recovery",
                  description="recovered strain after creep"),
         Analysis("figX_relaxation", {"relaxation": "cube:relaxation"}, "figX_relaxation",

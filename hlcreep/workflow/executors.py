@@ -14,7 +14,11 @@ processes, or on a dask.distributed cluster.
   job thread only waits and writes the batch file.  Snakemake keeps the
   bookkeeping (which batches are missing or stale, the store, cubes, figures),
   the cluster does the solving, and ``-j N`` sets how many batches are in
-  flight.  The workers need the same hlcreep installed.
+  flight.  The workers need the same hlcreep installed.  Before a job submits
+  its points, every worker of the cluster not yet warmed from this process runs
+  the warm-up (:func:`hlcreep.workflow.warmup.warm_workers`: one worker per host
+  first, so that the workers of a host load its cache instead of each compiling
+  the kernels); a worker that joins later is warmed by the next job.
 """
 
 from __future__ import annotations
@@ -75,7 +79,10 @@ def solve_points(protocol, todo, store, *, scheduler=None, workers=0):
     if not todo:
         return []
     if scheduler is not None:
+        from .warmup import warm_workers
+
         c = client(scheduler)
+        warm_workers(c)
         futures = c.map(solve_record, [protocol] * len(todo), [t[0] for t in todo],
                         [t[1] for t in todo], [store] * len(todo), [t[2] for t in todo],
                         pure=False)

@@ -61,8 +61,9 @@ class Jobs:
                   version=self.versions[f"run:{protocol}"], scheduler=self.scheduler,
                   workers=self.workers, reuse=self.reuse)
 
-    def cube(self, protocol, inputs, output, log):
-        """Rule ``cube_<protocol>``: the checked batch files -> the protocol's cube."""
+    def cube(self, protocol, inputs, output, log, scene=None):
+        """Rule ``cube_<protocol>``: the checked batch files -> the protocol's cube; rule
+        ``scene_cube_<protocol>``: those of the scene ``scene``'s points -> its cube."""
         from hlcreep.cubes import combine_batches, cube_chunks
         from hlcreep.results import write_netcdf
 
@@ -72,12 +73,15 @@ class Jobs:
         t0 = time.perf_counter()
         p = PROTOCOLS[protocol]
         with open(log, "w", buffering=1) as fh, output_lock(output):
-            paths = list(inputs)
+            paths = [p for p in inputs if not str(p).startswith("results/.warmup")]
             files = checked_batches(self.plan, protocol, paths, self.versions[f"run:{protocol}"],
                                     log=fh)
-            cube = combine_batches(files, p.axis_names, p.sample_dim,
-                                   provenance={**self.provenance("cube"), "protocol": protocol},
-                                   title=f"hlcreep {protocol} cube")
+            prov = {**self.provenance("cube"), "protocol": protocol}
+            if scene is not None:
+                prov["scene"] = scene  # the points of this scene (and of scenes that share them)
+            cube = combine_batches(files, p.axis_names, p.sample_dim, provenance=prov,
+                                   title=f"hlcreep {protocol} cube"
+                                         + (f" of scene {scene}" if scene else ""))
             write_netcdf(cube, output, overwrite=True, chunks=cube_chunks(cube),
                          history=f"{protocol} cube of {cube.attrs['n_runs']} runs from "
                                  f"{len(paths)} batch files")
@@ -92,7 +96,7 @@ class Jobs:
         from .locks import output_lock
 
         t0 = time.perf_counter()
-        inputs = dict(inputs.items())
+        inputs = {k: v for k, v in inputs.items() if k != "warmup"}  # a marker, not data
         with open(log, "w", buffering=1) as fh, output_lock(output):
             data = {k: load_results(v) for k, v in inputs.items()}
             kwargs = dict(data)

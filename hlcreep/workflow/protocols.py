@@ -266,17 +266,21 @@ class Protocol:
 
     def batch_regex(self):
         """Wildcard regex of a batch name: the fixed axes as directories and file
-        stem, an optional part number for rows longer than a batch."""
+        stem, an optional scene group (``_g`` and six hex digits) for rows whose
+        points are used by different sets of scenes, an optional part number for
+        rows longer than a batch."""
         fixed = self.batch_axes
+        tail = r"(_g[0-9a-f]{6})?(_part\d{3})?"
         if not fixed:
-            return r"all(_part\d{3})?"
+            return "all" + tail
         parts = [f"{a.name}{a.regex}" for a in fixed]
         head = parts[0] if len(parts) == 1 else parts[0] + "/" + "_".join(parts[1:])
-        return head + r"(_part\d{3})?"
+        return head + tail
 
-    def batch_name(self, fixed_values, part=None):
+    def batch_name(self, fixed_values, part=None, group=None):
         """Name of the batch holding the row ``fixed_values`` (the values of
-        :attr:`batch_axes`)."""
+        :attr:`batch_axes`), or of the points of that row used by the scene group
+        ``group`` (:func:`hlcreep.workflow.sweeps.scene_group`)."""
         fixed = self.batch_axes
         labels = [f"{a.name}{a.label(v)}" for a, v in zip(fixed, fixed_values)]
         if not labels:
@@ -285,6 +289,8 @@ class Protocol:
             head = labels[0]
         else:
             head = labels[0] + "/" + "_".join(labels[1:])
+        if group is not None:
+            head = f"{head}_{group}"
         return head if part is None else f"{head}_part{part:03d}"
 
 

@@ -9,8 +9,18 @@
 * A point used by several sweeps runs once, with their options merged by the
   rule each option declares (largest t_end, smallest rtol, equal scheme...).
 * The points of a protocol are grouped into *batches*: one row of a sweep
-  (all axes fixed but the last) is one batch, split into parts of at most
-  ``runs.batch_size`` points.  A batch is one job and one file in the store.
+  (all axes fixed but the last) is one batch, split by the set of scenes that
+  use its points (a *scene group*: a row shared by fig1a and fig2a is one batch
+  of the points both use and one of those only fig2a uses) and into parts of at
+  most ``runs.batch_size`` points.  A batch is one job and one file in the
+  store; every point is in exactly one batch.
+* Every scene reads products of its own points only (:meth:`Plan.scene_inputs`):
+  a cube of the batches of its scene groups and the analyses of those cubes,
+  under ``results/scenes/<scene>/``, or the protocol's full cube and analysis
+  where the scene uses every point of them.  Scenes whose products would be the
+  same share one (named after the first of them in the config), so that a
+  figure target plans the jobs of its own points and analyses, and the default
+  target still runs each point once.
 * Paper-scheme points are costed before anything runs: above
   ``limits.paper_scheme_core_hours`` the plan is refused, below it a warning
   gives the estimate.
@@ -127,6 +137,7 @@ class Batch:
     protocol: str
     name: str
     points: list  # [(coords tuple, options dict)], sorted
+    scenes: tuple = ()  # the scenes that use every point of the batch (its scene group)
 
     @property
     def path(self):
@@ -143,6 +154,16 @@ class Batch:
     def digest(self, store):
         blob = json.dumps(self.spec(store), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def scene_group(scenes):
+    """The label of a set of scenes in a batch name: ``g`` and six hex digits of a hash
+    of the sorted names (stable while the set of scenes using the points is)."""
+    blob = ",".join(sorted(scenes)).encode()
+    return "g" + hashlib.sha256(blob).hexdigest()[:6]
+
+
+SCENES_DIR = "results/scenes"
 
 
 def point_key(protocol, coords, opts, store, version):
@@ -163,6 +184,10 @@ class Plan:
     options: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     fits: dict = field(default_factory=dict)
+    #: scene -> {plot keyword -> path}: what each figure reads
+    scene_paths: dict = field(default_factory=dict)
+    #: path -> spec of a product of some scenes' points only (built by the scene rules)
+    subsets: dict = field(default_factory=dict)
 
     # -------------------------------------------------------------- runs
     def batch_files(self, protocol):
@@ -226,10 +251,32 @@ class Plan:
         return {k: self.path(p) for k, p in a.inputs.items() if self.available(p)}
 
     def scene_inputs(self, scene):
-        from .scenes import SCENES
+        """Keyword -> path of the products scene ``scene`` reads: those of its own points."""
+        return dict(self.scene_paths[scene])
 
-        s = SCENES[scene]
-        return {k: self.path(p) for k, p in s.inputs.items() if self.available(p)}
+    def subset_paths(self, kind, name):
+        """The paths of the scene products of cube ``name`` (kind "cube") or analysis
+        ``name`` (kind "analysis"), sorted."""
+        return sorted(p for p, spec in self.subsets.items()
+                      if spec["kind"] == kind and spec["name"] == name)
+
+    def subset_owners(self, kind, name):
+        """The scenes that own a scene product of ``kind`` ("cube", "analysis") ``name``
+        (the ``{scene}`` wildcard of its rule), sorted."""
+        return sorted({self.subsets[p]["scene"] for p in self.subset_paths(kind, name)})
+
+    def subset(self, path):
+        """The spec of a scene product: kind, name, owner scene, and its batch files
+        (a cube) or its inputs keyword -> path (an analysis)."""
+        try:
+            return self.subsets[str(path)]
+        except KeyError:
+            raise KeyError(f"no scene product {path!r} in this config") from None
+
+    def subset_inputs(self, path):
+        """What a scene product is built from: batch files (cube) or keyword -> path."""
+        spec = self.subset(path)
+        return list(spec["batch_files"]) if spec["kind"] == "cube" else dict(spec["inputs"])
 
     def products(self):
         """Everything ``snakemake`` builds by default: figures, cubes, analyses."""
@@ -263,6 +310,7 @@ def plan(cfg):
                 for name, p in PROTOCOLS.items()}
     points = {name: {} for name in PROTOCOLS}
     origin = {name: {} for name in PROTOCOLS}  # first sweep that asked for a point
+    users = {name: {} for name in PROTOCOLS}  # the scenes that ask for a point
     scenes = {}
     for sname, scene in cfg["scenes"].items():
         sweeps = []
@@ -279,6 +327,7 @@ def plan(cfg):
                 keys = [k + (v,) for k in keys for v in axes[a.name]]
             table = points[p.name]
             for k in keys:
+                users[p.name].setdefault(k, set()).add(sname)
                 if k in table:
                     table[k] = merge_options(p, table[k], opts, f"{where} and {origin[p.name][k]}")
                 else:
@@ -297,7 +346,7 @@ def plan(cfg):
     batch_size = int(runs.get("batch_size", 64))
     batches = {}
     for name, table in points.items():
-        batches[name] = _batches(PROTOCOLS[name], table, batch_size)
+        batches[name] = _batches(PROTOCOLS[name], table, batch_size, users[name])
 
     warnings = []
     limit_h = float(cfg.get("limits", {}).get("paper_scheme_core_hours", 1.0))
@@ -312,8 +361,71 @@ def plan(cfg):
             raise ConfigError("scheme", f"{msg}, over the limit limits.paper_scheme_core_hours = "
                               f"{limit_h:g}; use scheme 'fv' or raise the limit")
         warnings.append(msg)
-    return Plan(scenes=scenes, points=points, batches=batches, store=store,
-                options=dict(runs), warnings=warnings, fits=dict(cfg.get("fits", {})))
+    out = Plan(scenes=scenes, points=points, batches=batches, store=store,
+               options=dict(runs), warnings=warnings, fits=dict(cfg.get("fits", {})))
+    out.scene_paths, out.subsets = _scene_products(out, list(scenes))
+    return out
+
+
+def _analysis_ok(analysis, present):
+    """Whether an analysis can be built from the input keywords ``present`` (the rule of
+    :func:`_available`: every required input, and one of ``any_of`` if it has them)."""
+    req = [k for k in analysis.inputs if k not in analysis.optional]
+    any_of = list(analysis.any_of) if analysis.any_of else ([] if req else list(analysis.optional))
+    return all(k in present for k in req) and (not any_of or any(k in present for k in any_of))
+
+
+def _scene_products(plan, scene_names):
+    """(scene -> {keyword -> path}, path -> spec) of the products each scene reads.
+
+    A scene's cube of a protocol holds the batches of its scene groups; its analyses
+    are computed from its cubes and analyses.  A product equal to the full one (every
+    batch of the protocol; the same inputs as the full analysis) is the full one's
+    path; products equal between scenes share the path of the first scene."""
+    from .analyses import ANALYSES
+    from .scenes import SCENES
+
+    canonical = {}  # what a product is made of -> its path
+    subsets = {}
+    scene_paths = {}
+    for scene in scene_names:
+        mine = {}
+
+        def resolve(product, scene=scene, mine=mine):
+            if product in mine:
+                return mine[product]
+            kind, name = product.split(":", 1)
+            path = None
+            if kind == "cube":
+                every = plan.batches.get(name, {})
+                own = tuple(b for b, batch in every.items() if scene in batch.scenes)
+                if own and len(own) == len(every):
+                    path = plan.path(product)
+                elif own:
+                    path = canonical.setdefault(("cube", name, own),
+                                                f"{SCENES_DIR}/{scene}/cubes/{name}.nc")
+                    subsets.setdefault(path, {
+                        "kind": "cube", "name": name, "scene": scene, "batches": list(own),
+                        "batch_files": [every[b].path for b in own]})
+            else:
+                a = ANALYSES[name]
+                inputs = {k: resolve(p) for k, p in a.inputs.items()}
+                inputs = {k: v for k, v in inputs.items() if v is not None}
+                if _analysis_ok(a, inputs):
+                    if inputs == plan.analysis_inputs(name):
+                        path = plan.path(product)
+                    else:
+                        what = ("analysis", name, tuple(sorted(inputs.items())))
+                        path = canonical.setdefault(
+                            what, f"{SCENES_DIR}/{scene}/analysis/{name}.nc")
+                        subsets.setdefault(path, {"kind": "analysis", "name": name,
+                                                  "scene": scene, "inputs": inputs})
+            mine[product] = path
+            return path
+
+        paths = {k: resolve(p) for k, p in SCENES[scene].inputs.items()}
+        scene_paths[scene] = {k: v for k, v in paths.items() if v is not None}
+    return scene_paths, subsets
 
 
 def _available(product, points):
@@ -330,16 +442,22 @@ def _available(product, points):
         not any_of or any(_available(p, points) for p in any_of))
 
 
-def _batches(protocol, table, batch_size):
+def _batches(protocol, table, batch_size, users=None):
+    """The batches of one protocol: rows, split by scene group (a row used by one set of
+    scenes keeps the row's name), then into parts of at most ``batch_size`` points."""
+    users = users or {}
     rows = {}
     n_fixed = len(protocol.batch_axes)
     for coords in sorted(table):
-        rows.setdefault(coords[:n_fixed], []).append(coords)
+        group = tuple(sorted(users.get(coords, ())))
+        rows.setdefault(coords[:n_fixed], {}).setdefault(group, []).append(coords)
     out = {}
-    for fixed, members in rows.items():
-        n_parts = math.ceil(len(members) / batch_size)
-        for part in range(n_parts):
-            chunk = members[part * batch_size:(part + 1) * batch_size]
-            name = protocol.batch_name(fixed, part if n_parts > 1 else None)
-            out[name] = Batch(protocol.name, name, [(c, table[c]) for c in chunk])
+    for fixed, groups in rows.items():
+        for scenes, members in sorted(groups.items()):
+            label = scene_group(scenes) if len(groups) > 1 else None
+            n_parts = math.ceil(len(members) / batch_size)
+            for part in range(n_parts):
+                chunk = members[part * batch_size:(part + 1) * batch_size]
+                name = protocol.batch_name(fixed, part if n_parts > 1 else None, group=label)
+                out[name] = Batch(protocol.name, name, [(c, table[c]) for c in chunk], scenes)
     return out

@@ -37,6 +37,9 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+#: the pipeline's marker of a finished warm-up (JSON: the key, the paths' times)
+MARKER = "results/.warmup/kernels.done"
+
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 KERNELS_DIR = PACKAGE_DIR / "kernels"
 LIBRARIES = ("numba", "llvmlite", "numpy")

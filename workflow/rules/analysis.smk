@@ -9,6 +9,7 @@ for _name in ANALYSES:
             _name
         input:
             **PLAN.analysis_inputs(_name),
+            **({"warmup": ancient(WARMUP_MARKER)} if ANALYSES[_name].solves else {}),
         output:
             f"results/analysis/{_name}.nc",
         log:

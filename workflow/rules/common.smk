@@ -11,6 +11,7 @@ sys.path.insert(0, str(ROOT))  # the hlcreep package of this checkout
 from hlcreep.workflow import config as wf_config  # noqa: E402
 from hlcreep.workflow import sweeps as wf_sweeps  # noqa: E402
 from hlcreep.workflow import versions as wf_versions  # noqa: E402
+from hlcreep.workflow import warmup as wf_warmup  # noqa: E402
 from hlcreep.workflow.analyses import ANALYSES  # noqa: E402
 from hlcreep.workflow.jobs import Jobs  # noqa: E402
 from hlcreep.workflow.protocols import PROTOCOLS  # noqa: E402
@@ -47,6 +48,10 @@ except WorkflowError:  # no --cores (a dry run, --lint)
     _CORES = 1
 JOBS = Jobs(ROOT, CONFIG, PLAN, VERSIONS, cores=_CORES)
 
+#: the warm-up's marker (rule warmup) and what the numba cache depends on
+WARMUP_MARKER = wf_warmup.MARKER
+WARMUP_KEY = wf_warmup.warmup_key()
+
 
 #: run jobs started before the others (the longest points)
 RUN_PRIORITY = {"static_yield": 10}
@@ -56,6 +61,16 @@ def fit_data(name):
     """The data file of fit scene ``name``: a relative path is taken from the repository."""
     path = Path(CONFIG["fits"][name]["data"])
     return str(path if path.is_absolute() else ROOT / path)
+
+
+def subset_inputs(path_pattern):
+    """Input function: what the scene product at ``path_pattern`` (with ``{scene}``) is
+    built from (batch files of a cube, keyword -> path of an analysis)."""
+
+    def _inputs(wildcards):
+        return PLAN.subset_inputs(path_pattern.format(scene=wildcards.scene))
+
+    return _inputs
 
 
 def batch_digest(protocol):

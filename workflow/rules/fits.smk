@@ -10,6 +10,7 @@ for _fit in CONFIG.get("fits", {}):
             f"fit_{_fit}"
         input:
             data=fit_data(_fit),
+            warmup=ancient(WARMUP_MARKER),
         output:
             nc=f"results/fits/{_fit}.nc",
             png=f"results/fits/{_fit}.png",

@@ -8,6 +8,8 @@ for _protocol in PROTOCOLS:
     rule:
         name:
             f"run_{_protocol}"
+        input:
+            warmup=ancient(WARMUP_MARKER),
         output:
             update(f"results/runs/{_protocol}/{{batch}}.nc"),
         log:
