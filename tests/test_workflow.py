@@ -229,7 +229,42 @@ def test_solver_version_change_reruns_runs(done):
     wd, _ = done
     env = dict(os.environ, HLCREEP_SOLVER_VERSION="a-new-solver")
     counts = _job_counts(snakemake(wd, "-n", "--quiet", "rules", env=env))
-    assert counts["run_creep"] == 2 and counts["run_startup"] == 1, counts
+    plan = sweeps.plan(wconfig.load(yaml.safe_load(TEST_CONFIG.read_text())))
+    assert counts["run_creep"] == len(plan.batches["creep"]) == 3, counts
+    assert counts["run_startup"] == 1, counts
+    assert "warmup" not in counts  # the kernels' cache does not depend on that version
+
+
+@pytest.mark.slow
+def test_a_new_warmup_key_reruns_the_warmup_alone(done):
+    """Another numba cache (NUMBA_CACHE_DIR is part of the key) is warmed again; the
+    marker is read through ancient(), so no job after it reruns."""
+    wd, _ = done
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(wd / "another-cache"))
+    counts = _job_counts(snakemake(wd, "-n", "--quiet", "rules", env=env))
+    assert counts == {"warmup": 1, "total": 1}, counts
+
+
+@pytest.mark.slow
+def test_the_warmup_ran_first_and_alone(done):
+    """Every other job started after the warm-up had finished (the Snakemake log), and
+    its marker records the key of this checkout's cache."""
+    from hlcreep.workflow import warmup
+
+    wd, res = done
+    marker = json.loads((wd / warmup.MARKER).read_text())
+    assert marker["key"] == warmup.warmup_key()
+    assert set(marker["paths"]) == set(warmup.DEFAULT_PATHS)
+    events = []
+    for ln in (res.stdout + res.stderr).splitlines():
+        ln = ln.strip()
+        if ln.startswith(("rule ", "localrule ")):
+            events.append(("start", ln.split()[1].rstrip(":")))
+        elif ln.startswith("Finished jobid:"):
+            events.append(("end", ln.split("(Rule: ")[1].rstrip(")")))
+    assert events[:2] == [("start", "warmup"), ("end", "warmup")], events[:4]
+    log = (wd / "results" / "logs" / "warmup.log").read_text()
+    assert all(f"warmup {name} " in log for name in warmup.DEFAULT_PATHS), log
 
 
 @pytest.mark.slow
@@ -521,16 +556,104 @@ def test_slurm_profile_dry_run(tmp_path):
     assert "run_creep" in res.stdout + res.stderr
 
 
-def test_paper_config_dry_run_has_every_scene(tmp_path):
-    res = snakemake(tmp_path, "-n", "--quiet", "rules", configfile=ROOT / "config" / "config.yaml")
+PAPER_CONFIG = ROOT / "config" / "config.yaml"
+
+
+def _planned(workdir, *targets, configfile=PAPER_CONFIG):
+    """A dry run from an empty results/: (job counts per rule, the points of its run jobs
+    per protocol, each as often as a planned run job holds it)."""
+    res = snakemake(workdir, "-n", *targets, configfile=configfile)
     out = res.stdout + res.stderr
+    counts, rule = {}, None
+    plan = sweeps.plan(wconfig.load(yaml.safe_load(configfile.read_text())))
+    points = {}
+    for ln in out.splitlines():
+        ln = ln.strip()
+        if ln.startswith(("rule ", "localrule ")):
+            rule = ln.split()[1].rstrip(":")
+            counts[rule] = counts.get(rule, 0) + 1
+        elif ln.startswith("output:") and rule and rule.startswith("run_"):
+            for path in ln[len("output:"):].split(","):
+                batch = plan.batch_of_path(path.strip().removesuffix(" (update)"))
+                points.setdefault(batch.protocol, []).extend(c for c, _ in batch.points)
+    return counts, points
+
+
+def _sweep_points(scene, protocol, configfile=PAPER_CONFIG):
+    """The points of one scene's sweeps of ``protocol``, expanded from the config."""
+    import itertools
+
+    from hlcreep.workflow.protocols import PROTOCOLS
+
+    plan = sweeps.plan(wconfig.load(yaml.safe_load(configfile.read_text())))
+    p = PROTOCOLS[protocol]
+    return sorted({c for sw in plan.scenes[scene]["sweeps"] if sw["protocol"] == protocol
+                   for c in itertools.product(*(sw[a] for a in p.axis_names))})
+
+
+@pytest.fixture(scope="module")
+def paper_plan(tmp_path_factory):
+    return _planned(tmp_path_factory.mktemp("paper-dry"))
+
+
+def test_paper_config_dry_run_has_every_scene_and_runs_each_point_once(paper_plan):
+    counts, points = paper_plan
     for scene in ("fig1a", "fig1b", "fig2a", "fig2b", "fig2c", "fig2d", "figS1a", "figS1b",
                   "figS2a", "figS2b", "figS2c", "figS2d", "figX_static_yield"):
-        assert f"figure_{scene}" in out, scene
+        assert counts.get(f"figure_{scene}") == 1, scene
+    plan = sweeps.plan(wconfig.load(yaml.safe_load(PAPER_CONFIG.read_text())))
+    for protocol, table in plan.points.items():
+        planned = points.get(protocol, [])
+        assert len(planned) == len(set(planned)), f"a {protocol} point is run twice"
+        assert set(planned) == set(table), protocol
+    assert counts["warmup"] == 1
+    # every product under results/ is built by exactly one job (one rule run per output)
+    assert counts["all"] == 1 and counts["cube_creep"] == 1 and counts["fits"] == 1
+
+
+def test_a_figure_plans_only_its_own_points_and_analyses(tmp_path):
+    counts, points = _planned(tmp_path / "fig1a", "results/figures/fig1a.pdf")
+    assert sorted(points) == ["creep"]
+    assert sorted(points["creep"]) == _sweep_points("fig1a", "creep")  # its six curves
+    assert set(counts) == {"warmup", "run_creep", "scene_cube_creep", "figure_fig1a"}, counts
+    assert counts["scene_cube_creep"] == 1
+
+    counts, points = _planned(tmp_path / "fig2a", "results/figures/fig2a.pdf")
+    assert sorted(points) == ["creep"], "fig2a needs no start-up or static-yield run"
+    assert sorted(points["creep"]) == _sweep_points("fig2a", "creep")
+    assert not any("startup" in r or "static_yield" in r for r in counts), counts
+    assert counts["figure_fig2a"] == 1 and counts["warmup"] == 1
+
+
+def test_every_rule_that_solves_waits_for_the_warmup(tmp_path):
+    """The rule graph: an edge from warmup to every run rule, every fit rule and every
+    analysis that runs the solver, and to nothing that does not."""
+    from hlcreep.workflow.analyses import ANALYSES
+    from hlcreep.workflow.protocols import PROTOCOLS
+
+    res = snakemake(tmp_path, "--rulegraph")
+    labels, edges = {}, set()
+    for ln in res.stdout.splitlines():
+        ln = ln.strip()
+        if "[label = " in ln:
+            labels[ln.split("[", 1)[0]] = ln.split('label = "', 1)[1].split('"', 1)[0]
+        elif "->" in ln:
+            a, b = (x.strip() for x in ln.split("->"))
+            edges.add((a, b))
+    rules = set(labels.values())
+    after_warmup = {labels[b] for a, b in edges if labels.get(a) == "warmup"}
+    solving = {r for r in rules if r.startswith(("run_", "fit_"))
+               or r in ANALYSES and ANALYSES[r].solves
+               or r.startswith("scene_") and r[6:] in ANALYSES and ANALYSES[r[6:]].solves}
+    assert {f"run_{p}" for p in PROTOCOLS} <= solving and "fit_sample_creep" in solving
+    assert "figX_aging" in solving
+    assert solving == after_warmup, (solving ^ after_warmup)
 
 
 def test_shared_points_run_once(tmp_path):
-    """fig1a and figS1a share their creep points with fig2a: one batch per row."""
-    counts = _job_counts(snakemake(tmp_path, "-n", "--quiet", "rules"))
-    assert counts["run_creep"] == 2, counts  # rows s_d = 0.26, 0.30 of 5 points each
+    """fig1a and figS1a share three creep points of a row with fig2a and fig2d: the
+    row is one batch of those and one of the two only fig2a and fig2d use."""
+    counts, points = _planned(tmp_path, configfile=TEST_CONFIG)
+    assert counts["run_creep"] == 3, counts  # s_d 0.26 (5 points), s_d 0.30 (3 + 2)
+    assert len(points["creep"]) == len(set(points["creep"])) == 10
     assert counts["run_startup"] == 1
