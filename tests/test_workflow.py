@@ -300,13 +300,22 @@ def test_a_new_point_solves_only_that_point(done, tmp_path):
     wd = _copy_workdir(done[0], tmp_path / "wd")
     cfg = _config(tmp_path, lambda c: c["scenes"]["fig2a"]["sweeps"][0].update(
         dsigma={"start": 0.12, "stop": 0.32, "step": 0.04}))
+    t_start = time.time()
     res = snakemake(wd, "-j2", configfile=cfg)
     counts = _job_counts(res)
-    assert counts.get("run_creep") == 2 and "run_startup" not in counts, counts
+    # dsigma 0.32 is fig2a's alone: each row gains a batch of the fig2a-only points, and
+    # row s_d 0.26 (no longer used by one set of scenes) is renamed into two
+    assert counts.get("run_creep") == 3 and "run_startup" not in counts, counts
     assert "cube_startup" not in counts and "figure_figS2b" not in counts, counts
-    for row in ("s_d0.2600", "s_d0.3000"):
-        log = (wd / "results" / "logs" / "runs" / "creep" / "alpha0.3000" / f"{row}.log").read_text()
-        assert "reusing 5 stored point(s), solving 1" in log, log
+    assert "warmup" not in counts, counts
+    solved = reused = 0
+    for log in (wd / "results" / "logs" / "runs" / "creep" / "alpha0.3000").glob("*.log"):
+        if log.stat().st_mtime < t_start:
+            continue
+        line = next(ln for ln in log.read_text().splitlines() if "stored point(s), solving" in ln)
+        reused += int(line.split("reusing ")[1].split()[0])
+        solved += int(line.split("solving ")[1].split()[0])
+    assert (solved, reused) == (2, 5), (solved, reused)  # the new points only
     cube = _load(wd / "results" / "cubes" / "creep.nc")
     assert 0.32 in np.round(cube["dsigma"].values, 9)
     # the reused points are the stored ones, unchanged

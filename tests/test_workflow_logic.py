@@ -697,3 +697,21 @@ def test_output_lock_excludes_other_processes_and_dies_with_its_holder(tmp_path)
     with output_lock(target, timeout=5):
         assert True
     assert not is_locked(target)
+
+
+def test_a_batch_may_reuse_the_points_of_every_file_of_its_row(tmp_path):
+    from hlcreep.workflow.batches import reuse_candidates
+
+    row = tmp_path / "alpha0.3000"
+    row.mkdir()
+    names = ["s_d0.3000.nc", "s_d0.3000_gabcdef.nc", "s_d0.3000_gabcdef_part001.nc",
+             "s_d0.3000_g123456.nc", "s_d0.30001.nc", "s_d0.3000_gabcdef.log",
+             ".s_d0.3000.nc.tmp", "s_d0.2600.nc"]
+    for n in names:
+        (row / n).write_text("")
+    got = [p.name for p in reuse_candidates(row / "s_d0.3000_g123456.nc")]
+    # its own previous file first, then the other groups and parts of the same row
+    assert got == ["s_d0.3000_g123456.nc", "s_d0.3000.nc", "s_d0.3000_gabcdef.nc",
+                   "s_d0.3000_gabcdef_part001.nc"]
+    assert [p.name for p in reuse_candidates(row / "s_d0.2600_g000000.nc")] == ["s_d0.2600.nc"]
+    assert reuse_candidates(tmp_path / "none" / "all.nc") == []

@@ -11,8 +11,9 @@ point its ``point_key``: a hash of its parameters, options, store format and
 code version.
 
 * :func:`run_batch` solves the points whose key is not already in the batch's
-  previous file (a changed sweep reruns only its new points), locally or on a
-  dask.distributed cluster, and writes the file atomically under a lock.
+  previous file or another file of its row (a changed sweep reruns only its new
+  points, also where it moves points between the scene groups of a row), locally
+  or on a dask.distributed cluster, and writes the file atomically under a lock.
 * :func:`check_batch` validates a file against the plan: readable, the format,
   protocol and batch expected, every point's key and the stored variables.
 * :func:`checked_batches` is what a cube runs first: a bad file is removed and
@@ -22,6 +23,7 @@ code version.
 from __future__ import annotations
 
 import json
+import re
 import time
 import traceback
 from pathlib import Path
@@ -401,6 +403,21 @@ def _log(fh, t0, msg):
         fh.flush()
 
 
+_ROW_TAIL = re.compile(r"(_g[0-9a-f]{6})?(_part\d{3})?$")
+
+
+def reuse_candidates(output):
+    """The files whose points a batch may reuse: its own previous file, then the other
+    files of its row (other scene groups or parts: a config change that moves a point
+    between the batches of a row does not solve it again), those that exist."""
+    output = Path(output)
+    row = _ROW_TAIL.sub("", output.stem)
+    same_row = re.compile(re.escape(row) + _ROW_TAIL.pattern)
+    siblings = sorted(p for p in output.parent.glob(f"{row}*.nc")
+                      if p != output and same_row.fullmatch(p.stem))
+    return [p for p in [output, *siblings] if p.exists()]
+
+
 def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler=None, workers=0,
               reuse=True):
     """Solve batch ``name`` of ``protocol`` and write it to ``output`` (atomically, locked).
@@ -428,14 +445,20 @@ def run_batch(plan, protocol, name, output, log_path=None, *, version, scheduler
                      f"version {version}, executor {where}")
         with output_lock(output):
             reused = {}
-            if reuse and Path(output).exists():
+            wanted = {k: c for k, (c, _) in zip(keys, batch.points)}
+            for path in (reuse_candidates(output) if reuse else []):
+                todo_keys = {k: c for k, c in wanted.items() if k not in reused}
+                if not todo_keys:
+                    break
                 try:
-                    old = read_batch(output)
+                    old = read_batch(path)
                     if old.attrs.get("store_format") == STORE_FORMAT and "point_key" in old:
-                        wanted = {k: c for k, (c, _) in zip(keys, batch.points)}
-                        reused = records_from_file(old, protocol, wanted)
+                        found = records_from_file(old, protocol, todo_keys)
+                        reused.update(found)
+                        if found and str(path) != str(output):
+                            _log(fh, t0, f"reusing {len(found)} point(s) of {path}")
                 except Exception as exc:  # noqa: BLE001 - an unreadable old file is recomputed
-                    _log(fh, t0, f"previous file unreadable, not reused: {exc}")
+                    _log(fh, t0, f"previous file {path} unreadable, not reused: {exc}")
             todo = [(c, o, k) for (c, o), k in zip(batch.points, keys) if k not in reused]
             _log(fh, t0, f"reusing {len(reused)} stored point(s), solving {len(todo)}")
             solved = solve_points(protocol, todo, store, scheduler=scheduler, workers=workers)
