@@ -192,6 +192,10 @@ def test_a_scene_without_its_inputs_is_refused():
     cfg["scenes"] = {"figS1a": {"sweeps": [{"protocol": "flow_curve", "alpha": [0.3]}]}}
     err = _error(cfg)
     assert err.key == "scenes.figS1a" and "creep_features" in err.message
+    # creep points of another scene are not figS1a's: it reads its own points only
+    cfg["scenes"]["fig1a"] = _cfg()["scenes"]["fig1a"]
+    err = _error(cfg)
+    assert err.key == "scenes.figS1a" and "none of its own sweeps" in err.message
 
 
 def test_paper_scheme_is_costed_before_anything_runs():

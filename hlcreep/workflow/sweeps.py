@@ -334,11 +334,6 @@ def plan(cfg):
                     table[k] = dict(opts)
                     origin[p.name][k] = where
             sweeps.append({"protocol": p.name, **axes})
-        missing = [k for k, prod in SCENES[sname].inputs.items()
-                   if k not in SCENES[sname].optional and not _available(prod, points)]
-        if missing:
-            raise ConfigError(f"scenes.{sname}", f"the scene needs {missing}, which no sweep of "
-                              "the config provides (add a sweep of the protocol it is built from)")
         scenes[sname] = {"sweeps": sweeps, "plot": dict(scene.get("plot", {}))}
 
     runs = cfg.get("runs", {})
@@ -364,6 +359,13 @@ def plan(cfg):
     out = Plan(scenes=scenes, points=points, batches=batches, store=store,
                options=dict(runs), warnings=warnings, fits=dict(cfg.get("fits", {})))
     out.scene_paths, out.subsets = _scene_products(out, list(scenes))
+    for sname, paths in out.scene_paths.items():
+        missing = [k for k in SCENES[sname].inputs
+                   if k not in SCENES[sname].optional and k not in paths]
+        if missing:
+            raise ConfigError(f"scenes.{sname}", f"the scene needs {missing}, which none of its "
+                              "own sweeps provides (add a sweep of the protocol "
+                              "it is built from)")
     return out
 
 
