@@ -230,7 +230,7 @@ def _parser():
 WARMUP_DESCRIPTION = """\
 Compile the numba kernels of every solver path into numba's on-disk cache by
 running tiny runs of each, one after the other, and print one line per path with
-its time and how many functions were compiled (none: it came from the cache).
+its time and how many functions it compiled (none: they were in the cache).
 
 The first process that runs a path compiles it (about a minute for all paths);
 every later process loads the cache in about a second. Run this once per machine

@@ -24,7 +24,8 @@ def test_cli_warmup_prints_a_line_per_path_and_writes_the_marker(tmp_path, capsy
     out = capsys.readouterr().out.splitlines()
     lines = [ln for ln in out if ln.startswith("warmup ") and ln.split()[1] in warmup.PATHS]
     assert [ln.split()[1] for ln in lines] == ["stationary", "creep"]  # the table's order
-    assert all(float(ln.split()[2]) >= 0 and ln.split()[3] == "s" for ln in lines)
+    assert all(float(ln.split()[2]) >= 0 and ln.split()[3] == "s" and int(ln.split()[4]) >= 0
+               and ln.endswith("functions compiled") for ln in lines)
     blob = json.loads(marker.read_text())
     assert blob["key"] == warmup.warmup_key()
     assert set(blob["paths"]) == {"stationary", "creep"}
@@ -105,7 +106,6 @@ def test_dask_workers_are_warmed_once_one_per_host_first(tmp_path):
         client.wait_for_workers(2)
         out = warmup.warm_workers(client, ["stationary"])
         assert sorted(out) == sorted(client.scheduler_info()["workers"])
-        compiled = sorted(int(lines[0].split("(")[1].split()[0]) if "compiled" in lines[0]
-                          else 0 for lines in out.values())
+        compiled = sorted(int(lines[0].split()[4]) for lines in out.values())
         assert compiled[0] == 0 and compiled[1] > 0, out
         assert warmup.warm_workers(client, ["stationary"]) == {}

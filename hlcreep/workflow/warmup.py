@@ -220,16 +220,16 @@ def cache_lock():
 # ----------------------------------------------------------------------------- warm-up
 @dataclass(frozen=True)
 class PathTime:
-    """One warmed path: its wall time and how many functions numba compiled for it (0:
-    everything came from the cache)."""
+    """One warmed path: its wall time and how many functions numba compiled for it."""
 
     name: str
     seconds: float
     compiled: int
 
     def line(self):
-        what = "loaded from the cache" if self.compiled == 0 else f"{self.compiled} compiled"
-        return f"warmup {self.name:<17} {self.seconds:7.2f} s  ({what})"
+        """``warmup <path> <seconds> s  <n> functions compiled``: n = 0 when the cache (or
+        an earlier path of this process) already held everything the path runs."""
+        return f"warmup {self.name:<17} {self.seconds:7.2f} s  {self.compiled:4d} functions compiled"
 
 
 _WARM = set()  # paths warmed in this process
