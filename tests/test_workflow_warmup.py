@@ -109,3 +109,20 @@ def test_dask_workers_are_warmed_once_one_per_host_first(tmp_path):
         compiled = sorted(int(lines[0].split()[4]) for lines in out.values())
         assert compiled[0] == 0 and compiled[1] > 0, out
         assert warmup.warm_workers(client, ["stationary"]) == {}
+
+
+def test_the_warmup_job_writes_its_marker_only_after_success(tmp_path, monkeypatch):
+    from hlcreep.workflow.jobs import Jobs
+
+    jobs = Jobs(ROOT, {"scenes": {}}, None, {})
+    marker, log = tmp_path / "kernels.done", tmp_path / "warmup.log"
+    monkeypatch.setattr(sys, "executable", "/bin/false")  # a child that fails
+    with pytest.raises(RuntimeError, match="hlcreep warmup failed"):
+        jobs.warmup(str(marker), str(log))
+    assert not marker.exists() and not list(tmp_path.glob(".kernels.done*"))
+    monkeypatch.undo()
+    jobs.warmup(str(marker), str(log))
+    blob = json.loads(marker.read_text())
+    assert blob["key"] == warmup.warmup_key()
+    assert sorted(blob["paths"]) == sorted(warmup.DEFAULT_PATHS)
+    assert all(f"warmup {name} " in log.read_text() for name in warmup.DEFAULT_PATHS)

@@ -53,6 +53,33 @@ class Jobs:
     def provenance(self, stage):
         return provenance(self.root, self.config, self.versions, stage)
 
+    def warmup(self, output, log):
+        """Rule ``warmup``: ``hlcreep warmup`` in its own interpreter (what it compiles goes
+        to the disk cache, for every process after it), its lines copied to the log; the
+        marker is written here, atomically, once it has succeeded.  The child writes
+        nothing of the workflow's: if Snakemake is killed, the child's next line meets
+        a closed pipe and it ends."""
+        import sys
+
+        from .warmup import PathTime, write_marker
+
+        cmd = [sys.executable, "-m", "hlcreep", "warmup"]
+        key, results = None, []
+        with open(log, "w", buffering=1) as fh:
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                    text=True, cwd=self.root)
+            for line in proc.stdout:
+                fh.write(line)
+                if line.startswith("warmup key "):
+                    key = line.split()[2].rstrip(",")
+                parsed = PathTime.parse(line)
+                if parsed is not None:
+                    results.append(parsed)
+            rc = proc.wait()
+        if rc != 0 or key is None:
+            raise RuntimeError(f"hlcreep warmup failed (exit status {rc}), see {log}")
+        write_marker(output, key, results)
+
     def run(self, protocol, batch, output, log):
         """Rule ``run_<protocol>``: one batch of points -> its store file."""
         from .batches import run_batch

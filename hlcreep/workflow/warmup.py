@@ -226,6 +226,15 @@ class PathTime:
     seconds: float
     compiled: int
 
+    @classmethod
+    def parse(cls, line):
+        """The PathTime of a :meth:`line`, or None for any other line."""
+        parts = line.split()
+        if (len(parts) == 7 and parts[0] == "warmup" and parts[1] in PATHS
+                and parts[3] == "s" and parts[5:] == ["functions", "compiled"]):
+            return cls(parts[1], float(parts[2]), int(parts[4]))
+        return None
+
     def line(self):
         """``warmup <path> <seconds> s  <n> functions compiled``: n = 0 when the cache (or
         an earlier path of this process) already held everything the path runs."""

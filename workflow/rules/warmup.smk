@@ -1,7 +1,8 @@
 # Compile once per machine: every rule that runs the solver waits for this marker
-# (hlcreep.workflow.warmup). `hlcreep warmup` runs tiny runs of every kernel path into
-# numba's on-disk cache, alone; the worker processes started after it load the cache
-# instead of compiling the same kernels side by side.
+# (hlcreep.workflow.warmup). `hlcreep warmup` (a child process of the job, see
+# Jobs.warmup) runs tiny runs of every kernel path into numba's on-disk cache, alone;
+# the worker processes started after it load the cache instead of compiling the same
+# kernels side by side.
 #
 # The marker's name is fixed and the cache key (package version, kernel sources,
 # compiler, cache directory) is a param: a new key reruns the warm-up alone, because
@@ -20,6 +21,5 @@ rule warmup:
         runtime=30,
     params:
         key=WARMUP_KEY,
-        python=sys.executable,
-    shell:
-        "{params.python} -m hlcreep warmup --marker {output:q} > {log:q} 2>&1"
+    run:
+        JOBS.warmup(output[0], log[0])
