@@ -61,16 +61,46 @@ def test_unknown_paths_are_refused():
     assert "paper" in warmup.PATHS and "paper" not in warmup.DEFAULT_PATHS
 
 
-def test_after_a_warmup_a_new_process_compiles_nothing():
-    """What a warm-up compiles is on disk: a fresh interpreter loads it."""
-    code = ("from hlcreep.workflow import warmup; "
-            "print(sum(r.compiled for r in warmup.warm_up(['creep'])))")
+_SOLVE_EACH_PROTOCOL = """
+import sys, warnings, yaml
+warnings.simplefilter("ignore")
+from numba.core import event
+from hlcreep.solver import using_threads
+from hlcreep.workflow import config, sweeps
+from hlcreep.workflow.protocols import PROTOCOLS
+plan = sweeps.plan(config.load(yaml.safe_load(open(sys.argv[1]))))
+n = 0
+with event.install_recorder("numba:compile") as rec, using_threads(1):
+    for name, table in plan.points.items():
+        for coords, opts in sorted(table.items())[:1]:
+            p = PROTOCOLS[name]
+            p.solve(dict(zip(p.axis_names, coords)), dict(opts))
+            print(name, sum(1 for _, ev in rec.buffer if ev.is_start) - n)
+            n = sum(1 for _, ev in rec.buffer if ev.is_start)
+print("compiled", n)
+"""
+
+
+def test_after_a_warmup_a_new_process_compiles_nothing_the_pipeline_runs():
+    """What a warm-up compiles is on disk: a fresh interpreter solving one point of every
+    protocol of the test config, with its options, compiles no function (on a cold cache,
+    a kernel path the warm-up misses is compiled here and named)."""
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                           timeout=600, env=env, cwd=ROOT) for _ in range(2)]
-    for r in runs:
-        assert r.returncode == 0, r.stderr[-2000:]
-    assert int(runs[1].stdout.split()[-1]) == 0, runs[1].stdout
+    warm = subprocess.run([sys.executable, "-m", "hlcreep", "warmup"], capture_output=True,
+                          text=True, timeout=900, env=env, cwd=ROOT)
+    assert warm.returncode == 0, warm.stderr[-2000:]
+    run = subprocess.run([sys.executable, "-c", _SOLVE_EACH_PROTOCOL,
+                          str(ROOT / "config" / "test.yaml")], capture_output=True, text=True,
+                         timeout=900, env=env, cwd=ROOT)
+    assert run.returncode == 0, run.stderr[-2000:]
+    import yaml
+
+    from hlcreep.workflow import config, sweeps
+
+    plan = sweeps.plan(config.load(yaml.safe_load((ROOT / "config" / "test.yaml").read_text())))
+    lines = run.stdout.splitlines()
+    assert {ln.split()[0] for ln in lines[:-1]} == {p for p, t in plan.points.items() if t}
+    assert lines[-1] == "compiled 0", run.stdout
 
 
 def test_the_key_follows_the_kernel_sources_and_the_cache_dir(tmp_path, monkeypatch):
