@@ -100,7 +100,7 @@ class Jobs:
         t0 = time.perf_counter()
         p = PROTOCOLS[protocol]
         with open(log, "w", buffering=1) as fh, output_lock(output):
-            paths = [p for p in inputs if not str(p).startswith("results/.warmup")]
+            paths = list(inputs)
             files = checked_batches(self.plan, protocol, paths, self.versions[f"run:{protocol}"],
                                     log=fh)
             prov = {**self.provenance("cube"), "protocol": protocol}
