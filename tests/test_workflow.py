@@ -337,7 +337,7 @@ def test_bad_run_files_are_removed_and_their_batches_rerun(done, tmp_path):
     data = truncated.read_bytes()
     truncated.write_bytes(data[: len(data) // 2])
     foreign = wd / "results" / "runs" / "first_activation" / "alpha0.3000" / "s_d0.3000.nc"
-    shutil.copy(creep / "s_d0.3000.nc", foreign)
+    shutil.copy(sorted(creep.glob("s_d0.3000_g*.nc"))[0], foreign)  # a batch of that row
     res = snakemake(wd, "-j2", "results/cubes/creep.nc", "results/cubes/first_activation.nc")
     for cube, bad in (("creep", truncated), ("first_activation", foreign)):
         log = (wd / "results" / "logs" / "cubes" / f"{cube}.log").read_text()
@@ -531,7 +531,7 @@ def test_exponents_without_a_dot_are_numbers(tmp_path):
     text = TEST_CONFIG.read_text()
     assert "rtol: 1e-5" in text and "t_end: 1e3" in text
     res = snakemake(tmp_path, "-n", "--quiet", "rules")
-    assert _job_counts(res)["run_creep"] == 2
+    assert _job_counts(res)["run_creep"] == 3  # rows s_d 0.26 and 0.30, the latter in two groups
 
 
 # ------------------------------------------------------------------ static checks
