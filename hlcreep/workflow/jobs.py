@@ -53,6 +53,33 @@ class Jobs:
     def provenance(self, stage):
         return provenance(self.root, self.config, self.versions, stage)
 
+    def warmup(self, output, log):
+        """Rule ``warmup``: ``hlcreep warmup`` in its own interpreter (what it compiles goes
+        to the disk cache, for every process after it), its lines copied to the log; the
+        marker is written here, atomically, once it has succeeded.  The child writes
+        nothing of the workflow's: if Snakemake is killed, the child's next line meets
+        a closed pipe and it ends."""
+        import sys
+
+        from .warmup import PathTime, write_marker
+
+        cmd = [sys.executable, "-m", "hlcreep", "warmup"]
+        key, results = None, []
+        with open(log, "w", buffering=1) as fh:
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                    text=True, cwd=self.root)
+            for line in proc.stdout:
+                fh.write(line)
+                if line.startswith("warmup key "):
+                    key = line.split()[2].rstrip(",")
+                parsed = PathTime.parse(line)
+                if parsed is not None:
+                    results.append(parsed)
+            rc = proc.wait()
+        if rc != 0 or key is None:
+            raise RuntimeError(f"hlcreep warmup failed (exit status {rc}), see {log}")
+        write_marker(output, key, results)
+
     def run(self, protocol, batch, output, log):
         """Rule ``run_<protocol>``: one batch of points -> its store file."""
         from .batches import run_batch
@@ -61,8 +88,9 @@ class Jobs:
                   version=self.versions[f"run:{protocol}"], scheduler=self.scheduler,
                   workers=self.workers, reuse=self.reuse)
 
-    def cube(self, protocol, inputs, output, log):
-        """Rule ``cube_<protocol>``: the checked batch files -> the protocol's cube."""
+    def cube(self, protocol, inputs, output, log, scene=None):
+        """Rule ``cube_<protocol>``: the checked batch files -> the protocol's cube; rule
+        ``scene_cube_<protocol>``: those of the scene ``scene``'s points -> its cube."""
         from hlcreep.cubes import combine_batches, cube_chunks
         from hlcreep.results import write_netcdf
 
@@ -75,9 +103,12 @@ class Jobs:
             paths = list(inputs)
             files = checked_batches(self.plan, protocol, paths, self.versions[f"run:{protocol}"],
                                     log=fh)
-            cube = combine_batches(files, p.axis_names, p.sample_dim,
-                                   provenance={**self.provenance("cube"), "protocol": protocol},
-                                   title=f"hlcreep {protocol} cube")
+            prov = {**self.provenance("cube"), "protocol": protocol}
+            if scene is not None:
+                prov["scene"] = scene  # the points of this scene (and of scenes that share them)
+            cube = combine_batches(files, p.axis_names, p.sample_dim, provenance=prov,
+                                   title=f"hlcreep {protocol} cube"
+                                         + (f" of scene {scene}" if scene else ""))
             write_netcdf(cube, output, overwrite=True, chunks=cube_chunks(cube),
                          history=f"{protocol} cube of {cube.attrs['n_runs']} runs from "
                                  f"{len(paths)} batch files")
@@ -92,7 +123,7 @@ class Jobs:
         from .locks import output_lock
 
         t0 = time.perf_counter()
-        inputs = dict(inputs.items())
+        inputs = {k: v for k, v in inputs.items() if k != "warmup"}  # a marker, not data
         with open(log, "w", buffering=1) as fh, output_lock(output):
             data = {k: load_results(v) for k, v in inputs.items()}
             kwargs = dict(data)
