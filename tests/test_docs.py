@@ -34,10 +34,9 @@ MAIN = ["run", "creep", "startup", "first_activation", "relaxation", "recovery",
         "stationary_state", "static_yield_stress", "write_netcdf", "Stress", "Rate", "Rest",
         "Gaussian", "Stationary"]
 
-# Public names whose docstrings are kept elsewhere and do not yet have numpydoc
-# sections: the fitting API in hlcreep/fitting/. Listed by name so that a new public name without sections fails,
-# and as strict xfails so that a name that gains its sections must leave the list.
-WITHOUT_SECTIONS = {"fit_startup", "fit_flow_curve"}
+# Public names whose docstrings do not yet have numpydoc sections (none now): listed
+# by name, as strict xfails, so that a name that gains its sections must leave the list.
+WITHOUT_SECTIONS = set()
 
 
 def _autosummary_names(text):

@@ -163,7 +163,28 @@ def fit_startup(data, *, free=KIND_PARAMS["startup"], fixed=None, x0=None, obser
     is ``"mixed"`` (a relative part and an absolute floor, both estimated unless
     ``noise=(s_rel, s_abs)``): a start-up's stress rises from zero, where a
     purely relative model would weigh the first points without limit.  The model
-    starts from the Gaussian of width s_d centred at zero stress (no pre-stress)."""
+    starts from the Gaussian of width s_d centred at zero stress (no pre-stress).
+
+    Parameters
+    ----------
+    data : xarray.Dataset or str
+        Start-up curves from :func:`hlcreep.read_curves` (``kind="startup"``):
+        ``sigma`` over ``t`` at each imposed ``gdot``, physical units.
+    free, fixed, x0, observable, tol, noise, noise_model, n_starts, max_nfev, profile
+        As for :func:`fit_creep`; ``observable`` is ``"sigma"``.
+
+    Returns
+    -------
+    xarray.Dataset
+        The fit: each parameter with ``_err``, their correlation, ``identifiable``,
+        the fitted curves and residuals per curve, ``chi2_red`` and the noise model
+        in the attributes.
+
+    Raises
+    ------
+    ValueError
+        Data without the variables of a start-up, or bad options (named).
+    """
     return _fit("startup", data, free=free, fixed=fixed, x0=x0, observable=observable, tol=tol,
                 noise=noise, noise_model=noise_model, n_starts=n_starts, max_nfev=max_nfev,
                 profile=profile)
@@ -181,6 +202,30 @@ def fit_flow_curve(data, *, free=KIND_PARAMS["flow_curve"], fixed=None, x0=None,
     By default the result carries profile-likelihood intervals for the strongly
     correlated parameters (``profile=True``, cheap here: the flow curve is exact)
     and the Herschel–Bulkley comparison (``compare=True``).
+
+    Parameters
+    ----------
+    data : xarray.Dataset or str
+        A flow curve from :func:`hlcreep.read_curves` (``kind="flow_curve"``):
+        ``sigma`` over ``gdot``, physical units.
+    free, fixed, x0, observable, tol, noise, noise_model, n_starts, max_nfev
+        As for :func:`fit_creep`; ``observable`` is ``"sigma"``.
+    compare : bool
+        Fit Herschel–Bulkley to the same points in the same noise model and report
+        both fits' information criteria (``aic``, ``bic``, ``delta_aic``).
+    profile : bool
+        Profile-likelihood intervals (``<name>_lo``, ``<name>_hi``) where the
+        covariance misleads (strong correlation, poor identifiability).
+
+    Returns
+    -------
+    xarray.Dataset
+        The fit as :func:`fit_creep`'s, with the derived ``sigma_y`` and ``G0_tau``.
+
+    Raises
+    ------
+    ValueError
+        Data without ``sigma`` over ``gdot``, negative stresses, or bad options.
 
     Examples
     --------
