@@ -22,6 +22,7 @@ dependencies:
   - black=26.12.0
   - psutil=7.2.2
   - pytest=9.2.0
+  - pytest-xdist=3.8.0
   - pygments=2.21.1
   - sphinx=9.0.4
   - pydata-sphinx-theme=0.24.0
