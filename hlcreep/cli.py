@@ -7,6 +7,8 @@ paper scheme can take an hour, so its start line says what it will cost).
 """
 
 import argparse
+import inspect
+import math
 import os
 import sys
 import time
@@ -66,6 +68,10 @@ def _add_run(p, schemes=("fv", "paper")):
                             "baseline")
         p.add_argument("--N", type=int, default=None, help="paper scheme: grid points (default 8192)")
         p.add_argument("--dt", type=float, default=None, help="paper scheme: time step (default 1e-5)")
+        p.add_argument("--max-wall", type=float, default=None,
+                       help="paper scheme: kernel seconds the run may take (default 600); the "
+                            "cost of a step is measured first and a longer run is refused "
+                            "before it starts")
     else:
         p.add_argument("--scheme", choices=("fv", "paper"), default="fv",
                        help="fv only: the paper's explicit scheme has no first-activation split")
@@ -529,7 +535,27 @@ def _plot(ds, path):
 
 
 def _paper_opts(args):
-    return {k: v for k, v in (("N", args.N), ("dt", args.dt)) if v is not None}
+    return {k: v for k, v in (("N", args.N), ("dt", args.dt),
+                              ("max_wall", getattr(args, "max_wall", None))) if v is not None}
+
+
+def _paper_cost(args, opts):
+    """What a paper-scheme run will cost, for its start line: the steps to t_end and the
+    budget the run checks them against."""
+    from .paper_scheme import run_paper_scheme
+    from .protocols import T_END_TAU
+    from .solver import DEFAULT_MAX_WALL
+
+    sig = inspect.signature(run_paper_scheme).parameters
+    N = opts.get("N", sig["N"].default)
+    dt = opts.get("dt", sig["dt"].default) * args.tau
+    if args.command == "startup":
+        t_end = args.strain_end / args.gdot  # as hlcreep.startup takes it
+    else:
+        t_end = args.t_end if args.t_end is not None else T_END_TAU * args.tau
+    return (f" (N = {N}, dt = {dt:.3g}: {math.ceil(t_end / dt):.3g} steps to t = {t_end:.4g}; "
+            f"refused at once if a measured step says it exceeds max_wall = "
+            f"{opts.get('max_wall', DEFAULT_MAX_WALL):g} s)")
 
 
 def _run(args):
@@ -564,8 +590,9 @@ def _run(args):
                                    or getattr(args, "dt", None) is not None):
         raise ValueError("--N and --dt apply to --scheme paper only")
     t0 = time.perf_counter()
-    print(f"hlcreep {args.command}: alpha={args.alpha:g} s_d={args.s_d:g} scheme={args.scheme} ...",
-          file=sys.stderr, flush=True)
+    cost = _paper_cost(args, opts) if args.scheme == "paper" else ""
+    print(f"hlcreep {args.command}: alpha={args.alpha:g} s_d={args.s_d:g} scheme={args.scheme}"
+          f"{cost} ...", file=sys.stderr, flush=True)
     if args.command == "startup":
         ds = hlcreep.startup(args.alpha, args.s_d, args.gdot, strain_end=args.strain_end,
                              scheme=args.scheme, **_numerics(args), **units, **opts)

@@ -30,3 +30,15 @@ def test_max_wall_and_max_steps_are_paper_options():
     with pytest.raises(BudgetError, match="max_wall"):
         hlcreep.creep(0.3, 0.28, dsigma=0.2, scheme="paper", t_end=50.0, N=256, dt=1e-3,
                       max_wall=1e-6)
+
+
+def test_the_cli_start_line_says_what_a_paper_run_will_cost(capsys):
+    from hlcreep.cli import main
+
+    code = main(["creep", "--alpha", "0.3", "--s-d", "0.28", "--dsigma", "0.2",
+                 "--scheme", "paper", "--t-end", "1000"])
+    err = capsys.readouterr().err
+    assert code != 0
+    start = err.splitlines()[0]
+    assert "1e+08 steps to t = 1000" in start and "max_wall = 600 s" in start, start
+    assert "over budget (max_wall)" in err
