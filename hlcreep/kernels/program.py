@@ -656,10 +656,30 @@ def compiled_loop(kind, args):
     Called straight, not through the dispatcher: the kind is a literal argument, which
     the dispatcher would re-derive on every call (``numba.literally``: ~30 ms a call,
     measured), and a compiled wrapper per kind linked the whole loop a second time
-    (its LLVM optimisation took 9 of the 60 s of a cold first creep, measured)."""
-    sig = tuple(typeof(a) for a in args) + (types.literal(kind),)
-    cres = integrate_program.overloads.get(sig)
-    if cres is None:
-        integrate_program.compile(sig)
-        cres = integrate_program.overloads[sig]
-    return cres.entry_point
+    (its LLVM optimisation took 9 of the 60 s of a cold first creep, measured).  The
+    entry is looked up by a key of the arguments' Python types, array layouts and
+    dtypes (~20 us): numba's ``typeof`` of the 18 arguments took ~300 us a call."""
+    key = (kind,) + tuple(_type_key(a) for a in args)
+    entry = _ENTRIES.get(key)
+    if entry is None:
+        sig = tuple(typeof(a) for a in args) + (types.literal(kind),)
+        cres = integrate_program.overloads.get(sig)
+        if cres is None:
+            integrate_program.compile(sig)
+            cres = integrate_program.overloads[sig]
+        entry = _ENTRIES[key] = cres.entry_point
+    return entry
+
+
+_ENTRIES = {}
+
+
+def _type_key(a):
+    """What numba's type of an argument depends on: an array's dtype, dimensions and
+    layout flags, a tuple's type and fields, a scalar's Python type."""
+    if isinstance(a, np.ndarray):
+        f = a.flags
+        return (a.dtype, a.ndim, f.c_contiguous, f.f_contiguous, f.writeable, f.aligned)
+    if isinstance(a, tuple):
+        return (type(a),) + tuple(_type_key(v) for v in a)
+    return type(a)
