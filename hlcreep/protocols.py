@@ -258,25 +258,19 @@ def startup(alpha, s_d=None, gdot=None, *, strain_end=None, t_end=None, tol=None
         The strain to shear to (default 5); or give ``t_end``.
     t_end : float, optional
         The duration instead of ``strain_end``.
-    tol : float, optional
-        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
-        its step tolerance and mesh, estimates its error and refines until the
-        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
-    rtol : float, optional
-        The expert's step tolerance instead of ``tol``: no global control, the
-        estimate is still reported.
+    tol, rtol
+        As in :func:`creep`: the relative accuracy wanted (default 1e-3), or the
+        expert's step tolerance instead.
     times : array_like, optional
         Output times; default ``n_out`` times uniform in strain.
     scheme, snapshots, P0
         As in :func:`creep`.
     sigma_c, G0, tau : float, default 1
-        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
-        ``alpha`` is then in units of stress squared.
+        The model's units, as in :func:`creep`.
     n_out : int, default 1000
         The number of default output times.
     estimate_error : bool, default True
-        Repeat the run on a coarser mesh (the companion run, about a third of the
-        cost) and report the estimated error of the response.
+        As in :func:`creep`: the companion run and its error estimate.
     mesh_scale : float, optional
         As in :func:`creep`.
     **options
@@ -365,8 +359,7 @@ def first_activation(alpha, s_d=None, *, dsigma=None, sigma_ext=None, t_end=None
     alpha, s_d, dsigma, sigma_ext, t_end, tol, rtol, times, P0, per_decade, mesh_scale, scheme
         As in :func:`creep`.
     sigma_c, G0, tau : float, default 1
-        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
-        ``alpha`` is then in units of stress squared.
+        The model's units, as in :func:`creep`.
     **options
         Further options of :func:`hlcreep.run`: mesh keys, kernel keys and the
         cost budget (``max_cells``, ``max_steps``, ``max_wall``, ``threads``).
@@ -438,19 +431,13 @@ def relaxation(alpha, s_d, gdot, strain, t_relax, *, tol=None, rtol=None, sigma_
         The strain of the start-up.
     t_relax : float
         The duration of the rest (units of ``tau``).
-    tol : float, optional
-        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
-        its step tolerance and mesh, estimates its error and refines until the
-        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
-    rtol : float, optional
-        The expert's step tolerance instead of ``tol``: no global control, the
-        estimate is still reported.
+    tol, rtol
+        As in :func:`creep`: the relative accuracy wanted (default 1e-3), or the
+        expert's step tolerance instead.
     sigma_c, G0, tau : float, default 1
-        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
-        ``alpha`` is then in units of stress squared.
+        The model's units, as in :func:`creep`.
     estimate_error : bool, default True
-        Repeat the run on a coarser mesh (the companion run, about a third of the
-        cost) and report the estimated error of the response.
+        As in :func:`creep`: the companion run and its error estimate.
     **kwargs
         Further options of :func:`hlcreep.run`.
 
@@ -494,19 +481,13 @@ def recovery(alpha, s_d, sigma, t_load, t_recover, *, tol=None, rtol=None, sigma
         The loading time (units of ``tau``).
     t_recover : float
         The time after the release (units of ``tau``).
-    tol : float, optional
-        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
-        its step tolerance and mesh, estimates its error and refines until the
-        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
-    rtol : float, optional
-        The expert's step tolerance instead of ``tol``: no global control, the
-        estimate is still reported.
+    tol, rtol
+        As in :func:`creep`: the relative accuracy wanted (default 1e-3), or the
+        expert's step tolerance instead.
     sigma_c, G0, tau : float, default 1
-        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
-        ``alpha`` is then in units of stress squared.
+        The model's units, as in :func:`creep`.
     estimate_error : bool, default True
-        Repeat the run on a coarser mesh (the companion run, about a third of the
-        cost) and report the estimated error of the response.
+        As in :func:`creep`: the companion run and its error estimate.
     **kwargs
         Further options of :func:`hlcreep.run`.
 
@@ -561,21 +542,15 @@ def aged_creep(alpha, sigma, *, gdot_pre, t_pre=None, t_w, s_d=None, t_creep=Non
         The Gaussian's width, with ``t_pre``.
     t_creep : float, optional
         The longest creep (default 1e4 tau).
-    tol : float, optional
-        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
-        its step tolerance and mesh, estimates its error and refines until the
-        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
-    rtol : float, optional
-        The expert's step tolerance instead of ``tol``: no global control, the
-        estimate is still reported.
+    tol, rtol
+        As in :func:`creep`: the relative accuracy wanted (default 1e-3), or the
+        expert's step tolerance instead.
     sigma_c, G0, tau : float, default 1
-        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
-        ``alpha`` is then in units of stress squared.
+        The model's units, as in :func:`creep`.
     until : sequence of str, default ("steady", "arrest")
         The events that end the creep stage.
     estimate_error : bool, default True
-        Repeat the run on a coarser mesh (the companion run, about a third of the
-        cost) and report the estimated error of the response.
+        As in :func:`creep`: the companion run and its error estimate.
     **kwargs
         Further options of :func:`hlcreep.run`.
 
@@ -638,21 +613,15 @@ def oscillatory(alpha, initial, *, gamma0=None, sigma0=None, omega, cycles, mean
         The number of cycles.
     mean : float, default 0
         The mean stress under stress control.
-    tol : float, optional
-        The relative accuracy wanted on the outputs (default 1e-3): the run chooses
-        its step tolerance and mesh, estimates its error and refines until the
-        estimate is below ``tol`` (``attrs["tol_met"]``, ``err_est_total``).
-    rtol : float, optional
-        The expert's step tolerance instead of ``tol``: no global control, the
-        estimate is still reported.
+    tol, rtol
+        As in :func:`creep`: the relative accuracy wanted (default 1e-3), or the
+        expert's step tolerance instead.
     sigma_c, G0, tau : float, default 1
-        The model's units: stresses in units of ``sigma_c``, times of ``tau``;
-        ``alpha`` is then in units of stress squared.
+        The model's units, as in :func:`creep`.
     points_per_cycle : int, optional
         Outputs per cycle (default 64).
     estimate_error : bool, default True
-        Repeat the run on a coarser mesh (the companion run, about a third of the
-        cost) and report the estimated error of the response.
+        As in :func:`creep`: the companion run and its error estimate.
     **kwargs
         Further options of :func:`hlcreep.run`.
 
