@@ -23,6 +23,22 @@ IDENTIFIABILITY = (
     "a bound of the search")
 
 
+
+def _outcome(sol, stats, free, values, fitter):
+    """(success, message, bias) of a fit: the optimiser converged to a finite cost, its
+    message with the parameters on a bound and those the data do not identify, and the
+    largest model-error bias of the last tolerance of the fitter's ladder."""
+    not_ident = [n for n in free if not stats["identifiable"][n]]
+    success = bool(sol.success) and sol.status > 0 and np.isfinite(sol.cost)
+    message = str(sol.message)
+    if stats["at_bound"]:
+        message += "; on a bound of the search: " + ", ".join(
+            f"{n} = {values[n]:.4g}" for n in stats["at_bound"])
+    if not_ident:
+        message += "; not identifiable from these data: " + ", ".join(not_ident)
+    bias = fitter.ladder[-1]["bias_max"] if fitter.ladder else 0.0
+    return success, message, bias
+
 def build(fitter, kind, data, observables, stats, starts, extra_attrs):
     pb = fitter.pb
     sol = fitter.sol
@@ -88,15 +104,7 @@ def build(fitter, kind, data, observables, stats, starts, extra_attrs):
     for d in dims:
         coords[d] = (d, data[d].values, dict(data[d].attrs))
     ds = xr.Dataset(dv, coords=coords)
-    not_ident = [n for n in free if not stats["identifiable"][n]]
-    success = bool(sol.success) and sol.status > 0 and np.isfinite(sol.cost)
-    message = str(sol.message)
-    if stats["at_bound"]:
-        message += "; on a bound of the search: " + ", ".join(
-            f"{n} = {values[n]:.4g}" for n in stats["at_bound"])
-    if not_ident:
-        message += "; not identifiable from these data: " + ", ".join(not_ident)
-    bias = fitter.ladder[-1]["bias_max"] if fitter.ladder else 0.0
+    success, message, bias = _outcome(sol, stats, free, values, fitter)
     attrs = dict(
         kind=kind, source=data.attrs.get("source", ""), free=free,
         parameters={n: float(values[n]) for n in pb.names},
@@ -314,15 +322,7 @@ def build_joint(fitter, datasets, labels, stats, starts, su, tu, per_dataset, el
     dv["n_points"] = ((), int(stats["n_points"]), dict(units="1", long_name="number of data points"))
     dv["dof"] = ((), int(stats["dof"]), dict(units="1", long_name="degrees of freedom N - p"))
     ds = xr.Dataset(dv, coords=coords)
-    not_ident = [n for n in free if not stats["identifiable"][n]]
-    success = bool(sol.success) and sol.status > 0 and np.isfinite(sol.cost)
-    message = str(sol.message)
-    if stats["at_bound"]:
-        message += "; on a bound of the search: " + ", ".join(
-            f"{n} = {values[n]:.4g}" for n in stats["at_bound"])
-    if not_ident:
-        message += "; not identifiable from these data: " + ", ".join(not_ident)
-    bias = fitter.ladder[-1]["bias_max"] if fitter.ladder else 0.0
+    success, message, bias = _outcome(sol, stats, free, values, fitter)
     units = {o: datasets[i][1][o].attrs.get("units", "") for i, pb in enumerate(jp.subs)
              for o in pb.observables}
     attrs = dict(
