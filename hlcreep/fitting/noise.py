@@ -33,6 +33,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .parameters import positive_number
+
 MODELS = ("relative", "absolute", "mixed")
 
 #: defaults per (kind, observable): rheometer errors are relative; a start-up's stress
@@ -77,16 +79,6 @@ class NoiseSpec:
             u = f" {units}" if units and units != "1" else ""
             lv.append(f"s_abs = {self.abs:.4g}{u}" if self.abs is not None else "s_abs estimated")
         return f"{self.model} ({', '.join(lv)}): {DEFINITIONS[self.model]}"
-
-
-def _positive(label, v):
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{label} must be a number, got {v!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{label} must be finite and > 0, got {v!r}")
-    return v
 
 
 def resolve(kind, observables, noise_model=None, noise=None, prefix=""):
@@ -152,13 +144,13 @@ def resolve(kind, observables, noise_model=None, noise=None, prefix=""):
             else:
                 raise ValueError(f"{label} (mixed) needs two levels, (s_rel, s_abs) or "
                                  f"{{'relative': ..., 'absolute': ...}}, got {lv!r}")
-            rel = None if rel is None else _positive(f"{label} (relative part)", rel)
-            ab = None if ab is None else _positive(f"{label} (absolute floor)", ab)
+            rel = None if rel is None else positive_number(f"{label} (relative part)", rel)
+            ab = None if ab is None else positive_number(f"{label} (absolute floor)", ab)
             out[o] = NoiseSpec(m, rel, ab, given=rel is not None and ab is not None)
         else:
             if isinstance(lv, (tuple, list, dict)):
                 raise ValueError(f"{label} ({m}) is one number, got {lv!r}")
-            v = _positive(label, lv)
+            v = positive_number(label, lv)
             out[o] = NoiseSpec(m, v if m == "relative" else None, v if m == "absolute" else None,
                                given=True)
     return out

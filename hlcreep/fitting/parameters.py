@@ -110,13 +110,19 @@ def resolve(kind, free, fixed, x0):
     return free, fixed, x0
 
 
-def _check_value(label, name, v):
+def positive_number(label, v):
+    """``float(v)``, or a ValueError naming ``label`` unless it is a finite number > 0."""
     try:
         v = float(v)
     except (TypeError, ValueError):
         raise ValueError(f"{label} must be a number, got {v!r}") from None
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{label} must be finite and > 0, got {v!r}")
+    return v
+
+
+def _check_value(label, name, v):
+    v = positive_number(label, v)
     if name == "alpha" and not ALPHA_BOUNDS[0] <= v <= ALPHA_BOUNDS[1]:
         raise ValueError(f"{label} must lie in [{ALPHA_BOUNDS[0]:g}, {ALPHA_BOUNDS[1]:g}], got {v!r}")
     return v
