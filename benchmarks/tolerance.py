@@ -29,6 +29,8 @@ import xarray as xr
 from _common import CASES, OUTDIR
 import reference as R
 
+from hlcreep.workflow.warmup import warm_up
+
 #: the further points (the paper's range: alpha 0.2-0.4, s_d 0.22-0.34, dsigma
 #: 0.12-0.40; start-up gdot 1e-3-0.3); t_end brackets tau_f
 EXTRA = {
@@ -165,9 +167,7 @@ def measure_all(args):
     ref = references()
     # compile, or load from the cache, every time loop the runs take (imposed stress by
     # Rosenbrock23 and by Rodas4, imposed rate), so that no run's time holds compilation
-    run(CASES["a"], tol=1e-2)
-    run(CASES["a"], tol=1e-5)
-    run(CASES["d"], tol=1e-2)
+    warm_up(["creep-tol", "creep-tol-1e-5", "startup"])
     rows = []
     for name, case in cases.items():
         ref_obs = reference_observables(ref, name, case)

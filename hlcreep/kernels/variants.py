@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
-from .operators import LIMITER_NONE, rhs, rhs_central
+from .operators import rhs, rhs_central
 from .rodas import rodas_rate, rodas_step, rodas_stress
 from .rosenbrock import step, step_rate, step_stress
 
