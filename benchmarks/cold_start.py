@@ -91,10 +91,9 @@ def time_entry(repo, name, log=print):
         warm = child(repo, [[name, ENTRIES[name]], [name, ENTRIES[name]]], cache)
     row = {"entry": name,
            "cold": cold["import"] + cold["calls"][0][1], "cold_cpu": cold["calls"][0][2],
-           "warm_cache": warm["import"] + warm["calls"][0][1],
-           "warm_cache_import": warm["import"], "warm": warm["calls"][1][1]}
+           "warm_cache": warm["import"] + warm["calls"][0][1], "warm": warm["calls"][1][1]}
     log(f"  {name:20s} cold {row['cold']:6.1f} s (cpu {row['cold_cpu']:.1f} s)  warm cache "
-        f"{row['warm_cache']:.2f} s (import {row['warm_cache_import']:.2f} s)  warm "
+        f"{row['warm_cache']:.2f} s  warm "
         f"{row['warm'] * 1e3:.0f} ms")
     return row
 
@@ -105,7 +104,7 @@ def time_sequence(repo, names, log=print):
     rows = [{"entry": n, "after_previous": t, "cpu": c} for n, t, c in res["calls"]]
     for r in rows:
         log(f"  {r['entry']:20s} {r['after_previous']:6.1f} s (cpu {r['cpu']:.1f} s)")
-    return {"import": res["import"], "rows": rows, "total": res["total"]}
+    return {"rows": rows, "total": res["total"]}
 
 
 def table(rows, seq, label, repo, load):
@@ -114,15 +113,14 @@ def table(rows, seq, label, repo, load):
            f"load average at the start {load[0]:.2f}, {load[1]:.2f}, {load[2]:.2f} "
            f"(2 cores). Cold: a new process with an empty numba cache, import and the call; "
            "warm cache: a new process on that cache; warm: the call again in that process.", "",
-           "| entry point | cold | cold CPU | warm cache, new process | of it import | warm |",
-           "|---|---|---|---|---|---|"]
+           "| entry point | cold | cold CPU | warm cache, new process | warm |",
+           "|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['entry']} | {r['cold']:.1f} s | {r['cold_cpu']:.1f} s | "
-                   f"{r['warm_cache']:.2f} s | {r['warm_cache_import']:.2f} s | "
-                   f"{r['warm'] * 1e3:.0f} ms |")
+                   f"{r['warm_cache']:.2f} s | {r['warm'] * 1e3:.0f} ms |")
     if seq:
-        out += ["", f"In one new process on one empty cache, in this order (import "
-                f"{seq['import']:.2f} s, {seq['total']:.1f} s in all):", "",
+        out += ["", f"In one new process on one empty cache, in this order "
+                f"({seq['total']:.1f} s in all):", "",
                 "| entry point | its call, after the ones above | CPU |", "|---|---|---|"]
         out += [f"| {r['entry']} | {r['after_previous']:.1f} s | {r['cpu']:.1f} s |"
                 for r in seq["rows"]]
