@@ -20,6 +20,7 @@ import numpy as np
 from . import error_estimate as _est
 from . import solver as _solver
 from .initial import as_initial_state
+from .kernels.rosenbrock import RATE_ROUNDOFF
 from .model import HLModel, check_finite
 from .program import Program
 from .solution import run_dataset
@@ -916,8 +917,6 @@ def rate_is_roundoff(raw):
     """Whether a run's rate is round-off at every output: |gdot| at most the floor that
     the step control takes for it (:func:`hlcreep.kernels.rosenbrock.rate_roundoff`,
     with sum |c_i P_i| <= L Gamma), as under zero stress on a symmetric state."""
-    from .kernels.rosenbrock import RATE_ROUNDOFF
-
     g = np.abs(raw.column("gdot"))
     floor = RATE_ROUNDOFF * raw.grid.L * np.abs(raw.column("Gamma"))
     ok = np.isfinite(g)
